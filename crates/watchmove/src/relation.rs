@@ -1,0 +1,241 @@
+//! Spatial relations between two objects' centres, in the strict form of the paper's table and
+//! in the original code's lenient form.
+
+use crate::state::State;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use std::fmt;
+
+/// Angular half-width of the directional relations (0.1 π = 18°).
+pub const DIRECTION_TOLERANCE: f64 = 0.1 * PI;
+/// `close` holds below this centre distance.
+pub const CLOSE_DISTANCE: f64 = 2.5;
+/// Half-width of the `distance` band.
+pub const DISTANCE_BAND: f64 = 0.5;
+/// Cross-axis slack of the lenient directional relations.
+pub const LENIENT_SLACK: f64 = 2.5;
+
+/// A kind of relation between objects a and b (a is the subject: `right_of` = a right of b).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "relation", content = "value", rename_all = "snake_case")]
+pub enum RelationKind {
+    /// a is right of b: |atan2(dy, dx)| < 0.1π.
+    RightOf,
+    /// a is left of b.
+    LeftOf,
+    /// a is above b: |atan2(dy, dx) − π/2| < 0.1π.
+    Above,
+    /// a is below b.
+    Below,
+    /// Centres closer than 2.5.
+    Close,
+    /// Centre distance within 0.5 of the value.
+    Distance(f64),
+    /// Centre distance greater than the value.
+    FartherThan(f64),
+    /// a is up-right of b: dx > 0 and dy > 0.
+    Diagonal,
+}
+
+impl RelationKind {
+    /// The name used in task files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            RelationKind::RightOf => "right_of",
+            RelationKind::LeftOf => "left_of",
+            RelationKind::Above => "above",
+            RelationKind::Below => "below",
+            RelationKind::Close => "close",
+            RelationKind::Distance(_) => "distance",
+            RelationKind::FartherThan(_) => "farther_than",
+            RelationKind::Diagonal => "diagonal",
+        }
+    }
+
+    /// The parameter of `distance` and `farther_than`.
+    pub fn value(&self) -> Option<f64> {
+        match *self {
+            RelationKind::Distance(v) | RelationKind::FartherThan(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// All relation names, for error messages.
+    pub const NAMES: [&'static str; 8] = [
+        "right_of",
+        "left_of",
+        "above",
+        "below",
+        "close",
+        "distance",
+        "farther_than",
+        "diagonal",
+    ];
+
+    /// Builds a relation from its name and optional value; the error says what is wrong.
+    pub fn from_parts(name: &str, value: Option<f64>) -> Result<RelationKind, String> {
+        let needs_value = matches!(name, "distance" | "farther_than");
+        match (needs_value, value) {
+            (true, None) => return Err(format!("relation `{name}` requires `value`")),
+            (false, Some(_)) if RelationKind::NAMES.contains(&name) => {
+                return Err(format!("relation `{name}` takes no `value`"))
+            }
+            (true, Some(v)) if !(v.is_finite() && v > 0.0) => {
+                return Err(format!(
+                    "relation `{name}` needs a positive finite `value`, got {v}"
+                ))
+            }
+            _ => {}
+        }
+        Ok(match name {
+            "right_of" => RelationKind::RightOf,
+            "left_of" => RelationKind::LeftOf,
+            "above" => RelationKind::Above,
+            "below" => RelationKind::Below,
+            "close" => RelationKind::Close,
+            "distance" => RelationKind::Distance(value.unwrap_or_default()),
+            "farther_than" => RelationKind::FartherThan(value.unwrap_or_default()),
+            "diagonal" => RelationKind::Diagonal,
+            other => {
+                return Err(format!(
+                    "unknown relation `{other}` (expected one of: {})",
+                    RelationKind::NAMES.join(", ")
+                ))
+            }
+        })
+    }
+}
+
+/// A relation between two specific objects.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Relation {
+    /// What must hold.
+    pub kind: RelationKind,
+    /// Subject object index.
+    pub a: usize,
+    /// Reference object index.
+    pub b: usize,
+}
+
+/// Whether an angle is within `tol` of `target`, on the circle.
+fn angle_within(angle: f64, target: f64, tol: f64) -> bool {
+    let diff = (angle - target + PI).rem_euclid(2.0 * PI) - PI;
+    diff.abs() < tol
+}
+
+impl Relation {
+    /// A relation of `kind` between `a` and `b`.
+    pub fn new(kind: RelationKind, a: usize, b: usize) -> Self {
+        Relation { kind, a, b }
+    }
+
+    /// The strict semantics of the paper's table: the oracle for queries and evaluation.
+    pub fn holds(&self, state: &State) -> bool {
+        let (pa, pb) = (&state.poses[self.a], &state.poses[self.b]);
+        let (dx, dy) = (pa.x - pb.x, pa.y - pb.y);
+        let d = dx.hypot(dy);
+        let a = dy.atan2(dx);
+        match self.kind {
+            RelationKind::RightOf => angle_within(a, 0.0, DIRECTION_TOLERANCE),
+            RelationKind::LeftOf => angle_within(a, PI, DIRECTION_TOLERANCE),
+            RelationKind::Above => angle_within(a, PI / 2.0, DIRECTION_TOLERANCE),
+            RelationKind::Below => angle_within(a, -PI / 2.0, DIRECTION_TOLERANCE),
+            RelationKind::Close => d < CLOSE_DISTANCE,
+            RelationKind::Distance(x) => x - DISTANCE_BAND < d && d < x + DISTANCE_BAND,
+            RelationKind::FartherThan(x) => d > x,
+            RelationKind::Diagonal => dx > 0.0 && dy > 0.0,
+        }
+    }
+
+    /// The original evaluation's lenient variant: directional relations also hold when the
+    /// subject is on the right side with less than 2.5 of cross-axis offset. Never the score.
+    pub fn holds_lenient(&self, state: &State) -> bool {
+        let (pa, pb) = (&state.poses[self.a], &state.poses[self.b]);
+        let (dx, dy) = (pa.x - pb.x, pa.y - pb.y);
+        let slack = match self.kind {
+            RelationKind::RightOf => dx > 0.0 && dy.abs() < LENIENT_SLACK,
+            RelationKind::LeftOf => dx < 0.0 && dy.abs() < LENIENT_SLACK,
+            RelationKind::Above => dy > 0.0 && dx.abs() < LENIENT_SLACK,
+            RelationKind::Below => dy < 0.0 && dx.abs() < LENIENT_SLACK,
+            _ => false,
+        };
+        slack || self.holds(state)
+    }
+}
+
+impl fmt::Display for Relation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.kind.value() {
+            Some(v) => write!(f, "{}({}, {}, {})", self.kind.name(), self.a, self.b, v),
+            None => write!(f, "{}({}, {})", self.kind.name(), self.a, self.b),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::state::Pose;
+
+    fn two(a: (f64, f64), b: (f64, f64)) -> State {
+        State::new(vec![Pose::new(a.0, a.1, 0.0), Pose::new(b.0, b.1, 0.0)])
+    }
+
+    #[test]
+    fn directions_on_hand_made_states() {
+        let right = two((18.0, 12.0), (16.0, 12.0));
+        assert!(Relation::new(RelationKind::RightOf, 0, 1).holds(&right));
+        assert!(Relation::new(RelationKind::LeftOf, 1, 0).holds(&right));
+        assert!(!Relation::new(RelationKind::LeftOf, 0, 1).holds(&right));
+        assert!(!Relation::new(RelationKind::Above, 0, 1).holds(&right));
+        // 17° off the axis holds, 19° does not.
+        let at = |deg: f64| {
+            let r = deg.to_radians();
+            two((16.0 + 3.0 * r.cos(), 12.0 + 3.0 * r.sin()), (16.0, 12.0))
+        };
+        assert!(Relation::new(RelationKind::RightOf, 0, 1).holds(&at(17.0)));
+        assert!(!Relation::new(RelationKind::RightOf, 0, 1).holds(&at(19.0)));
+        assert!(Relation::new(RelationKind::Above, 0, 1).holds(&at(90.0 + 17.0)));
+        assert!(!Relation::new(RelationKind::Above, 0, 1).holds(&at(90.0 - 19.0)));
+        assert!(Relation::new(RelationKind::Below, 0, 1).holds(&at(-90.0 + 17.0)));
+        assert!(Relation::new(RelationKind::LeftOf, 0, 1).holds(&at(180.0 - 17.0)));
+        assert!(Relation::new(RelationKind::LeftOf, 0, 1).holds(&at(-180.0 + 17.0)));
+    }
+
+    #[test]
+    fn distances_on_hand_made_states() {
+        let s = two((14.0, 16.0), (14.0, 11.6));
+        assert!(!Relation::new(RelationKind::Close, 0, 1).holds(&s));
+        assert!(Relation::new(RelationKind::Distance(4.5), 0, 1).holds(&s));
+        assert!(!Relation::new(RelationKind::Distance(5.5), 0, 1).holds(&s));
+        assert!(Relation::new(RelationKind::FartherThan(4.0), 0, 1).holds(&s));
+        assert!(!Relation::new(RelationKind::FartherThan(5.0), 0, 1).holds(&s));
+        let near = two((14.0, 16.0), (15.0, 17.0));
+        assert!(Relation::new(RelationKind::Close, 0, 1).holds(&near));
+        assert!(!Relation::new(RelationKind::Diagonal, 0, 1).holds(&near));
+        assert!(Relation::new(RelationKind::Diagonal, 1, 0).holds(&near));
+    }
+
+    #[test]
+    fn lenient_is_wider_than_strict() {
+        // 40° off axis, 2 m up: lenient right_of, not strict.
+        let s = two((18.4, 14.0), (16.0, 12.0));
+        let r = Relation::new(RelationKind::RightOf, 0, 1);
+        assert!(!r.holds(&s));
+        assert!(r.holds_lenient(&s));
+        let a = Relation::new(RelationKind::Above, 0, 1);
+        assert!(a.holds_lenient(&s) && !a.holds(&s));
+    }
+
+    #[test]
+    fn parameter_rules() {
+        assert!(RelationKind::from_parts("distance", None).is_err());
+        assert!(RelationKind::from_parts("close", Some(1.0)).is_err());
+        assert!(RelationKind::from_parts("near", None).is_err());
+        assert!(RelationKind::from_parts("farther_than", Some(f64::NAN)).is_err());
+        assert_eq!(
+            RelationKind::from_parts("distance", Some(4.5)),
+            Ok(RelationKind::Distance(4.5))
+        );
+    }
+}
