@@ -1,1 +1,47 @@
-fn main(){}
+//! `gem`: learn what a person wants from one demonstration and a few yes/no answers.
+//!
+//! A thin binary: it parses the command line, reads and writes files, and wires the
+//! environment (`watchmove`) to the learning code (`gem-learn`).
+
+mod commands;
+mod error;
+mod files;
+mod task_arg;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// GEM and the Watch&Move benchmark.
+#[derive(Parser)]
+#[command(name = "gem", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Tasks(commands::tasks::Args),
+    Show(commands::show::Args),
+    Demo(commands::demo::Args),
+    Judge(commands::judge::Args),
+    Trace(commands::trace::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Tasks(args) => commands::tasks::run(args),
+        Command::Show(args) => commands::show::run(args),
+        Command::Demo(args) => commands::demo::run(args),
+        Command::Judge(args) => commands::judge::run(args),
+        Command::Trace(args) => commands::trace::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(error::exit_code(&err))
+        }
+    }
+}

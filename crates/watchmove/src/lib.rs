@@ -7,9 +7,11 @@
 
 pub mod action;
 pub mod demo;
+pub mod env;
 pub mod feasibility;
 pub mod goal;
 pub mod physics;
+pub mod planner;
 pub mod relation;
 pub mod render;
 pub mod sampler;
@@ -25,4 +27,6 @@ pub use goal::{Goal, Verdict};
 pub use relation::{Relation, RelationKind};
 pub use shape::{Color, ObjectSpec, Shape};
 pub use state::{Pose, State, OBS_PER_OBJECT};
+pub use task::{DemoMove, DemoSource, Loaded, Scenario, Task, TaskError};
 pub use world::{Rect, WorldConfig};
+pub use physics::{Dynamics, World};

@@ -1,0 +1,92 @@
+//! Cost of GEM's phase-2 fine-tune (5000 updates of 16 regression states + 16 positives + 16
+//! negatives, regression + ranking losses, clip 1.0, Adam) on dense and one-edge graphs of 3
+//! and 4 objects, and of scoring query/test candidates.
+//!
+//! `cargo bench -p gem-learn --bench finetune -- --sample-size 10`
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use gem_learn::nn::{EdgeBatch, EdgeMlp, EdgeMlpConfig, FineTuneConfig, FineTuner, Workspace};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const UPDATES: usize = 5000;
+const STATES_PER_GROUP: usize = 16;
+/// Distinct batches cycled through, so that the timing is the network's and not the cost of
+/// generating (in GEM: mapping) fresh states.
+const BATCH_POOL: usize = 32;
+
+fn random_observations(rng: &mut ChaCha8Rng, states: usize, objects: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; states * objects * 13];
+    for object in out.chunks_exact_mut(13) {
+        object[0] = rng.gen_range(-15.0..15.0);
+        object[1] = rng.gen_range(-15.0..15.0);
+        object[2] = rng.gen_range(-3.14..3.14);
+        object[3 + rng.gen_range(0..5)] = 1.0;
+        object[8 + rng.gen_range(0..5)] = 1.0;
+    }
+    out
+}
+
+fn dense_pairs(n: usize) -> Vec<(usize, usize)> {
+    (0..n)
+        .flat_map(|i| (i + 1..n).flat_map(move |j| [(i, j), (j, i)]))
+        .collect()
+}
+
+fn fine_tune(c: &mut Criterion) {
+    let mut group = c.benchmark_group("finetune_5000_updates");
+    for objects in [3, 4] {
+        for (graph, pairs) in [("dense", dense_pairs(objects)), ("one_edge", vec![(0, 1), (1, 0)])] {
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            let mut net = EdgeMlp::<f32>::new(EdgeMlpConfig::default(), &mut rng).expect("net");
+            let pool: Vec<EdgeBatch<f32>> = (0..BATCH_POOL)
+                .map(|_| {
+                    let observations =
+                        random_observations(&mut rng, 3 * STATES_PER_GROUP, objects);
+                    EdgeBatch::from_states(&observations, objects, &pairs)
+                })
+                .collect();
+            let targets: Vec<f32> = (0..STATES_PER_GROUP)
+                .map(|_| rng.gen_range(-1.0..1.0))
+                .collect();
+            let mut tuner = FineTuner::new(FineTuneConfig::default(), &net);
+            let id = BenchmarkId::new(format!("{objects}_objects"), graph);
+            group.bench_function(id, |b| {
+                b.iter(|| {
+                    for batch in pool.iter().cycle().take(UPDATES) {
+                        tuner
+                            .step(&mut net, batch, &targets, STATES_PER_GROUP)
+                            .expect("finite training");
+                    }
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+fn scoring(c: &mut Criterion) {
+    let mut group = c.benchmark_group("score_4_objects_dense");
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let net = EdgeMlp::<f32>::new(EdgeMlpConfig::default(), &mut rng).expect("net");
+    let pairs = dense_pairs(4);
+    for states in [1000, 10_000] {
+        let observations = random_observations(&mut rng, states, 4);
+        let mut rewards = vec![0.0f32; states];
+        let mut ws = Workspace::new();
+        group.bench_function(BenchmarkId::new("serial", states), |b| {
+            b.iter(|| net.score_states(&observations, 4, &pairs, &mut ws, &mut rewards))
+        });
+        group.bench_function(BenchmarkId::new("parallel", states), |b| {
+            b.iter(|| net.score_states_parallel(&observations, 4, &pairs, &mut rewards))
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10);
+    targets = fine_tune, scoring
+}
+criterion_main!(benches);

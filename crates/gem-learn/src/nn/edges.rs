@@ -1,0 +1,118 @@
+//! Edge features: the network's input, one row `[x_i ‖ x_j]` per ordered pair of objects.
+
+use watchmove::OBS_PER_OBJECT;
+
+use super::float::Float;
+
+/// Numbers per edge row: the observation vectors of the two objects of an ordered pair.
+pub const EDGE_FEATURES: usize = 2 * OBS_PER_OBJECT;
+
+/// A batch of edge features for several states, each state contributing the same number of
+/// ordered pairs.
+///
+/// The network's natural input is edges rather than states, because training transforms every
+/// ordered pair on its own (the equivalence mappings), so the rows of one "state" need not form
+/// one consistent arrangement. `features` is row-major with [`EDGE_FEATURES`] numbers per row;
+/// the `pairs_per_state` rows of a state are consecutive and states follow one another.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EdgeBatch<T> {
+    /// Edge rows, `[x_i ‖ x_j]` each, states consecutive.
+    pub features: Vec<T>,
+    /// Ordered pairs (rows) per state; the reward of a state is the mean over its rows.
+    pub pairs_per_state: usize,
+}
+
+impl<T: Float> EdgeBatch<T> {
+    /// An empty batch whose states will have `pairs_per_state` ordered pairs each.
+    pub fn new(pairs_per_state: usize) -> Self {
+        Self::with_capacity(pairs_per_state, 0)
+    }
+
+    /// An empty batch with room for `states` states without reallocating.
+    pub fn with_capacity(pairs_per_state: usize, states: usize) -> Self {
+        assert!(pairs_per_state > 0, "a state needs at least one ordered pair");
+        EdgeBatch {
+            features: Vec::with_capacity(states * pairs_per_state * EDGE_FEATURES),
+            pairs_per_state,
+        }
+    }
+
+    /// The edge features of whole states: `observations` holds the states one after another,
+    /// each `num_objects × 13` (see [`watchmove::State::observation`]), and every state
+    /// contributes the rows of `pairs`, in that order.
+    pub fn from_states(observations: &[T], num_objects: usize, pairs: &[(usize, usize)]) -> Self {
+        let state_len = num_objects * OBS_PER_OBJECT;
+        assert!(
+            state_len > 0 && observations.len() % state_len == 0,
+            "observations must hold whole states of {num_objects} objects"
+        );
+        let mut batch = Self::with_capacity(pairs.len(), observations.len() / state_len);
+        for state in observations.chunks_exact(state_len) {
+            batch.push_state(state, pairs);
+        }
+        batch
+    }
+
+    /// Empties the batch, keeping its allocation, for states of `pairs_per_state` pairs.
+    pub fn reset(&mut self, pairs_per_state: usize) {
+        assert!(pairs_per_state > 0, "a state needs at least one ordered pair");
+        self.features.clear();
+        self.pairs_per_state = pairs_per_state;
+    }
+
+    /// Appends the row `[x_i ‖ x_j]` of one ordered pair.
+    pub fn push_pair(&mut self, x_i: &[T], x_j: &[T]) {
+        assert_eq!(x_i.len(), OBS_PER_OBJECT, "object feature vector length");
+        assert_eq!(x_j.len(), OBS_PER_OBJECT, "object feature vector length");
+        self.features.extend_from_slice(x_i);
+        self.features.extend_from_slice(x_j);
+    }
+
+    /// Appends the rows of one state given as its `N × 13` observation; `pairs.len()` must equal
+    /// `pairs_per_state`.
+    pub fn push_state(&mut self, observation: &[T], pairs: &[(usize, usize)]) {
+        assert_eq!(pairs.len(), self.pairs_per_state, "pairs per state");
+        assert_eq!(observation.len() % OBS_PER_OBJECT, 0, "observation length");
+        for &(i, j) in pairs {
+            let x_i = &observation[i * OBS_PER_OBJECT..(i + 1) * OBS_PER_OBJECT];
+            let x_j = &observation[j * OBS_PER_OBJECT..(j + 1) * OBS_PER_OBJECT];
+            self.push_pair(x_i, x_j);
+        }
+    }
+
+    /// Number of edge rows.
+    pub fn num_edges(&self) -> usize {
+        self.features.len() / EDGE_FEATURES
+    }
+
+    /// Number of states (complete groups of `pairs_per_state` rows).
+    pub fn num_states(&self) -> usize {
+        self.num_edges() / self.pairs_per_state.max(1)
+    }
+
+    /// The row of edge `index`.
+    pub fn edge(&self, index: usize) -> &[T] {
+        &self.features[index * EDGE_FEATURES..(index + 1) * EDGE_FEATURES]
+    }
+
+    /// Mutable access to the row of edge `index`, e.g. for a mapping applied in place.
+    pub fn edge_mut(&mut self, index: usize) -> &mut [T] {
+        &mut self.features[index * EDGE_FEATURES..(index + 1) * EDGE_FEATURES]
+    }
+
+    /// Panics with a clear message unless the batch holds whole rows and whole states.
+    pub(crate) fn assert_well_formed(&self) {
+        assert!(self.pairs_per_state > 0, "pairs_per_state must be positive");
+        assert_eq!(
+            self.features.len() % EDGE_FEATURES,
+            0,
+            "edge features must hold whole rows of {EDGE_FEATURES}"
+        );
+        assert_eq!(
+            self.num_edges() % self.pairs_per_state,
+            0,
+            "edge rows must form whole states of {} pairs",
+            self.pairs_per_state
+        );
+    }
+}

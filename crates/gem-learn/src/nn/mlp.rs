@@ -1,0 +1,783 @@
+//! The edge MLP: parameters, forward and backward passes, batched scoring.
+//!
+//! For an edge row `x = [x_i ‖ x_j]` (26 numbers) and `L` hidden layers of width `W`:
+//!
+//! ```text
+//! h_0 = relu(W_0 x + b_0)                      W_0: W × 26
+//! h_l = relu(W_l h_{l-1} + b_l),  l = 1..L-1   W_l: W × W
+//! y   = w_L · h_{L-1} + b_L                    w_L: 1 × W
+//! R(s) = (1/P) Σ_{p ∈ pairs(s)} y_p
+//! ```
+//!
+//! and backward, from `g_s = ∂L/∂R(s)`:
+//!
+//! ```text
+//! ∂L/∂y_p   = g_s / P
+//! δ_{L-1}   = (∂L/∂y · w_L) ⊙ 1[h_{L-1} > 0]
+//! ∂W_l      = Σ_p δ_l h_{l-1}ᵀ,  ∂b_l = Σ_p δ_l        (h_{-1} = x)
+//! δ_{l-1}   = (W_lᵀ δ_l) ⊙ 1[h_{l-1} > 0]
+//! ∂L/∂x     = W_0ᵀ δ_0
+//! ```
+
+use std::ops::Range;
+
+use rand::Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use watchmove::OBS_PER_OBJECT;
+
+use super::edges::{EdgeBatch, EDGE_FEATURES};
+use super::error::NnError;
+use super::float::Float;
+use super::kernels::{self, Fixed, Gemm, HiddenKernels};
+
+/// Shape of an edge MLP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EdgeMlpConfig {
+    /// Units per hidden layer (the spec's default is 32).
+    pub width: usize,
+    /// Number of `Linear + ReLU` hidden layers before the final `Linear → 1` (default 4).
+    pub hidden_layers: usize,
+}
+
+impl Default for EdgeMlpConfig {
+    fn default() -> Self {
+        EdgeMlpConfig {
+            width: 32,
+            hidden_layers: 4,
+        }
+    }
+}
+
+impl EdgeMlpConfig {
+    /// Checks that the configuration describes a network.
+    pub fn validate(&self) -> Result<(), NnError> {
+        if self.width == 0 {
+            return Err(NnError::InvalidConfig("width must be positive".into()));
+        }
+        if self.hidden_layers == 0 {
+            return Err(NnError::InvalidConfig(
+                "at least one hidden layer is needed".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Number of `Linear` layers (hidden layers plus the output layer).
+    pub fn num_linear_layers(&self) -> usize {
+        self.hidden_layers + 1
+    }
+
+    /// `(outputs, inputs)` of linear layer `layer` — PyTorch's weight shape.
+    pub fn layer_shape(&self, layer: usize) -> (usize, usize) {
+        assert!(layer <= self.hidden_layers, "layer {layer} out of range");
+        let inputs = if layer == 0 {
+            EDGE_FEATURES
+        } else {
+            self.width
+        };
+        let outputs = if layer == self.hidden_layers {
+            1
+        } else {
+            self.width
+        };
+        (outputs, inputs)
+    }
+
+    /// Total number of parameters.
+    pub fn num_params(&self) -> usize {
+        (0..self.num_linear_layers())
+            .map(|l| {
+                let (outputs, inputs) = self.layer_shape(l);
+                outputs * inputs + outputs
+            })
+            .sum()
+    }
+
+    /// Range of layer `layer`'s weight (row-major `[out, in]`) in the flat parameter vector.
+    /// The flat order is `W_0, b_0, W_1, b_1, …`, PyTorch's state-dict order.
+    pub fn weight_range(&self, layer: usize) -> Range<usize> {
+        let start = self.layer_start(layer);
+        let (outputs, inputs) = self.layer_shape(layer);
+        start..start + outputs * inputs
+    }
+
+    /// Range of layer `layer`'s bias in the flat parameter vector.
+    pub fn bias_range(&self, layer: usize) -> Range<usize> {
+        let (outputs, _) = self.layer_shape(layer);
+        let start = self.weight_range(layer).end;
+        start..start + outputs
+    }
+
+    fn layer_start(&self, layer: usize) -> usize {
+        (0..layer)
+            .map(|l| {
+                let (outputs, inputs) = self.layer_shape(l);
+                outputs * inputs + outputs
+            })
+            .sum()
+    }
+}
+
+/// Which implementation of the hidden layers to run. All choices compute the same function;
+/// `Auto` and `Portable` agree bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum KernelChoice {
+    /// Fixed-size kernels where the width has one (16, 32, 64), using AVX2 when the CPU has
+    /// it; GEMM otherwise.
+    #[default]
+    Auto,
+    /// The same fixed-size kernels built for the baseline instruction set only.
+    Portable,
+    /// `matrixmultiply` GEMM at any width (rounding differs from the fixed-size kernels, and
+    /// may differ between CPUs because it uses FMA where available).
+    Gemm,
+}
+
+/// Per-layer offsets into a flat parameter (or gradient) vector, computed once.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Layout {
+    weights: Vec<Range<usize>>,
+    biases: Vec<Range<usize>>,
+    len: usize,
+}
+
+impl Layout {
+    fn new(config: &EdgeMlpConfig) -> Self {
+        let layers = 0..config.num_linear_layers();
+        Layout {
+            weights: layers.clone().map(|l| config.weight_range(l)).collect(),
+            biases: layers.map(|l| config.bias_range(l)).collect(),
+            len: config.num_params(),
+        }
+    }
+
+    /// The weight and bias of layer `layer`, both mutable (they are adjacent, weight first).
+    fn layer_mut<'a, T>(&self, values: &'a mut [T], layer: usize) -> (&'a mut [T], &'a mut [T]) {
+        let weight = self.weights[layer].clone();
+        let bias = self.biases[layer].clone();
+        values[weight.start..bias.end].split_at_mut(weight.len())
+    }
+}
+
+/// The graph reward network: one MLP applied to every ordered pair of a state's graph, the
+/// reward being the mean of its outputs.
+///
+/// Cloning is cheap (about 3 500 numbers at the default size): a fine-tune works on a copy.
+#[derive(Debug, Clone)]
+pub struct EdgeMlp<T: Float> {
+    config: EdgeMlpConfig,
+    layout: Layout,
+    params: Vec<T>,
+    /// `W_lᵀ` for every layer at the offsets of `W_l` (bias slots unused); kept in step with
+    /// `params` because the forward pass streams rows of `Wᵀ` and the backward pass rows of `W`.
+    transposed: Vec<T>,
+    kernels: KernelChoice,
+}
+
+impl<T: Float> EdgeMlp<T> {
+    /// A network with PyTorch's default `Linear` initialisation: every weight and bias drawn
+    /// from `U(−1/√fan_in, 1/√fan_in)`, layer by layer, weight (row-major) before bias.
+    ///
+    /// Values are drawn in `f64` and rounded, so an `f32` and an `f64` network from the same
+    /// random stream agree to `f32` precision.
+    pub fn new<R: Rng + ?Sized>(config: EdgeMlpConfig, rng: &mut R) -> Result<Self, NnError> {
+        config.validate()?;
+        let mut params = vec![T::ZERO; config.num_params()];
+        for layer in 0..config.num_linear_layers() {
+            let (_, fan_in) = config.layer_shape(layer);
+            let bound = 1.0 / (fan_in as f64).sqrt();
+            let range = config.weight_range(layer).start..config.bias_range(layer).end;
+            for p in &mut params[range] {
+                *p = T::from_f64(rng.gen_range(-bound..bound));
+            }
+        }
+        Self::from_params(config, params)
+    }
+
+    /// A network with the given flat parameters, in the order `W_0, b_0, W_1, b_1, …` with
+    /// weights row-major `[out, in]` (PyTorch's state-dict order and layout).
+    pub fn from_params(config: EdgeMlpConfig, params: Vec<T>) -> Result<Self, NnError> {
+        config.validate()?;
+        let layout = Layout::new(&config);
+        if params.len() != layout.len {
+            return Err(NnError::ParameterCount {
+                expected: layout.len,
+                found: params.len(),
+            });
+        }
+        let mut net = EdgeMlp {
+            config,
+            transposed: vec![T::ZERO; layout.len],
+            layout,
+            params,
+            kernels: KernelChoice::Auto,
+        };
+        net.refresh_transposed();
+        Ok(net)
+    }
+
+    /// The same network in another precision (each parameter rounded to nearest).
+    pub fn cast<U: Float>(&self) -> EdgeMlp<U> {
+        let params = self
+            .params
+            .iter()
+            .map(|p| U::from_f64(p.to_f64()))
+            .collect();
+        let mut net =
+            EdgeMlp::from_params(self.config, params).expect("same configuration, same length");
+        net.kernels = self.kernels;
+        net
+    }
+
+    /// The network's shape.
+    pub fn config(&self) -> EdgeMlpConfig {
+        self.config
+    }
+
+    /// Number of parameters.
+    pub fn num_params(&self) -> usize {
+        self.params.len()
+    }
+
+    /// All parameters, flat, in the order of [`EdgeMlp::from_params`].
+    pub fn params(&self) -> &[T] {
+        &self.params
+    }
+
+    /// Weight of linear layer `layer`, row-major `[out, in]`.
+    pub fn weight(&self, layer: usize) -> &[T] {
+        &self.params[self.layout.weights[layer].clone()]
+    }
+
+    /// Bias of linear layer `layer`.
+    pub fn bias(&self, layer: usize) -> &[T] {
+        &self.params[self.layout.biases[layer].clone()]
+    }
+
+    /// Changes parameters in place through `update` (given the flat vector), then brings the
+    /// network's derived state up to date. This is how optimisers step the network.
+    pub fn update_params(&mut self, update: impl FnOnce(&mut [T])) {
+        update(&mut self.params);
+        self.refresh_transposed();
+    }
+
+    /// Whether every parameter is finite.
+    pub fn is_finite(&self) -> bool {
+        self.params.iter().all(|p| p.is_finite())
+    }
+
+    /// The hidden-layer implementation in use.
+    pub fn kernel_choice(&self) -> KernelChoice {
+        self.kernels
+    }
+
+    /// Selects the hidden-layer implementation (not part of the model; not saved).
+    pub fn set_kernel_choice(&mut self, choice: KernelChoice) {
+        self.kernels = choice;
+    }
+
+    fn refresh_transposed(&mut self) {
+        for layer in 0..self.config.num_linear_layers() {
+            let (outputs, inputs) = self.config.layer_shape(layer);
+            let range = self.layout.weights[layer].clone();
+            let w = &self.params[range.clone()];
+            let wt = &mut self.transposed[range];
+            for o in 0..outputs {
+                for i in 0..inputs {
+                    wt[i * outputs + o] = w[o * inputs + i];
+                }
+            }
+        }
+    }
+
+    fn weight_t(&self, layer: usize) -> &[T] {
+        &self.transposed[self.layout.weights[layer].clone()]
+    }
+
+    /// Rewards of the batch's states, `R(s) = mean of the edge MLP over the state's rows`,
+    /// written to `rewards` (one per state). Keeps the activations in `ws` for
+    /// [`EdgeMlp::backward`].
+    pub fn forward(&self, batch: &EdgeBatch<T>, ws: &mut Workspace<T>, rewards: &mut [T]) {
+        batch.assert_well_formed();
+        assert_eq!(rewards.len(), batch.num_states(), "one reward per state");
+        let edges = batch.num_edges();
+        self.run_forward(&batch.features, ws, true);
+        mean_per_state(&ws.outputs[..edges], batch.pairs_per_state, rewards);
+        ws.cached = Some(CachedForward {
+            edges,
+            pairs_per_state: batch.pairs_per_state,
+            config: self.config,
+        });
+    }
+
+    /// Accumulates into `grads` the parameter gradient of a loss whose derivative with respect
+    /// to each state's reward is `d_rewards`. Must follow [`EdgeMlp::forward`] of this network
+    /// on the same batch and workspace (the workspace holds that pass's activations).
+    pub fn backward(
+        &self,
+        batch: &EdgeBatch<T>,
+        ws: &mut Workspace<T>,
+        d_rewards: &[T],
+        grads: &mut Gradients<T>,
+    ) {
+        self.run_backward(batch, ws, d_rewards, Some(grads), None);
+    }
+
+    /// [`EdgeMlp::backward`] that also writes `∂L/∂features` (overwriting `d_features`, laid
+    /// out like `batch.features`).
+    pub fn backward_with_input_grad(
+        &self,
+        batch: &EdgeBatch<T>,
+        ws: &mut Workspace<T>,
+        d_rewards: &[T],
+        grads: &mut Gradients<T>,
+        d_features: &mut [T],
+    ) {
+        self.run_backward(batch, ws, d_rewards, Some(grads), Some(d_features));
+    }
+
+    /// Only `∂L/∂features` (overwriting `d_features`), skipping the parameter gradients — for
+    /// refining a state by gradient ascent on its reward.
+    pub fn input_grad(
+        &self,
+        batch: &EdgeBatch<T>,
+        ws: &mut Workspace<T>,
+        d_rewards: &[T],
+        d_features: &mut [T],
+    ) {
+        self.run_backward(batch, ws, d_rewards, None, Some(d_features));
+    }
+
+    /// Rewards of many whole states at once, allocation-free once `ws` has grown:
+    /// `observations` holds states of `num_objects × 13` one after another, each scored on the
+    /// ordered `pairs`; `rewards` gets one value per state. Does not keep activations.
+    pub fn score_states(
+        &self,
+        observations: &[T],
+        num_objects: usize,
+        pairs: &[(usize, usize)],
+        ws: &mut Workspace<T>,
+        rewards: &mut [T],
+    ) {
+        let state_len = num_objects * OBS_PER_OBJECT;
+        assert!(state_len > 0, "states need objects");
+        assert_eq!(observations.len() % state_len, 0, "whole states");
+        assert_eq!(
+            rewards.len(),
+            observations.len() / state_len,
+            "one reward per state"
+        );
+        ws.cached = None;
+        let mut batch = std::mem::take(&mut ws.scoring);
+        for (states, out) in observations
+            .chunks(SCORING_CHUNK_STATES * state_len)
+            .zip(rewards.chunks_mut(SCORING_CHUNK_STATES))
+        {
+            batch.reset(pairs.len());
+            for state in states.chunks_exact(state_len) {
+                batch.push_state(state, pairs);
+            }
+            self.run_forward(&batch.features, ws, false);
+            mean_per_state(&ws.outputs[..batch.num_edges()], pairs.len(), out);
+        }
+        ws.scoring = batch;
+    }
+
+    /// [`EdgeMlp::score_states`] spread over rayon's thread pool; bit-identical to it.
+    pub fn score_states_parallel(
+        &self,
+        observations: &[T],
+        num_objects: usize,
+        pairs: &[(usize, usize)],
+        rewards: &mut [T],
+    ) {
+        let state_len = num_objects * OBS_PER_OBJECT;
+        assert!(state_len > 0, "states need objects");
+        assert_eq!(
+            rewards.len() * state_len,
+            observations.len(),
+            "one reward per state"
+        );
+        observations
+            .par_chunks(PARALLEL_CHUNK_STATES * state_len)
+            .zip(rewards.par_chunks_mut(PARALLEL_CHUNK_STATES))
+            .for_each_init(Workspace::new, |ws, (states, out)| {
+                self.score_states(states, num_objects, pairs, ws, out)
+            });
+    }
+
+    fn run_forward(&self, features: &[T], ws: &mut Workspace<T>, keep: bool) {
+        let edges = features.len() / EDGE_FEATURES;
+        ws.prepare_forward(edges, &self.config, keep);
+        run_pass(
+            self.kernels,
+            self.config.width,
+            ForwardPass {
+                net: self,
+                features,
+                ws,
+                keep,
+            },
+        );
+    }
+
+    fn run_backward(
+        &self,
+        batch: &EdgeBatch<T>,
+        ws: &mut Workspace<T>,
+        d_rewards: &[T],
+        grads: Option<&mut Gradients<T>>,
+        d_features: Option<&mut [T]>,
+    ) {
+        batch.assert_well_formed();
+        let edges = batch.num_edges();
+        let pairs = batch.pairs_per_state;
+        assert_eq!(
+            ws.cached,
+            Some(CachedForward {
+                edges,
+                pairs_per_state: pairs,
+                config: self.config
+            }),
+            "backward needs the activations of forward on the same batch"
+        );
+        assert_eq!(d_rewards.len(), batch.num_states(), "one gradient per state");
+        if let Some(g) = &grads {
+            assert_eq!(g.config, self.config, "gradients of another network shape");
+        }
+        if let Some(d) = &d_features {
+            assert_eq!(d.len(), batch.features.len(), "input gradient size");
+        }
+        ws.prepare_backward(edges, &self.config);
+        // ∂L/∂y_p = g_s / P: the mean's backward.
+        let count = T::from_f64(pairs as f64);
+        for (dy, &g) in ws.d_outputs[..edges]
+            .chunks_exact_mut(pairs)
+            .zip(d_rewards)
+        {
+            dy.fill(g / count);
+        }
+        run_pass(
+            self.kernels,
+            self.config.width,
+            BackwardPass {
+                net: self,
+                features: &batch.features,
+                ws,
+                grads: grads.map(|g| g.values.as_mut_slice()),
+                d_features,
+            },
+        );
+    }
+}
+
+/// States per forward call when scoring (keeps the activations in L2).
+const SCORING_CHUNK_STATES: usize = 64;
+/// States per rayon job when scoring in parallel.
+const PARALLEL_CHUNK_STATES: usize = 256;
+
+/// `rewards[s] = mean of outputs[s·P .. (s+1)·P]`.
+fn mean_per_state<T: Float>(outputs: &[T], pairs: usize, rewards: &mut [T]) {
+    let count = T::from_f64(pairs as f64);
+    for (reward, ys) in rewards.iter_mut().zip(outputs.chunks_exact(pairs)) {
+        let mut sum = T::ZERO;
+        for &y in ys {
+            sum += y;
+        }
+        *reward = sum / count;
+    }
+}
+
+/// Parameter gradients, in the layout of the network's parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gradients<T> {
+    config: EdgeMlpConfig,
+    values: Vec<T>,
+}
+
+impl<T: Float> Gradients<T> {
+    /// Zero gradients for `net`.
+    pub fn zeros_like(net: &EdgeMlp<T>) -> Self {
+        Gradients {
+            config: net.config,
+            values: vec![T::ZERO; net.num_params()],
+        }
+    }
+
+    /// Sets every gradient to zero (PyTorch's `zero_grad`); backward passes accumulate.
+    pub fn zero(&mut self) {
+        self.values.fill(T::ZERO);
+    }
+
+    /// All gradients, flat, in the network's parameter order.
+    pub fn values(&self) -> &[T] {
+        &self.values
+    }
+
+    /// All gradients, flat and mutable.
+    pub fn values_mut(&mut self) -> &mut [T] {
+        &mut self.values
+    }
+
+    /// Gradient of layer `layer`'s weight, row-major `[out, in]`.
+    pub fn weight(&self, layer: usize) -> &[T] {
+        &self.values[self.config.weight_range(layer)]
+    }
+
+    /// Gradient of layer `layer`'s bias.
+    pub fn bias(&self, layer: usize) -> &[T] {
+        &self.values[self.config.bias_range(layer)]
+    }
+
+    /// Whether every gradient is finite.
+    pub fn is_finite(&self) -> bool {
+        self.values.iter().all(|g| g.is_finite())
+    }
+
+    /// The shape of the network these gradients belong to.
+    pub fn config(&self) -> EdgeMlpConfig {
+        self.config
+    }
+}
+
+/// What the last forward pass left in a workspace, so that backward can check it matches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct CachedForward {
+    edges: usize,
+    pairs_per_state: usize,
+    config: EdgeMlpConfig,
+}
+
+/// Scratch memory for forward and backward passes. Buffers grow to the largest batch seen and
+/// are then reused, so the training loop allocates nothing. One per thread.
+#[derive(Debug, Clone)]
+pub struct Workspace<T> {
+    /// Hidden activations `h_l`, `E × W` per layer (or two alternating slots when scoring).
+    hidden: Vec<T>,
+    /// Edge outputs `y`.
+    outputs: Vec<T>,
+    /// `∂L/∂y` per edge.
+    d_outputs: Vec<T>,
+    /// Delta of the current layer and of the layer below, swapped as backward descends.
+    delta: Vec<T>,
+    delta_below: Vec<T>,
+    /// `∂W_0ᵀ`, accumulated transposed (see `kernels::input_weight_grad`).
+    grad_w0t: Vec<T>,
+    /// Edge rows built by `score_states`.
+    scoring: EdgeBatch<T>,
+    cached: Option<CachedForward>,
+}
+
+impl<T: Float> Default for Workspace<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T: Float> Workspace<T> {
+    /// An empty workspace; it grows on first use.
+    pub fn new() -> Self {
+        Workspace {
+            hidden: Vec::new(),
+            outputs: Vec::new(),
+            d_outputs: Vec::new(),
+            delta: Vec::new(),
+            delta_below: Vec::new(),
+            grad_w0t: Vec::new(),
+            scoring: EdgeBatch {
+                features: Vec::new(),
+                pairs_per_state: 1,
+            },
+            cached: None,
+        }
+    }
+
+    fn prepare_forward(&mut self, edges: usize, config: &EdgeMlpConfig, keep: bool) {
+        let slots = if keep {
+            config.hidden_layers
+        } else {
+            config.hidden_layers.min(2)
+        };
+        grow(&mut self.hidden, slots * edges * config.width);
+        grow(&mut self.outputs, edges);
+        self.cached = None;
+    }
+
+    fn prepare_backward(&mut self, edges: usize, config: &EdgeMlpConfig) {
+        grow(&mut self.d_outputs, edges);
+        grow(&mut self.delta, edges * config.width);
+        grow(&mut self.delta_below, edges * config.width);
+        grow(&mut self.grad_w0t, EDGE_FEATURES * config.width);
+    }
+}
+
+fn grow<T: Float>(buffer: &mut Vec<T>, len: usize) {
+    if buffer.len() < len {
+        buffer.resize(len, T::ZERO);
+    }
+}
+
+/// Slot of hidden layer `layer` in the activation buffer: its own when the activations are
+/// kept for backward, otherwise one of two alternating slots.
+fn slot(layer: usize, keep: bool) -> usize {
+    if keep {
+        layer
+    } else {
+        layer % 2
+    }
+}
+
+/// `(&slot src, &mut slot dst)` of a buffer of equal slots.
+fn src_dst<T>(buffer: &mut [T], stride: usize, src: usize, dst: usize) -> (&[T], &mut [T]) {
+    debug_assert_ne!(src, dst);
+    if src < dst {
+        let (low, high) = buffer.split_at_mut(dst * stride);
+        (&low[src * stride..(src + 1) * stride], &mut high[..stride])
+    } else {
+        let (low, high) = buffer.split_at_mut(src * stride);
+        (&high[..stride], &mut low[dst * stride..(dst + 1) * stride])
+    }
+}
+
+/// A forward or backward pass, generic over the hidden-layer kernels so that [`run_pass`] can
+/// pick the kernels (and the instruction set) once for the whole pass.
+trait Pass<T: Float> {
+    fn run<K: HiddenKernels<T>>(self, hidden: &K);
+}
+
+struct ForwardPass<'a, T: Float> {
+    net: &'a EdgeMlp<T>,
+    features: &'a [T],
+    ws: &'a mut Workspace<T>,
+    keep: bool,
+}
+
+impl<T: Float> Pass<T> for ForwardPass<'_, T> {
+    #[inline(always)]
+    fn run<K: HiddenKernels<T>>(self, hidden: &K) {
+        let ForwardPass {
+            net,
+            features,
+            ws,
+            keep,
+        } = self;
+        let layers = net.config.hidden_layers;
+        let edges = features.len() / EDGE_FEATURES;
+        let stride = edges * net.config.width;
+        let acts = &mut ws.hidden;
+
+        // h_0 = relu(W_0 x + b_0)
+        let h0 = &mut acts[..stride];
+        kernels::input_forward(features, net.weight_t(0), net.bias(0), h0);
+
+        // h_l = relu(W_l h_{l-1} + b_l)
+        for l in 1..layers {
+            let (h_prev, h_l) = src_dst(acts, stride, slot(l - 1, keep), slot(l, keep));
+            hidden.forward(h_prev, net.weight_t(l), net.bias(l), h_l);
+        }
+
+        // y = w_L · h_{L-1} + b_L
+        let last = slot(layers - 1, keep);
+        let h_last = &acts[last * stride..(last + 1) * stride];
+        let y = &mut ws.outputs[..edges];
+        kernels::output_forward(h_last, net.weight(layers), net.bias(layers)[0], y);
+    }
+}
+
+struct BackwardPass<'a, T: Float> {
+    net: &'a EdgeMlp<T>,
+    features: &'a [T],
+    ws: &'a mut Workspace<T>,
+    grads: Option<&'a mut [T]>,
+    d_features: Option<&'a mut [T]>,
+}
+
+impl<T: Float> Pass<T> for BackwardPass<'_, T> {
+    #[inline(always)]
+    fn run<K: HiddenKernels<T>>(self, hidden: &K) {
+        let BackwardPass {
+            net,
+            features,
+            ws,
+            mut grads,
+            d_features,
+        } = self;
+        let layers = net.config.hidden_layers;
+        let width = net.config.width;
+        let edges = features.len() / EDGE_FEATURES;
+        let stride = edges * width;
+        let h = |l: usize| &ws.hidden[l * stride..(l + 1) * stride];
+        let dy = &ws.d_outputs[..edges];
+        let mut delta = &mut ws.delta[..stride];
+        let mut delta_below = &mut ws.delta_below[..stride];
+
+        // Output layer: ∂w_L += Σ dy·h_{L-1}, ∂b_L += Σ dy, δ_{L-1} = (dy·w_L) ⊙ 1[h_{L-1} > 0]
+        let w_out = net.weight(layers);
+        if let Some(g) = grads.as_deref_mut() {
+            let (grad_w, grad_b) = net.layout.layer_mut(g, layers);
+            kernels::output_weight_grad(dy, h(layers - 1), grad_w, &mut grad_b[0]);
+        }
+        kernels::output_delta(dy, w_out, h(layers - 1), delta);
+
+        // Hidden layers, top down: ∂W_l += δ_l h_{l-1}ᵀ, ∂b_l += Σ δ_l,
+        // δ_{l-1} = (W_lᵀ δ_l) ⊙ 1[h_{l-1} > 0]
+        for l in (1..layers).rev() {
+            if let Some(g) = grads.as_deref_mut() {
+                let (grad_w, grad_b) = net.layout.layer_mut(g, l);
+                hidden.weight_grad(delta, h(l - 1), grad_w, grad_b);
+            }
+            hidden.backward(delta, net.weight(l), h(l - 1), delta_below);
+            std::mem::swap(&mut delta, &mut delta_below);
+        }
+
+        // Input layer: ∂W_0 += δ_0 xᵀ (accumulated transposed, then added), ∂b_0 += Σ δ_0
+        if let Some(g) = grads {
+            let grad_w0t = &mut ws.grad_w0t[..EDGE_FEATURES * width];
+            grad_w0t.fill(T::ZERO);
+            let (grad_w, grad_b) = net.layout.layer_mut(g, 0);
+            kernels::input_weight_grad(delta, features, grad_w0t, grad_b);
+            for (o, grad_row) in grad_w.chunks_exact_mut(EDGE_FEATURES).enumerate() {
+                for (i, g) in grad_row.iter_mut().enumerate() {
+                    *g += grad_w0t[i * width + o];
+                }
+            }
+        }
+
+        // ∂L/∂x = W_0ᵀ δ_0
+        if let Some(d_x) = d_features {
+            kernels::input_grad(delta, net.weight(0), d_x);
+        }
+    }
+}
+
+/// Runs `pass` with the hidden-layer kernels for `width` and, where it pays, the best
+/// instruction set of this CPU.
+fn run_pass<T: Float, P: Pass<T>>(choice: KernelChoice, width: usize, pass: P) {
+    match (choice, width) {
+        (KernelChoice::Gemm, _) => pass.run(&Gemm { width }),
+        (_, 16) => run_fixed::<T, P, 16>(choice, pass),
+        (_, 32) => run_fixed::<T, P, 32>(choice, pass),
+        (_, 64) => run_fixed::<T, P, 64>(choice, pass),
+        _ => pass.run(&Gemm { width }),
+    }
+}
+
+fn run_fixed<T: Float, P: Pass<T>, const W: usize>(choice: KernelChoice, pass: P) {
+    #[cfg(target_arch = "x86_64")]
+    if choice == KernelChoice::Auto && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2, checked just above.
+        unsafe { run_fixed_avx2::<T, P, W>(pass) };
+        return;
+    }
+    let _ = choice;
+    pass.run(&Fixed::<W>);
+}
+
+/// The whole pass compiled with AVX2 enabled (everything it calls is `inline(always)`), so the
+/// kernels' loops use 256-bit vectors. No FMA: see the rounding note in `kernels`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_fixed_avx2<T: Float, P: Pass<T>, const W: usize>(pass: P) {
+    pass.run(&Fixed::<W>);
+}

@@ -1,0 +1,33 @@
+//! The TASK argument shared by every command: a built-in name (`task5` or `5`) or
+//! `--task-file PATH`.
+
+use crate::error::bad_input;
+use anyhow::Result;
+use std::path::PathBuf;
+use watchmove::task::{self, Loaded, Task};
+
+/// Which task a command works on.
+#[derive(clap::Args, Debug, Clone)]
+pub struct TaskArg {
+    /// A built-in task: `task1` … `task9`, or `1` … `9`.
+    #[arg(value_name = "TASK", required_unless_present = "task_file")]
+    pub task: Option<String>,
+    /// A task file (TOML, see docs/task-format.md) instead of a built-in task.
+    #[arg(long, value_name = "PATH", conflicts_with = "task")]
+    pub task_file: Option<PathBuf>,
+}
+
+impl TaskArg {
+    /// Loads the task, printing its warnings on stderr.
+    pub fn load(&self) -> Result<Task> {
+        let Loaded { task, warnings } = match (&self.task, &self.task_file) {
+            (_, Some(path)) => Task::load(path)?,
+            (Some(name), None) => task::load_builtin(name)?,
+            (None, None) => return Err(bad_input("name a task, or give --task-file PATH")),
+        };
+        for warning in warnings {
+            eprintln!("warning: {warning}");
+        }
+        Ok(task)
+    }
+}
