@@ -1,6 +1,7 @@
 //! File output: every file is written atomically (to a temporary sibling, then renamed), so an
 //! interrupted command never leaves a half-written file behind.
 
+use crate::error::bad_input;
 use anyhow::{Context, Result};
 use std::io::Write;
 use std::path::Path;
@@ -32,9 +33,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     })
 }
 
-/// Reads a text file, naming it in the error.
+/// Reads a text file the user named; failing to read it is bad input (exit code 2).
 pub fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))
+    std::fs::read_to_string(path)
+        .map_err(|e| bad_input(format!("cannot read {}: {e}", path.display())))
 }
 
 /// Prints one JSON object on stdout.

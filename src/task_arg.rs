@@ -18,6 +18,22 @@ pub struct TaskArg {
 }
 
 impl TaskArg {
+    /// A built-in task by name.
+    pub fn named(name: &str) -> Self {
+        TaskArg {
+            task: Some(name.to_string()),
+            task_file: None,
+        }
+    }
+
+    /// A task file.
+    pub fn file(path: PathBuf) -> Self {
+        TaskArg {
+            task: None,
+            task_file: Some(path),
+        }
+    }
+
     /// Loads the task, printing its warnings on stderr.
     pub fn load(&self) -> Result<Task> {
         let Loaded { task, warnings } = match (&self.task, &self.task_file) {

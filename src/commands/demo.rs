@@ -1,13 +1,14 @@
 //! `gem demo`: plan (or load) the expert demonstration, report it, and write its GIF and JSON.
 
 use super::state_json;
+use crate::error::bad_input;
 use crate::files::{print_json, write_atomic};
 use crate::task_arg::TaskArg;
 use anyhow::{Context, Result};
 use serde_json::json;
 use std::path::PathBuf;
-use watchmove::planner;
 use watchmove::render::{render_gif, Animation};
+use watchmove::{planner, task, DemoSource};
 
 /// Width of the animation, in pixels.
 const ANIMATION_PX: u32 = 480;
@@ -22,6 +23,10 @@ pub struct Args {
     /// The planner's seed (it only breaks ties between equally good moves).
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Plan from the moves even when a recorded demonstration exists (for a built-in task,
+    /// the moves of its shipped task file).
+    #[arg(long)]
+    replan: bool,
     /// Directory for the demo's JSON and GIF.
     #[arg(long, default_value = ".")]
     out: PathBuf,
@@ -34,7 +39,23 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     let task = args.task.load()?;
     let s = &task.scenario;
-    let demo = planner::demonstration(s, args.seed)
+    let mut scenario = s.clone();
+    if args.replan && matches!(scenario.demo, DemoSource::Recorded(_)) {
+        let builtin_moves = args
+            .task
+            .task_file
+            .is_none()
+            .then(|| task::builtin_moves(&s.name))
+            .flatten();
+        let moves = builtin_moves.ok_or_else(|| {
+            bad_input(format!(
+                "--replan: task `{}` has a recorded demonstration and no moves to plan from",
+                s.name
+            ))
+        })?;
+        scenario.demo = DemoSource::Moves(moves);
+    }
+    let demo = planner::demonstration(&scenario, args.seed)
         .with_context(|| format!("cannot plan the demonstration of `{}`", s.name))?;
     let satisfied = task.goal().holds(demo.last());
     if let Some(warning) = task.planned_demo_warning(&demo) {
@@ -58,7 +79,11 @@ pub fn run(args: Args) -> Result<()> {
             "{}: {} steps, final state {} the goal",
             s.name,
             demo.len(),
-            if satisfied { "satisfies" } else { "does not satisfy" }
+            if satisfied {
+                "satisfies"
+            } else {
+                "does not satisfy"
+            }
         );
         println!("{}\n{}", json_path.display(), gif_path.display());
     }

@@ -36,8 +36,12 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         Vec::new()
     };
-    let layouts = std::iter::once(("train".to_string(), &s.train))
-        .chain(s.tests.iter().enumerate().map(|(i, t)| (format!("test{i}"), t)));
+    let layouts = std::iter::once(("train".to_string(), &s.train)).chain(
+        s.tests
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (format!("test{i}"), t)),
+    );
     for (label, state) in layouts {
         let scene = Scene::new(&s.objects, &s.world, state)
             .with_edges(edges.clone())

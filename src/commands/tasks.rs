@@ -44,7 +44,10 @@ pub fn run(args: Args) -> Result<()> {
         print_json(&json!({ "tasks": tasks }));
         return Ok(());
     }
-    println!("{:<7} {:<62} {:>4} {:>6}  description", "task", "objects", "goal", "budget");
+    println!(
+        "{:<7} {:<62} {:>4} {:>6}  description",
+        "task", "objects", "goal", "budget"
+    );
     for (name, objects, goal, budget, description) in rows {
         let budget = budget.map_or("-".to_string(), |b| b.to_string());
         println!(

@@ -47,7 +47,11 @@ pub fn run(args: Args) -> Result<()> {
     let moves = args
         .actions
         .iter()
-        .map(|name| name.trim().parse::<Move>().map_err(|e| bad_input(e.to_string())))
+        .map(|name| {
+            name.trim()
+                .parse::<Move>()
+                .map_err(|e| bad_input(e.to_string()))
+        })
         .collect::<Result<Vec<_>>>()?;
     let start = match &args.from {
         Some(path) => read_state(path, scenario)?,

@@ -3,7 +3,14 @@
 //! and 4 objects, and of scoring query/test candidates.
 //!
 //! `cargo bench -p gem-learn --bench finetune -- --sample-size 10`
+//!
+//! Single-threaded benchmarks report the thread's CPU time (as the spec's stack measurements
+//! do), so that other work on a shared machine distorts them less; the parallel scoring
+//! benchmark reports wall time.
 
+use std::time::Duration;
+
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use gem_learn::nn::{EdgeBatch, EdgeMlp, EdgeMlpConfig, FineTuneConfig, FineTuner, Workspace};
 use rand::{Rng, SeedableRng};
@@ -20,7 +27,7 @@ fn random_observations(rng: &mut ChaCha8Rng, states: usize, objects: usize) -> V
     for object in out.chunks_exact_mut(13) {
         object[0] = rng.gen_range(-15.0..15.0);
         object[1] = rng.gen_range(-15.0..15.0);
-        object[2] = rng.gen_range(-3.14..3.14);
+        object[2] = rng.gen_range(-std::f32::consts::PI..std::f32::consts::PI);
         object[3 + rng.gen_range(0..5)] = 1.0;
         object[8 + rng.gen_range(0..5)] = 1.0;
     }
@@ -33,16 +40,57 @@ fn dense_pairs(n: usize) -> Vec<(usize, usize)> {
         .collect()
 }
 
-fn fine_tune(c: &mut Criterion) {
+/// CPU time of the calling thread, from `/proc/thread-self/schedstat` (Linux); wall time where
+/// that is unavailable.
+struct ThreadCpuTime;
+
+static WALL_TIME: WallTime = WallTime;
+
+fn thread_cpu_time() -> Option<Duration> {
+    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let nanos: u64 = stat.split_whitespace().next()?.parse().ok()?;
+    Some(Duration::from_nanos(nanos))
+}
+
+impl Measurement for ThreadCpuTime {
+    type Intermediate = (Option<Duration>, std::time::Instant);
+    type Value = Duration;
+
+    fn start(&self) -> Self::Intermediate {
+        (thread_cpu_time(), std::time::Instant::now())
+    }
+    fn end(&self, (cpu, wall): Self::Intermediate) -> Duration {
+        match (cpu, thread_cpu_time()) {
+            (Some(start), Some(end)) => end.saturating_sub(start),
+            _ => wall.elapsed(),
+        }
+    }
+    fn add(&self, a: &Duration, b: &Duration) -> Duration {
+        *a + *b
+    }
+    fn zero(&self) -> Duration {
+        Duration::ZERO
+    }
+    fn to_f64(&self, value: &Duration) -> f64 {
+        value.as_nanos() as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        WALL_TIME.formatter()
+    }
+}
+
+fn fine_tune(c: &mut Criterion<ThreadCpuTime>) {
     let mut group = c.benchmark_group("finetune_5000_updates");
     for objects in [3, 4] {
-        for (graph, pairs) in [("dense", dense_pairs(objects)), ("one_edge", vec![(0, 1), (1, 0)])] {
+        for (graph, pairs) in [
+            ("dense", dense_pairs(objects)),
+            ("one_edge", vec![(0, 1), (1, 0)]),
+        ] {
             let mut rng = ChaCha8Rng::seed_from_u64(1);
             let mut net = EdgeMlp::<f32>::new(EdgeMlpConfig::default(), &mut rng).expect("net");
             let pool: Vec<EdgeBatch<f32>> = (0..BATCH_POOL)
                 .map(|_| {
-                    let observations =
-                        random_observations(&mut rng, 3 * STATES_PER_GROUP, objects);
+                    let observations = random_observations(&mut rng, 3 * STATES_PER_GROUP, objects);
                     EdgeBatch::from_states(&observations, objects, &pairs)
                 })
                 .collect();
@@ -65,7 +113,7 @@ fn fine_tune(c: &mut Criterion) {
     group.finish();
 }
 
-fn scoring(c: &mut Criterion) {
+fn scoring(c: &mut Criterion<ThreadCpuTime>) {
     let mut group = c.benchmark_group("score_4_objects_dense");
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let net = EdgeMlp::<f32>::new(EdgeMlpConfig::default(), &mut rng).expect("net");
@@ -77,16 +125,31 @@ fn scoring(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new("serial", states), |b| {
             b.iter(|| net.score_states(&observations, 4, &pairs, &mut ws, &mut rewards))
         });
-        group.bench_function(BenchmarkId::new("parallel", states), |b| {
-            b.iter(|| net.score_states_parallel(&observations, 4, &pairs, &mut rewards))
-        });
     }
     group.finish();
 }
 
+fn parallel_scoring(c: &mut Criterion) {
+    let mut group = c.benchmark_group("score_4_objects_dense_parallel_wall");
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let net = EdgeMlp::<f32>::new(EdgeMlpConfig::default(), &mut rng).expect("net");
+    let pairs = dense_pairs(4);
+    let observations = random_observations(&mut rng, 10_000, 4);
+    let mut rewards = vec![0.0f32; 10_000];
+    group.bench_function("10000", |b| {
+        b.iter(|| net.score_states_parallel(&observations, 4, &pairs, &mut rewards))
+    });
+    group.finish();
+}
+
 criterion_group! {
-    name = benches;
-    config = Criterion::default().sample_size(10);
+    name = cpu_time;
+    config = Criterion::default().with_measurement(ThreadCpuTime).sample_size(10);
     targets = fine_tune, scoring
 }
-criterion_main!(benches);
+criterion_group! {
+    name = wall_time;
+    config = Criterion::default().sample_size(10);
+    targets = parallel_scoring
+}
+criterion_main!(cpu_time, wall_time);

@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod graph;
+pub mod mairl;
 pub mod mappings;
 pub mod nn;
 pub mod proposal;

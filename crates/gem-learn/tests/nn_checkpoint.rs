@@ -28,7 +28,10 @@ fn round_trip<T: Float>(config: EdgeMlpConfig) {
     assert_eq!(loaded.config(), config);
     assert_eq!(bits(loaded.params()), bits(net.params()));
     let batch = batch::<T>();
-    assert_eq!(bits(&rewards(&loaded, &batch)), bits(&rewards(&net, &batch)));
+    assert_eq!(
+        bits(&rewards(&loaded, &batch)),
+        bits(&rewards(&net, &batch))
+    );
 }
 
 #[test]
@@ -132,7 +135,10 @@ fn wrong_names_are_rejected() {
 
     let mut odd_index = valid_tensors();
     odd_index[2].name = "1.weight".into();
-    assert!(matches!(load(&odd_index), Err(NnError::UnexpectedTensor(_))));
+    assert!(matches!(
+        load(&odd_index),
+        Err(NnError::UnexpectedTensor(_))
+    ));
 
     let mut missing = valid_tensors();
     missing.pop();
@@ -140,7 +146,9 @@ fn wrong_names_are_rejected() {
 
     let mut gap = valid_tensors();
     gap.retain(|t| !t.name.starts_with("4."));
-    assert!(matches!(load(&gap), Err(NnError::MissingTensor(n)) if n == "4.weight" || n == "4.bias"));
+    assert!(
+        matches!(load(&gap), Err(NnError::MissingTensor(n)) if n == "4.weight" || n == "4.bias")
+    );
 
     let mut extra = valid_tensors();
     extra.push(Tensor {
@@ -191,7 +199,10 @@ fn non_finite_values_and_other_dtypes_are_rejected() {
     }
     let mut tensors = valid_tensors();
     tensors[1].dtype = Dtype::I32;
-    assert!(matches!(load(&tensors), Err(NnError::UnsupportedDtype { .. })));
+    assert!(matches!(
+        load(&tensors),
+        Err(NnError::UnsupportedDtype { .. })
+    ));
 }
 
 #[test]

@@ -57,13 +57,24 @@ fn initialisation_follows_pytorch_bounds() {
     for layer in 0..config.num_linear_layers() {
         let (_, fan_in) = config.layer_shape(layer);
         let bound = 1.0 / (fan_in as f64).sqrt();
-        let values: Vec<f64> = net.weight(layer).iter().chain(net.bias(layer)).copied().collect();
-        assert!(values.iter().all(|v| v.abs() < bound), "layer {layer} within ±{bound}");
+        let values: Vec<f64> = net
+            .weight(layer)
+            .iter()
+            .chain(net.bias(layer))
+            .copied()
+            .collect();
+        assert!(
+            values.iter().all(|v| v.abs() < bound),
+            "layer {layer} within ±{bound}"
+        );
         if values.len() > 100 {
             // Uniform: the extremes come close to the bound, the mean close to 0.
             let max = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let mean = values.iter().sum::<f64>() / values.len() as f64;
-            assert!(max > 0.95 * bound && mean.abs() < 0.1 * bound, "layer {layer}");
+            assert!(
+                max > 0.95 * bound && mean.abs() < 0.1 * bound,
+                "layer {layer}"
+            );
         }
     }
 }
@@ -102,7 +113,10 @@ fn gemm_kernels_compute_the_same_function() {
         .zip(&gemm)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
-    assert!(worst < 1e-12, "fixed-size and GEMM kernels differ by {worst:e}");
+    assert!(
+        worst < 1e-12,
+        "fixed-size and GEMM kernels differ by {worst:e}"
+    );
 }
 
 #[test]

@@ -93,7 +93,10 @@ fn assert_close<T: Float>(what: &str, actual: &[T], expected: &[f64], tol: f64) 
         .zip(expected)
         .map(|(a, e)| (a.to_f64() - e).abs())
         .enumerate()
-        .fold((0, 0.0), |best, (i, e)| if e > best.1 { (i, e) } else { best });
+        .fold(
+            (0, 0.0),
+            |best, (i, e)| if e > best.1 { (i, e) } else { best },
+        );
     assert!(
         err <= tol * scale,
         "{what}: entry {worst} is {} but PyTorch has {} (error {err:e}, tolerance {:e})",
@@ -109,9 +112,24 @@ fn check_rewards<T: Float>(tol: f64) {
     let batch = golden.batch::<T>();
     let mut rewards = vec![T::ZERO; 48];
     net.forward(&batch, &mut Workspace::new(), &mut rewards);
-    assert_close("reward_reg", &rewards[..16], &golden.flat("reward_reg"), tol);
-    assert_close("reward_pos", &rewards[16..32], &golden.flat("reward_pos"), tol);
-    assert_close("reward_neg", &rewards[32..], &golden.flat("reward_neg"), tol);
+    assert_close(
+        "reward_reg",
+        &rewards[..16],
+        &golden.flat("reward_reg"),
+        tol,
+    );
+    assert_close(
+        "reward_pos",
+        &rewards[16..32],
+        &golden.flat("reward_pos"),
+        tol,
+    );
+    assert_close(
+        "reward_neg",
+        &rewards[32..],
+        &golden.flat("reward_neg"),
+        tol,
+    );
 }
 
 /// The loss and raw (unclipped) gradients through the low-level API: forward, both losses,
@@ -142,7 +160,11 @@ fn check_adam_steps<T: Float>(tol: f64) {
     let config = EdgeMlpConfig::default();
     let mut net = golden.net::<T>();
     let batch = golden.batch::<T>();
-    let targets: Vec<T> = golden.flat("targets").into_iter().map(T::from_f64).collect();
+    let targets: Vec<T> = golden
+        .flat("targets")
+        .into_iter()
+        .map(T::from_f64)
+        .collect();
     let mut tuner = FineTuner::new(FineTuneConfig::default(), &net);
     assert_eq!(golden.steps().len(), 3);
     for (k, step) in golden.steps().iter().enumerate() {
@@ -164,7 +186,12 @@ fn check_adam_steps<T: Float>(tol: f64) {
         let report = tuner
             .step(&mut net, &batch, &targets, 16)
             .expect("finite step");
-        assert_close(&format!("step {k} tuner loss"), &[report.loss], &[expected_loss], tol);
+        assert_close(
+            &format!("step {k} tuner loss"),
+            &[report.loss],
+            &[expected_loss],
+            tol,
+        );
         assert_close(
             &format!("step {k} grad norm"),
             &[report.grad_norm],
@@ -172,7 +199,12 @@ fn check_adam_steps<T: Float>(tol: f64) {
             tol,
         );
         let expected_params = Golden::state_dict(&step["params_after"], &config);
-        assert_close(&format!("step {k} params"), net.params(), &expected_params, tol);
+        assert_close(
+            &format!("step {k} params"),
+            net.params(),
+            &expected_params,
+            tol,
+        );
     }
 }
 

@@ -69,7 +69,13 @@ impl Problem {
         assert!(loss > 0.0, "the objective must be active to check anything");
         let mut grads = Gradients::zeros_like(net);
         let mut d_features = vec![0.0; self.batch.features.len()];
-        net.backward_with_input_grad(&self.batch, &mut ws, &d_rewards, &mut grads, &mut d_features);
+        net.backward_with_input_grad(
+            &self.batch,
+            &mut ws,
+            &d_rewards,
+            &mut grads,
+            &mut d_features,
+        );
         (grads, d_features)
     }
 }
@@ -131,14 +137,22 @@ fn check(config: EdgeMlpConfig, kernels: KernelChoice, objective: Objective, see
             numeric,
         );
     }
-    assert!(nonzero > 40, "too few non-zero gradients ({nonzero}) to mean anything");
+    assert!(
+        nonzero > 40,
+        "too few non-zero gradients ({nonzero}) to mean anything"
+    );
 }
 
 const RANKING: Objective = Objective::Ranking { margin: 3.0 };
 
 #[test]
 fn regression_gradients_match_finite_differences() {
-    check(EdgeMlpConfig::default(), KernelChoice::Auto, Objective::Regression, 11);
+    check(
+        EdgeMlpConfig::default(),
+        KernelChoice::Auto,
+        Objective::Regression,
+        11,
+    );
 }
 
 #[test]
@@ -148,7 +162,12 @@ fn ranking_gradients_match_finite_differences() {
 
 #[test]
 fn gemm_kernels_match_finite_differences() {
-    check(EdgeMlpConfig::default(), KernelChoice::Gemm, Objective::Regression, 31);
+    check(
+        EdgeMlpConfig::default(),
+        KernelChoice::Gemm,
+        Objective::Regression,
+        31,
+    );
     check(EdgeMlpConfig::default(), KernelChoice::Gemm, RANKING, 41);
 }
 

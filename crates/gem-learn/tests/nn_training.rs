@@ -3,8 +3,8 @@
 mod nn_support;
 
 use gem_learn::nn::{
-    clip_grad_norm, Adam, AdamConfig, EdgeBatch, EdgeMlp, EdgeMlpConfig, FineTuneConfig,
-    FineTuner, Gradients, NnError, Workspace,
+    clip_grad_norm, Adam, AdamConfig, EdgeBatch, EdgeMlp, EdgeMlpConfig, FineTuneConfig, FineTuner,
+    Gradients, NnError, Workspace,
 };
 use nn_support::{bits, dense_pairs, random_net, random_observations, rng};
 
@@ -43,7 +43,13 @@ fn first_adam_step_moves_each_parameter_by_lr_against_its_gradient_sign() {
     let start = net.params().to_vec();
     let mut grads = Gradients::zeros_like(&net);
     for (i, g) in grads.values_mut().iter_mut().enumerate() {
-        *g = if i % 3 == 0 { 0.0 } else if i % 3 == 1 { 0.25 } else { -2.0 };
+        *g = if i % 3 == 0 {
+            0.0
+        } else if i % 3 == 1 {
+            0.25
+        } else {
+            -2.0
+        };
     }
     let mut adam = Adam::new(AdamConfig::with_lr(1e-2), &net);
     adam.step(&mut net, &grads).expect("finite");
@@ -85,12 +91,18 @@ fn a_diverged_network_is_reported_by_the_fine_tuner() {
     let batch = EdgeBatch::from_states(&random_observations(&mut rng(21), 3, 3), 3, &pairs);
     let mut rewards = [0.0; 3];
     net.forward(&batch, &mut Workspace::new(), &mut rewards);
-    assert!(rewards.iter().any(|r| !r.is_finite()), "NaN/inf reaches the rewards");
+    assert!(
+        rewards.iter().any(|r| !r.is_finite()),
+        "NaN/inf reaches the rewards"
+    );
 
     let start = bits(net.params());
     let mut tuner = FineTuner::new(FineTuneConfig::default(), &net);
     let result = tuner.step(&mut net, &batch, &[0.0], 1);
-    assert!(matches!(result, Err(NnError::NonFiniteLoss { .. })), "{result:?}");
+    assert!(
+        matches!(result, Err(NnError::NonFiniteLoss { .. })),
+        "{result:?}"
+    );
     assert_eq!(bits(net.params()), start);
 }
 

@@ -102,7 +102,9 @@ impl Demonstration {
 
     /// The last state.
     pub fn last(&self) -> &State {
-        self.states.last().expect("a demonstration has at least one state")
+        self.states
+            .last()
+            .expect("a demonstration has at least one state")
     }
 
     /// Objects whose pose changes at some point of the demonstration (derived from the states,
@@ -220,9 +222,18 @@ mod tests {
             (r#"{"format":2,"task":"t","states":[[[1,2]]]}"#, "format"),
             (r#"{"format":1,"task":"t","states":[]}"#, "empty"),
             (r#"{"format":1,"task":"t","states":[[[1]]]}"#, "pose"),
-            (r#"{"format":1,"task":"t","states":[[[1,2]]],"actions":[[0,"up"]]}"#, "count"),
-            (r#"{"format":1,"task":"t","states":[[[1,2]],[[1,2]]],"actions":[[3,"up"]]}"#, "object"),
-            (r#"{"format":1,"task":"t","states":[[[1,2]],[[1,2]]],"actions":[[0,"jump"]]}"#, "parse"),
+            (
+                r#"{"format":1,"task":"t","states":[[[1,2]]],"actions":[[0,"up"]]}"#,
+                "count",
+            ),
+            (
+                r#"{"format":1,"task":"t","states":[[[1,2]],[[1,2]]],"actions":[[3,"up"]]}"#,
+                "object",
+            ),
+            (
+                r#"{"format":1,"task":"t","states":[[[1,2]],[[1,2]]],"actions":[[0,"jump"]]}"#,
+                "parse",
+            ),
             (r#"{"format":1,"states":[[[1,2]]]}"#, "parse"),
             ("not json", "parse"),
         ];

@@ -126,8 +126,10 @@ impl WatchMoveEnv {
         }
         let start = match &self.start {
             StartLayout::Fixed(state) => state.clone(),
-            StartLayout::Random => sampler::uniform(&self.feasibility, &self.template, &mut self.rng)
-                .unwrap_or_else(|| self.template.clone()),
+            StartLayout::Random => {
+                sampler::uniform(&self.feasibility, &self.template, &mut self.rng)
+                    .unwrap_or_else(|| self.template.clone())
+            }
         };
         self.world.set_state(&start);
         self.steps = 0;

@@ -176,9 +176,8 @@ mod tests {
     #[test]
     fn centre_rule_and_bounds() {
         let f = Feasibility::new(&objs(&[Shape::Circle, Shape::Circle]), WorldConfig::DEFAULT);
-        let s = |x1: f64, x2: f64| {
-            State::new(vec![Pose::new(x1, 10.0, 0.0), Pose::new(x2, 10.0, 0.0)])
-        };
+        let s =
+            |x1: f64, x2: f64| State::new(vec![Pose::new(x1, 10.0, 0.0), Pose::new(x2, 10.0, 0.0)]);
         assert_eq!(f.check(&s(10.0, 11.5)), Err(Infeasible::TooClose(0, 1)));
         assert_eq!(f.check(&s(10.0, 11.7)), Ok(()));
         assert_eq!(f.check(&s(7.9, 11.7)), Err(Infeasible::OutOfBounds(0)));
@@ -214,7 +213,10 @@ mod tests {
         );
         // Side by side 1.62 apart: flat, the edges are 0.02 apart; turned by π/4, a corner of
         // the second reaches 0.849 towards the first and overlaps it.
-        let flat = State::new(vec![Pose::new(10.0, 10.0, 0.0), Pose::new(11.62, 10.0, 0.0)]);
+        let flat = State::new(vec![
+            Pose::new(10.0, 10.0, 0.0),
+            Pose::new(11.62, 10.0, 0.0),
+        ]);
         assert_eq!(f.check(&flat), Ok(()));
         let upright = State::new(vec![
             Pose::new(10.0, 10.0, 0.0),

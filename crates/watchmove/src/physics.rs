@@ -17,13 +17,14 @@
 //!   Box2D clamps the impulse vector, which is what the diagonal moves measure. So the drag of a
 //!   body in contact is found by a short fixed-point iteration around rapier's solve (see
 //!   `World::contact_substep`).
-//! - A step in which no contact is possible (the acting object's reach is clear of everything,
-//!   and nothing else touches) never calls rapier: that is the fast path for look-ahead, and it
-//!   is the very code the contact path uses for bodies no contact acted on.
-//! - A step that may touch starts from a pristine copy of the rapier scene, built once and never
-//!   stepped, so no contact cache, warm-start impulse, island or broad-phase history leaks from
-//!   one step into the next. A step is therefore a pure function of (state, action), and
-//!   [`World::step`] and [`Dynamics::next_state`] agree bit for bit.
+//! - A sub-step in which no contact can act (every body's reach during it stays clear of the
+//!   walls and of the other bodies) does not call rapier at all: it runs the very code the
+//!   contact path uses for bodies no contact acted on. Steps in open space, most of a
+//!   look-ahead, therefore cost about a microsecond.
+//! - The first sub-step of a step that needs rapier starts from a pristine copy of the rapier
+//!   scene, built once and never stepped, so no contact cache, warm-start impulse, island or
+//!   broad-phase history leaks from one step into the next. A step is therefore a pure function
+//!   of (state, action), and [`World::step`] and [`Dynamics::next_state`] agree bit for bit.
 //!
 //! Contacts mimic Box2D's rest distances (see [`POLYGON_SKIN`]); measured parity with the
 //! original traces is in `tests/parity.rs`.
@@ -74,9 +75,10 @@ const POLYGON_SKIN: f32 = 0.0075;
 /// How much smaller a circle's collider is than the circle (see [`POLYGON_SKIN`]).
 const CIRCLE_INSET: f32 = 0.0025;
 
-/// Distance (m) within which rapier creates speculative contacts. It must exceed the farthest a
-/// body travels in one sub-step (a rectangle's last sub-step covers 0.19 m), or a fast body sinks
-/// into a wall before its contact exists, which Box2D's continuous collision prevents.
+/// Smallest distance (m) within which rapier creates speculative contacts. It must exceed the
+/// farthest a body travels in one sub-step, or a fast body sinks into a wall before its contact
+/// exists (Box2D's continuous collision prevents that), so the world raises it for light objects:
+/// see [`prediction_distance`].
 const PREDICTION_DISTANCE: f32 = 0.25;
 
 /// Stiffness of rapier's contacts. Box2D's contacts are rigid; rapier's default (30 Hz, 60 Hz
@@ -93,14 +95,11 @@ const DRAG_ATTEMPTS: usize = 3;
 
 /// A re-aimed drag impulse closer than this fraction of the budget to the previous guess ends
 /// the iteration.
-const DRAG_TOLERANCE: f32 = 1e-3;
+const DRAG_TOLERANCE: f32 = 0.02;
 
 /// Gap (m) beyond an object's reach that makes a step contact-free: more than the skins of two
 /// polygons (0.015), with room for rounding.
 const CLEARANCE: f32 = 0.03;
-
-/// Debug counter.
-pub static SOLVES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
 /// The rapier collections that together make up one simulated scene. Cloning it is how a step
 /// that may touch starts from a clean slate.
@@ -131,15 +130,39 @@ struct BodyModel {
     shape: SharedShape,
     /// Radius of the smallest disc about the body origin that contains the shape.
     radius: f32,
-    /// How far any point of the body can travel in one step of a move.
-    move_reach: f32,
-    /// How far any point of the body's outline can travel in one step of a turn.
-    turn_reach: f32,
+    /// Distance from the origin to the centre of mass.
+    lever: f32,
+    /// How far the outline reaches from the origin when the body turns: zero for a circle about
+    /// its centre, whose outline a turn does not move.
+    turning_outline: f32,
 }
 
 impl BodyModel {
     fn com(&self, pose: &RapierPose) -> Vector {
         pose.transform_point(self.local_com)
+    }
+
+    /// An upper bound on how far any point of the body's outline travels during one sub-step
+    /// that starts at these velocities.
+    fn reach(&self, body: &Body) -> f32 {
+        if body.is_at_rest() {
+            return 0.0;
+        }
+        let speed = body.velocity.length();
+        let spin = body.spin.abs();
+        // The drag only slows a body whose centre of mass is its origin; otherwise its
+        // coupling into the rotation may also speed parts of it up.
+        let (drag_speed, drag_spin) = if self.lever > 0.0 {
+            let max = max_drag();
+            (
+                max * (self.inv_mass + self.lever * self.lever * self.inv_inertia),
+                max * self.lever * self.inv_inertia,
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        let spin = spin + drag_spin;
+        DT as f32 * (speed + drag_speed + spin * (self.lever + self.turning_outline))
     }
 }
 
@@ -219,10 +242,7 @@ impl DragJoint {
         let c = v + Vector::new(-w * self.r.y, w * self.r.x);
         let [k11, k12, k22] = self.k;
         let det = k11 * k22 - k12 * k12;
-        -Vector::new(
-            (k22 * c.x - k12 * c.y) / det,
-            (k11 * c.y - k12 * c.x) / det,
-        )
+        -Vector::new((k22 * c.x - k12 * c.y) / det, (k11 * c.y - k12 * c.x) / det)
     }
 
     /// The body velocities after `impulse` at the anchor.
@@ -284,6 +304,20 @@ fn to_rapier_pose(pose: &Pose) -> RapierPose {
     )
 }
 
+/// The speculative-contact distance for these objects: [`PREDICTION_DISTANCE`], or a quarter more
+/// than the lightest object's travel in the last sub-step of a move, whichever is larger.
+fn prediction_distance(objects: &[ObjectSpec]) -> f32 {
+    let fastest = objects
+        .iter()
+        .map(|object| {
+            let mass = collision_shape(object).mass_properties(DENSITY as f32);
+            // Drag ignored: an upper bound.
+            (SUBSTEPS as f64 * MOVE_IMPULSE * DT) as f32 * mass.inv_mass
+        })
+        .fold(0.0, f32::max);
+    PREDICTION_DISTANCE.max(1.25 * fastest)
+}
+
 /// The rapier collider of an object (see [`POLYGON_SKIN`]), with the mass properties of the
 /// exact shape.
 fn object_collider(object: &ObjectSpec, mass_properties: MassProperties) -> ColliderBuilder {
@@ -295,34 +329,6 @@ fn object_collider(object: &ObjectSpec, mass_properties: MassProperties) -> Coll
         .mass_properties(mass_properties)
         .friction(0.0)
         .restitution(0.0)
-}
-
-/// Upper bounds on how far a body's points travel in one step (drag ignored, which only slows
-/// a body whose centre of mass is its origin), for a move and for a turn.
-fn reaches(object: &ObjectSpec, mass: &MassProperties, radius: f32) -> (f32, f32) {
-    let (im, ii) = (mass.inv_mass, mass.inv_principal_inertia);
-    let r = mass.local_com.length();
-    let push = MOVE_IMPULSE as f32;
-    let twist = (TURN_TORQUE * DT) as f32;
-    // An off-centre origin couples the drag into the rotation, so count it as extra push.
-    let drag = if r > 0.0 { max_drag() } else { 0.0 };
-    // Per sub-step increments of the origin's speed and of the spin, for a move and a turn.
-    let move_speed = push * im + drag * im + (push + drag) * r * r * ii;
-    let move_spin = (push + drag) * r * ii;
-    let turn_speed = twist * ii * r + drag * (im + r * r * ii);
-    let turn_spin = twist * ii + drag * r * ii;
-    // The k-th sub-step runs at k increments: 1 + 2 + … + 5 = 15 sub-steps' worth in all.
-    let time = (SUBSTEPS * (SUBSTEPS + 1) / 2) as f32 * DT as f32;
-    // A circle turning about its centre keeps its outline.
-    let outline = if object.shape == Shape::Circle && r == 0.0 {
-        0.0
-    } else {
-        radius
-    };
-    (
-        time * (move_speed + outline * move_spin),
-        time * (turn_speed + outline * turn_spin),
-    )
 }
 
 /// The live world of one scenario: its objects, the walls, and the current state.
@@ -346,6 +352,9 @@ pub struct World {
     start_poses: Vec<RapierPose>,
     /// Scratch: each object's state across the solves of a contact sub-step.
     attempts: Vec<Attempt>,
+    /// Send every sub-step through rapier, even where no contact can act (to check that the
+    /// free path agrees with it).
+    always_solve: bool,
 }
 
 impl fmt::Debug for World {
@@ -409,7 +418,12 @@ impl World {
                 &mut bodies,
             );
             let radius = object.shape.bounding_radius(object.size) as f32;
-            let (move_reach, turn_reach) = reaches(object, &mass_properties, radius);
+            let lever = mass_properties.local_com.length();
+            let turning_outline = if object.shape == Shape::Circle && lever == 0.0 {
+                0.0
+            } else {
+                radius
+            };
             models.push(BodyModel {
                 handle,
                 collider,
@@ -418,8 +432,8 @@ impl World {
                 local_com: mass_properties.local_com,
                 shape,
                 radius,
-                move_reach,
-                turn_reach,
+                lever,
+                turning_outline,
             });
         }
 
@@ -442,7 +456,7 @@ impl World {
             // Recycling keeps stale contact points while a pair moves little; exact contacts
             // are cheap for a handful of bodies.
             contact_recycling: false,
-            normalized_prediction_distance: PREDICTION_DISTANCE,
+            normalized_prediction_distance: prediction_distance(objects),
             contact_softness: SpringCoefficients::new(
                 CONTACT_FREQUENCY,
                 defaults.contact_softness.damping_ratio,
@@ -480,6 +494,7 @@ impl World {
             bodies: vec![Body::REST; objects.len()],
             start_poses: vec![RapierPose::IDENTITY; objects.len()],
             attempts: vec![Attempt::NONE; objects.len()],
+            always_solve: false,
         }
     }
 
@@ -520,6 +535,9 @@ impl World {
 
     /// Plays one step of `action` and returns the new state.
     ///
+    /// The state need not be feasible: overlapping objects are pushed apart as the contact
+    /// solver sees fit. An object with a non-finite pose still has one afterwards.
+    ///
     /// # Panics
     /// If the acting object does not exist.
     pub fn step(&mut self, action: Action) -> State {
@@ -537,10 +555,10 @@ impl World {
         self.state.clone()
     }
 
-    /// Whether no contact can happen during a step of `action` from the current state: the
-    /// acting object's reach keeps [`CLEARANCE`] from every wall and object, and every other
-    /// object keeps it from everything.
-    pub fn is_contact_free(&self, action: Action) -> bool {
+    /// Whether no contact can act during the coming sub-step: every body's reach (see
+    /// [`BodyModel::reach`]) keeps [`CLEARANCE`] from the walls and from every other body's
+    /// reach. rapier would then leave every body alone, and the sub-step does not need it.
+    fn substep_is_contact_free(&self) -> bool {
         let walls = self.config.walls;
         let (x0, y0, x1, y1) = (
             walls.x_min as f32,
@@ -548,25 +566,15 @@ impl World {
             walls.x_max as f32,
             walls.y_max as f32,
         );
-        let reach = |i: usize| {
-            if i != action.object {
-                0.0
-            } else {
-                match action.kind {
-                    Move::Stop => 0.0,
-                    Move::TurnLeft | Move::TurnRight => self.models[i].turn_reach,
-                    _ => self.models[i].move_reach,
-                }
-            }
-        };
-        let isometries: Vec<RapierPose> = self.state.poses.iter().map(to_rapier_pose).collect();
-        for (i, (model, iso)) in self.models.iter().zip(&isometries).enumerate() {
-            let aabb = model.shape.compute_aabb(iso);
+        let reach = |i: usize| self.models[i].reach(&self.bodies[i]);
+        for (i, (model, body)) in self.models.iter().zip(&self.bodies).enumerate() {
+            let aabb = model.shape.compute_aabb(&body.pose);
             let gap = (aabb.mins.x - x0)
                 .min(x1 - aabb.maxs.x)
                 .min(aabb.mins.y - y0)
                 .min(y1 - aabb.maxs.y);
-            if !(gap > reach(i) + CLEARANCE) {
+            // A NaN gap (a non-finite pose) counts as touching.
+            if gap.is_nan() || gap <= reach(i) + CLEARANCE {
                 return false;
             }
         }
@@ -574,11 +582,12 @@ impl World {
             for j in i + 1..self.models.len() {
                 let needed = reach(i) + reach(j) + CLEARANCE;
                 let (a, b) = (&self.models[i], &self.models[j]);
-                let centres = (isometries[i].translation - isometries[j].translation).length();
+                let (pa, pb) = (&self.bodies[i].pose, &self.bodies[j].pose);
+                let centres = (pa.translation - pb.translation).length();
                 if centres - a.radius - b.radius > needed {
                     continue;
                 }
-                let apart = distance(&isometries[i], &*a.shape, &isometries[j], &*b.shape)
+                let apart = distance(pa, &*a.shape, pb, &*b.shape)
                     .map(|d| d.distance > needed)
                     .unwrap_or(false);
                 if !apart {
@@ -614,15 +623,17 @@ impl World {
         for attempt in &mut self.attempts {
             *attempt = Attempt::NONE;
         }
-        let contact_free = self.is_contact_free(action);
-        if !contact_free {
-            self.reset_scene();
-        }
+        // The rapier scene is only prepared once a sub-step needs it.
+        let mut scene_ready = false;
         for _ in 0..SUBSTEPS {
             self.drive(action);
-            if contact_free {
+            if !self.always_solve && self.substep_is_contact_free() {
                 self.free_substep();
             } else {
+                if !scene_ready {
+                    self.reset_scene();
+                    scene_ready = true;
+                }
                 self.contact_substep();
             }
             if let Some(out) = record.as_deref_mut() {
@@ -653,12 +664,15 @@ impl World {
             }
             kind => {
                 let [dx, dy] = kind.body_direction();
-                let scale = if dx != 0.0 && dy != 0.0 {
-                    MOVE_IMPULSE * DIAGONAL_COMPONENT / std::f64::consts::FRAC_1_SQRT_2
+                let [dx, dy] = if dx != 0.0 && dy != 0.0 {
+                    [
+                        dx.signum() * DIAGONAL_COMPONENT,
+                        dy.signum() * DIAGONAL_COMPONENT,
+                    ]
                 } else {
-                    MOVE_IMPULSE
+                    [dx, dy]
                 };
-                let local = Vector::new((dx * scale) as f32, (dy * scale) as f32);
+                let local = Vector::new((dx * MOVE_IMPULSE) as f32, (dy * MOVE_IMPULSE) as f32);
                 let impulse = body.pose.rotation * local;
                 let lever = body.pose.translation - model.com(&body.pose);
                 body.velocity += impulse * model.inv_mass;
@@ -671,6 +685,9 @@ impl World {
     /// budget allows, then the body moves freely.
     fn free_substep(&mut self) {
         let max = max_drag();
+        for attempt in &mut self.attempts {
+            attempt.constrained = false;
+        }
         for (model, body) in self.models.iter().zip(&mut self.bodies) {
             if body.is_at_rest() {
                 continue;
@@ -694,21 +711,18 @@ impl World {
     /// [`World::free_substep`].
     fn contact_substep(&mut self) {
         let max = max_drag();
-        for ((model, body), attempt) in self
-            .models
-            .iter()
-            .zip(&self.bodies)
-            .zip(&mut self.attempts)
+        for ((model, body), attempt) in self.models.iter().zip(&self.bodies).zip(&mut self.attempts)
         {
             attempt.joint = DragJoint::new(model, body);
             let stop = attempt.joint.stopping_impulse(body.velocity, body.spin);
             // A body that slid against a contact in the last sub-step most likely still does:
             // start from the drag it ended with (Box2D warm-starts its joints likewise).
-            attempt.drag = if attempt.constrained && attempt.drag.length() >= max * (1.0 - DRAG_TOLERANCE) && std::env::var("WM_NOWARM").is_err() {
-                attempt.drag
-            } else {
-                clamp_length(stop, max)
-            };
+            attempt.drag =
+                if attempt.constrained && attempt.drag.length() >= max * (1.0 - DRAG_TOLERANCE) {
+                    attempt.drag
+                } else {
+                    clamp_length(stop, max)
+                };
         }
 
         for round in 0..DRAG_ATTEMPTS {
@@ -744,11 +758,7 @@ impl World {
             }
         }
 
-        for ((model, body), attempt) in self
-            .models
-            .iter()
-            .zip(&mut self.bodies)
-            .zip(&self.attempts)
+        for ((model, body), attempt) in self.models.iter().zip(&mut self.bodies).zip(&self.attempts)
         {
             if attempt.constrained {
                 let rb = &self.scene.bodies[model.handle];
@@ -768,7 +778,6 @@ impl World {
     /// One rapier step of the scene from the bodies' poses with the attempts' velocities; marks
     /// the bodies a contact acted on and tells whether there was any.
     fn solve(&mut self) -> bool {
-        SOLVES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         for ((model, body), attempt) in self.models.iter().zip(&self.bodies).zip(&self.attempts) {
             let rb = &mut self.scene.bodies[model.handle];
             rb.set_position(body.pose, false);
@@ -878,16 +887,6 @@ impl Dynamics {
         self.world.step_with_substeps(action, substeps)
     }
 
-    /// Whether a step of `action` from `state` is certain to touch nothing (it then skips the
-    /// contact solver).
-    ///
-    /// # Panics
-    /// As [`Dynamics::next_state`].
-    pub fn is_contact_free(&mut self, state: &State, action: Action) -> bool {
-        self.world.set_state(state);
-        self.world.is_contact_free(action)
-    }
-
     /// The successors of `state` under all 11 moves of each of `objects`, in order (object by
     /// object, moves in [`Move::ALL`] order).
     ///
@@ -902,5 +901,439 @@ impl Dynamics {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::feasibility::Feasibility;
+    use crate::sampler;
+    use crate::shape::Color;
+    use crate::world::Rect;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn objects(shapes: &[Shape]) -> Vec<ObjectSpec> {
+        shapes
+            .iter()
+            .zip(Color::ALL.iter().cycle())
+            .map(|(&shape, &color)| ObjectSpec::new(shape, color))
+            .collect()
+    }
+
+    fn single(shape: Shape, pose: Pose, kind: Move) -> Pose {
+        let mut dynamics = Dynamics::new(&objects(&[shape]), WorldConfig::DEFAULT);
+        dynamics
+            .next_state(&State::new(vec![pose]), Action::new(0, kind))
+            .poses[0]
+    }
+
+    /// Every number of the two states, bit for bit.
+    fn assert_identical(a: &State, b: &State, context: &str) {
+        let bits = |s: &State| -> Vec<u64> {
+            s.poses
+                .iter()
+                .flat_map(|p| [p.x.to_bits(), p.y.to_bits(), p.angle.to_bits()])
+                .collect()
+        };
+        assert_eq!(bits(a), bits(b), "{context}: {a:?} vs {b:?}");
+    }
+
+    /// Random feasible states whose objects crowd each other and the walls, so that many
+    /// steps touch something.
+    fn crowded_states(shapes: &[Shape], count: usize, seed: u64) -> Vec<State> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        // Centres allowed up to 0.9 from the walls, inside a small room.
+        let config = WorldConfig {
+            walls: Rect::new(6.0, 2.0, 13.0, 9.0),
+            bounds: Rect::new(6.9, 2.9, 12.1, 8.1),
+        };
+        let feasibility = Feasibility::new(&objects(shapes), config);
+        let mut states = Vec::new();
+        while states.len() < count {
+            let template = State::new(
+                (0..shapes.len())
+                    .map(|_| Pose::new(0.0, 0.0, rng.gen_range(-3.5..3.5)))
+                    .collect(),
+            );
+            if let Some(state) = sampler::uniform(&feasibility, &template, &mut rng) {
+                states.push(state);
+            }
+        }
+        states
+    }
+
+    fn small_room() -> WorldConfig {
+        WorldConfig {
+            walls: Rect::new(6.0, 2.0, 13.0, 9.0),
+            bounds: Rect::new(6.9, 2.9, 12.1, 8.1),
+        }
+    }
+
+    const MIXED: [Shape; 4] = [
+        Shape::Trapezoid,
+        Shape::Circle,
+        Shape::Rectangle,
+        Shape::Triangle,
+    ];
+
+    #[test]
+    fn free_motion_has_the_closed_form() {
+        let centre = Pose::new(16.0, 12.0, 0.0);
+        for shape in [
+            Shape::Circle,
+            Shape::Square,
+            Shape::Triangle,
+            Shape::Rectangle,
+        ] {
+            let object = ObjectSpec::new(shape, Color::Blue);
+            let mass = collision_shape(&object).mass_properties(DENSITY as f32);
+            let (m, inertia) = (
+                f64::from(mass.mass()),
+                1.0 / f64::from(mass.inv_principal_inertia),
+            );
+            // Σ_k k·(J − F·dt)/m·dt over the 5 sub-steps, and Σ_k k·T·dt/I·dt.
+            let displacement = 15.0 * DT * (MOVE_IMPULSE - DRAG_FORCE * DT) / m;
+            let rotation = 15.0 * DT * TURN_TORQUE * DT / inertia;
+            assert!((displacement - 1.458333 / m).abs() < 1e-6);
+            let up = single(shape, centre, Move::Up);
+            assert!(
+                ((up.y - 12.0) / displacement - 1.0).abs() < 1e-4,
+                "{shape}: {up:?}"
+            );
+            assert_eq!((up.x, up.angle), (16.0, 0.0), "{shape} moves straight");
+            let turn = single(shape, centre, Move::TurnRight);
+            assert!(
+                (-turn.angle / rotation - 1.0).abs() < 1e-5,
+                "{shape}: {turn:?}"
+            );
+            assert!((turn.x, turn.y) == (16.0, 12.0), "{shape} turns in place");
+        }
+    }
+
+    #[test]
+    fn trapezoid_pushed_sideways_turns_about_its_low_centre_of_mass() {
+        let right = single(Shape::Trapezoid, Pose::new(16.0, 12.0, 0.0), Move::Right);
+        assert!(
+            right.x > 16.29 && right.y < 12.0 && right.angle < -0.08,
+            "{right:?}"
+        );
+        let left = single(Shape::Trapezoid, Pose::new(16.0, 12.0, 0.0), Move::Left);
+        assert!(
+            (left.angle + right.angle).abs() < 1e-6,
+            "{left:?} mirrors {right:?}"
+        );
+    }
+
+    #[test]
+    fn diagonals_push_0_707_of_the_impulse_on_each_axis() {
+        let pose = single(Shape::Circle, Pose::new(16.0, 12.0, 0.0), Move::UpRight);
+        // The drag takes 100·dt off the impulse vector's length, 0.707× of it on each axis.
+        let per_axis = 0.707 * MOVE_IMPULSE - DRAG_FORCE * DT * std::f64::consts::FRAC_1_SQRT_2;
+        let expected = 15.0 * DT * per_axis / (std::f64::consts::PI * 0.64 * DENSITY);
+        assert!(((pose.x - 16.0) / expected - 1.0).abs() < 1e-4, "{pose:?}");
+        assert!((pose.x - 16.0 - (pose.y - 12.0)).abs() < 1e-5, "{pose:?}");
+    }
+
+    #[test]
+    fn stop_and_set_state_leave_everything_where_it_is() {
+        let shapes = objects(&MIXED);
+        let start = State::new(vec![
+            Pose::new(10.0, 10.0, 0.3),
+            Pose::new(14.0, 10.0, -7.0),
+            Pose::new(10.0, 15.0, 1.0e-3),
+            Pose::new(20.0, 15.0, 12.5),
+        ]);
+        let mut world = World::new(&shapes, WorldConfig::DEFAULT);
+        world.set_state(&start);
+        assert_identical(&world.state(), &start, "set_state");
+        assert_identical(&world.step(Action::new(2, Move::Stop)), &start, "stop");
+        // Objects other than the actor keep their exact poses while it moves freely.
+        let after = world.step(Action::new(1, Move::UpLeft));
+        for i in [0, 2, 3] {
+            assert_eq!(after.poses[i], start.poses[i]);
+        }
+        assert_ne!(after.poses[1], start.poses[1]);
+    }
+
+    #[test]
+    fn angles_are_unwrapped() {
+        let shapes = objects(&[Shape::Rectangle]);
+        let mut world = World::new(&shapes, WorldConfig::DEFAULT);
+        world.set_state(&State::new(vec![Pose::new(16.0, 12.0, 3.0)]));
+        for _ in 0..10 {
+            world.step(Action::new(0, Move::TurnLeft));
+        }
+        let angle = world.state().poses[0].angle;
+        assert!((angle - (3.0 + 10.0 * 1.831)).abs() < 0.01, "{angle}");
+        for _ in 0..20 {
+            world.step(Action::new(0, Move::TurnRight));
+        }
+        let angle = world.state().poses[0].angle;
+        assert!((angle - (3.0 - 10.0 * 1.831)).abs() < 0.01, "{angle}");
+    }
+
+    #[test]
+    fn substeps_are_recorded() {
+        let shapes = objects(&[Shape::Square, Shape::Circle]);
+        let mut world = World::new(&shapes, WorldConfig::DEFAULT);
+        // Close to the right wall: the last sub-steps touch it.
+        world.set_state(&State::new(vec![
+            Pose::new(24.9, 12.0, 0.0),
+            Pose::new(10.0, 12.0, 0.0),
+        ]));
+        let mut substeps = Vec::new();
+        let end = world.step_with_substeps(Action::new(0, Move::Right), &mut substeps);
+        assert_eq!(substeps.len(), SUBSTEPS);
+        assert_identical(&substeps[SUBSTEPS - 1], &end, "last sub-step");
+        let xs: Vec<f64> = substeps.iter().map(|s| s.poses[0].x).collect();
+        assert!(xs.windows(2).all(|w| w[0] <= w[1] + 1e-6), "{xs:?}");
+        // Box2D's rest distance from a wall: 0.8 + 0.015 of polygon skins.
+        assert!((end.poses[0].x - (26.0 - 0.815)).abs() < 2e-3, "{end:?}");
+    }
+
+    #[test]
+    fn walls_hold_every_shape() {
+        for shape in Shape::ALL {
+            let shapes = objects(&[shape]);
+            let feasibility_radius = shape.bounding_radius(0.8);
+            let mut world = World::new(&shapes, WorldConfig::DEFAULT);
+            world.set_state(&State::new(vec![Pose::new(16.0, 12.0, 0.4)]));
+            for k in 0..60 {
+                let kind = [Move::Right, Move::TurnLeft, Move::UpRight][k % 3];
+                let pose = world.step(Action::new(0, kind)).poses[0];
+                assert!(pose.is_finite_pose(), "{shape}: {pose:?}");
+                // The outline never crosses a wall by more than a few millimetres.
+                let shape_poly = collision_shape(&shapes[0]);
+                let aabb = shape_poly.compute_aabb(&to_rapier_pose(&pose));
+                assert!(
+                    aabb.maxs.x < 26.003 && aabb.maxs.y < 22.003,
+                    "{shape}: {pose:?}"
+                );
+                assert!(
+                    pose.x < 26.0 - 0.79 || feasibility_radius > 0.8,
+                    "{shape}: {pose:?}"
+                );
+            }
+        }
+    }
+
+    trait FinitePose {
+        fn is_finite_pose(&self) -> bool;
+    }
+    impl FinitePose for Pose {
+        fn is_finite_pose(&self) -> bool {
+            self.x.is_finite() && self.y.is_finite() && self.angle.is_finite()
+        }
+    }
+
+    #[test]
+    fn a_circle_pushing_a_circle_moves_both_as_box2d_does() {
+        // Box2D: 0.7416 for the pusher and 0.6365 for the pushed one after 5 steps.
+        let shapes = objects(&[Shape::Circle, Shape::Circle]);
+        let mut world = World::new(&shapes, WorldConfig::DEFAULT);
+        world.set_state(&State::new(vec![
+            Pose::new(12.0, 12.0, 0.0),
+            Pose::new(13.7, 12.0, 0.0),
+        ]));
+        for _ in 0..5 {
+            world.step(Action::new(0, Move::Right));
+        }
+        let end = world.state();
+        let (pusher, pushed) = (end.poses[0].x - 12.0, end.poses[1].x - 13.7);
+        assert!((pusher / 0.7416 - 1.0).abs() < 0.03, "{pusher}");
+        assert!((pushed / 0.6365 - 1.0).abs() < 0.03, "{pushed}");
+        // They stay in contact at Box2D's circle-circle rest distance 1.595.
+        assert!(
+            (end.poses[1].x - end.poses[0].x - 1.595).abs() < 1e-3,
+            "{end:?}"
+        );
+    }
+
+    #[test]
+    fn the_free_path_agrees_with_rapier_bit_for_bit() {
+        let shapes = objects(&MIXED);
+        let mut free = World::new(&shapes, WorldConfig::DEFAULT);
+        let mut solved = World::new(&shapes, WorldConfig::DEFAULT);
+        solved.always_solve = true;
+        let feasibility = Feasibility::new(&shapes, WorldConfig::DEFAULT);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut compared = 0;
+        while compared < 60 {
+            let template = State::new(
+                (0..shapes.len())
+                    .map(|_| Pose::new(0.0, 0.0, rng.gen_range(-3.5..3.5)))
+                    .collect(),
+            );
+            let Some(state) = sampler::uniform(&feasibility, &template, &mut rng) else {
+                continue;
+            };
+            let action = Action::new(
+                rng.gen_range(0..shapes.len()),
+                Move::ALL[rng.gen_range(0..11)],
+            );
+            free.set_state(&state);
+            let mut sub_free = Vec::new();
+            free.step_with_substeps(action, &mut sub_free);
+            // Only steps the free path took from start to end.
+            let mut probe = World::new(&shapes, WorldConfig::DEFAULT);
+            probe.set_state(&state);
+            if !steps_free(&mut probe, action) {
+                continue;
+            }
+            solved.set_state(&state);
+            let mut sub_solved = Vec::new();
+            solved.step_with_substeps(action, &mut sub_solved);
+            for (a, b) in sub_free.iter().zip(&sub_solved) {
+                assert_identical(a, b, &format!("{action:?} from {state:?}"));
+            }
+            compared += 1;
+        }
+    }
+
+    /// Whether every sub-step of the step passes the contact-free test.
+    fn steps_free(world: &mut World, action: Action) -> bool {
+        for ((body, start), pose) in world
+            .bodies
+            .iter_mut()
+            .zip(&mut world.start_poses)
+            .zip(&world.state.poses)
+        {
+            *start = to_rapier_pose(pose);
+            *body = Body {
+                pose: *start,
+                angle: pose.angle,
+                ..Body::REST
+            };
+        }
+        for _ in 0..SUBSTEPS {
+            world.drive(action);
+            if !world.substep_is_contact_free() {
+                return false;
+            }
+            world.free_substep();
+        }
+        true
+    }
+
+    #[test]
+    fn contacts_are_exercised_by_the_crowded_states() {
+        let shapes = objects(&MIXED);
+        let mut world = World::new(&shapes, small_room());
+        let mut touching = 0;
+        for (k, state) in crowded_states(&MIXED, 40, 3).iter().enumerate() {
+            world.set_state(state);
+            if !steps_free(&mut world, Action::new(k % 4, Move::ALL[k % 11])) {
+                touching += 1;
+            }
+        }
+        assert!(touching >= 20, "only {touching} of 40 steps may touch");
+    }
+
+    #[test]
+    fn a_step_is_a_pure_function_of_state_and_action() {
+        let shapes = objects(&MIXED);
+        let states = crowded_states(&MIXED, 30, 11);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut world = World::new(&shapes, small_room());
+        let mut fresh_each_time_baseline = Dynamics::new(&shapes, small_room());
+        let mut busy = Dynamics::new(&shapes, small_room());
+        world.set_state(&states[0]);
+        for state in &states {
+            // A long history of random steps, many of them in contact.
+            for _ in 0..8 {
+                let action = Action::new(rng.gen_range(0..4), Move::ALL[rng.gen_range(0..11)]);
+                world.step(action);
+                busy.next_state(&states[rng.gen_range(0..states.len())], action);
+            }
+            let here = world.state();
+            let action = Action::new(rng.gen_range(0..4), Move::ALL[rng.gen_range(0..11)]);
+            let mut fresh = Dynamics::new(&shapes, small_room());
+            let expected = fresh.next_state(&here, action);
+            assert_identical(&world.step(action), &expected, "world after a history");
+            assert_identical(&busy.next_state(&here, action), &expected, "busy dynamics");
+            let again = fresh_each_time_baseline.next_state(&here, action);
+            assert_identical(&again, &expected, "dynamics reused");
+            // And the world can be teleported anywhere and agree again.
+            world.set_state(state);
+            let from_state = fresh.next_state(state, action);
+            assert_identical(&world.step(action), &from_state, "world after set_state");
+        }
+    }
+
+    #[test]
+    fn successors_list_every_move_of_the_listed_objects() {
+        let shapes = objects(&MIXED);
+        let state = crowded_states(&MIXED, 1, 2).remove(0);
+        let mut dynamics = Dynamics::new(&shapes, small_room());
+        let successors = dynamics.successors(&state, &[3, 1]);
+        assert_eq!(successors.len(), 22);
+        let mut world = World::new(&shapes, small_room());
+        for (k, (action, next)) in successors.iter().enumerate() {
+            assert_eq!(action.object, if k < 11 { 3 } else { 1 });
+            assert_eq!(action.kind, Move::ALL[k % 11]);
+            world.set_state(&state);
+            assert_identical(&world.step(*action), next, &format!("{action:?}"));
+        }
+    }
+
+    #[test]
+    fn crowded_steps_stay_sane() {
+        let shapes = objects(&MIXED);
+        let outlines: Vec<SharedShape> = shapes.iter().map(collision_shape).collect();
+        let walls = small_room().walls;
+        let overshoot = |state: &State| {
+            state
+                .poses
+                .iter()
+                .zip(&outlines)
+                .map(|(pose, outline)| {
+                    let aabb = outline.compute_aabb(&to_rapier_pose(pose));
+                    (walls.x_min as f32 - aabb.mins.x)
+                        .max(aabb.maxs.x - walls.x_max as f32)
+                        .max(walls.y_min as f32 - aabb.mins.y)
+                        .max(aabb.maxs.y - walls.y_max as f32)
+                })
+                .fold(f32::MIN, f32::max)
+        };
+        let mut dynamics = Dynamics::new(&shapes, small_room());
+        let mut checked = 0;
+        for (k, state) in crowded_states(&MIXED, 400, 17).iter().enumerate() {
+            // The sampler bounds centres only; keep the states whose outlines are in the room.
+            if overshoot(state) >= 0.0 {
+                continue;
+            }
+            checked += 1;
+            let action = Action::new(k % 4, Move::ALL[(k * 7) % 11]);
+            let next = dynamics.next_state(state, action);
+            assert!(next.is_finite(), "{action:?} from {state:?}");
+            // Nothing is thrown far: the fastest object covers 0.57 m in a free step.
+            assert!(next.displacement_from(state) < 2.0, "{action:?}: {next:?}");
+            assert!(
+                overshoot(&next) < 0.01,
+                "{action:?} from {state:?}: {next:?}"
+            );
+            for i in 0..shapes.len() {
+                for j in i + 1..shapes.len() {
+                    let (a, b) = (
+                        to_rapier_pose(&next.poses[i]),
+                        to_rapier_pose(&next.poses[j]),
+                    );
+                    let depth = parry2d::query::contact(&a, &*outlines[i], &b, &*outlines[j], 0.0)
+                        .ok()
+                        .flatten()
+                        .map_or(0.0, |c| -c.dist);
+                    // A corner turned hard into a wedged body may sink in a few centimetres
+                    // (rapier's contacts are linearised over a sub-step); the next step
+                    // separates them.
+                    assert!(
+                        depth < 0.1,
+                        "{action:?} from {state:?}: {i} and {j} {depth}"
+                    );
+                }
+            }
+        }
+        assert!(checked > 50, "only {checked} states checked");
     }
 }

@@ -118,7 +118,14 @@ pub fn plan_demo(
                 continue;
             }
             all_in_place = false;
-            drive(&mut dynamics, m, &mut states, &mut actions, &mut rng, config)?;
+            drive(
+                &mut dynamics,
+                m,
+                &mut states,
+                &mut actions,
+                &mut rng,
+                config,
+            )?;
         }
         if all_in_place {
             break;
@@ -170,6 +177,9 @@ fn drive(
         states.push(best.2);
     }
 }
+
+/// The seed the shipped demonstrations of the built-in tasks were planned with.
+pub const BUILTIN_DEMO_SEED: u64 = 0;
 
 /// A scenario's demonstration: the recorded one, or else planned from its moves with `seed`.
 pub fn demonstration(scenario: &Scenario, seed: u64) -> Result<Demonstration, PlanError> {

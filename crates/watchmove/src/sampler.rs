@@ -109,8 +109,22 @@ mod tests {
         let objects = [ObjectSpec::new(Shape::Circle, Color::Blue); 2];
         let feas = Feasibility::new(&objects, WorldConfig::DEFAULT);
         let origin = State::new(vec![Pose::new(10.0, 10.0, 0.0), Pose::new(14.0, 10.0, 0.0)]);
-        let a = perturb_many(&feas, &origin, &[0, 1], 6.0, 20, &mut ChaCha8Rng::seed_from_u64(1));
-        let b = perturb_many(&feas, &origin, &[0, 1], 6.0, 20, &mut ChaCha8Rng::seed_from_u64(1));
+        let a = perturb_many(
+            &feas,
+            &origin,
+            &[0, 1],
+            6.0,
+            20,
+            &mut ChaCha8Rng::seed_from_u64(1),
+        );
+        let b = perturb_many(
+            &feas,
+            &origin,
+            &[0, 1],
+            6.0,
+            20,
+            &mut ChaCha8Rng::seed_from_u64(1),
+        );
         assert_eq!(a, b);
     }
 }

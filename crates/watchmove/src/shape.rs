@@ -213,7 +213,10 @@ mod tests {
                 let n = vs.len() as f64;
                 let mx: f64 = vs.iter().map(|v| v[0]).sum::<f64>() / n;
                 let my: f64 = vs.iter().map(|v| v[1]).sum::<f64>() / n;
-                assert!(mx.abs() < 1e-12 && my.abs() < 1e-12, "{shape}: ({mx}, {my})");
+                assert!(
+                    mx.abs() < 1e-12 && my.abs() < 1e-12,
+                    "{shape}: ({mx}, {my})"
+                );
             }
         }
     }

@@ -87,7 +87,11 @@ impl State {
 /// Writes the observation of `state` into `out` (length N × 13), so that batches can reuse buffers.
 pub fn write_observation(state: &State, objects: &[ObjectSpec], out: &mut [f32]) {
     assert_eq!(state.len(), objects.len(), "state and objects disagree");
-    assert_eq!(out.len(), state.len() * OBS_PER_OBJECT, "observation buffer size");
+    assert_eq!(
+        out.len(),
+        state.len() * OBS_PER_OBJECT,
+        "observation buffer size"
+    );
     for ((pose, object), row) in state
         .poses
         .iter()

@@ -33,7 +33,9 @@ mod builtin;
 mod parse;
 mod write;
 
-pub use builtin::{builtin, builtin_demo_json, builtin_names, builtin_source, load_builtin};
+pub use builtin::{
+    builtin, builtin_demo_json, builtin_moves, builtin_names, builtin_source, load_builtin,
+};
 
 use crate::demo::Demonstration;
 use crate::feasibility::Feasibility;

@@ -64,7 +64,10 @@ const EXPECTED: [Expected; 9] = [
         tests: &[&[(8.0, 14.0), (14.0, 8.0), (18.0, 20.0)]],
         goal: &["above(1, 0)", "distance(1, 2, 4.5)"],
         edges: &[(0, 1), (1, 2)],
-        moves: &[(1, [14.0, 16.0], DEFAULT_MOVE_TOLERANCE), (2, [12.0, 12.0], DEFAULT_MOVE_TOLERANCE)],
+        moves: &[
+            (1, [14.0, 16.0], DEFAULT_MOVE_TOLERANCE),
+            (2, [12.0, 12.0], DEFAULT_MOVE_TOLERANCE),
+        ],
         budget: 300,
         single_relations_train: &[],
         single_relations_tests: &[&[]],
@@ -78,7 +81,10 @@ const EXPECTED: [Expected; 9] = [
         ],
         goal: &["right_of(2, 1)", "above(0, 2)", "close(1, 2)"],
         edges: &[(0, 2), (1, 2)],
-        moves: &[(2, [9.0, 4.0], DEFAULT_MOVE_TOLERANCE), (0, [9.0, 16.0], DEFAULT_MOVE_TOLERANCE)],
+        moves: &[
+            (2, [9.0, 4.0], DEFAULT_MOVE_TOLERANCE),
+            (0, [9.0, 16.0], DEFAULT_MOVE_TOLERANCE),
+        ],
         budget: 300,
         single_relations_train: &[],
         single_relations_tests: &[&[], &[]],
@@ -94,7 +100,10 @@ const EXPECTED: [Expected; 9] = [
         tests: &[&[(8.0, 10.0), (14.0, 16.0), (18.0, 4.0), (24.0, 10.0)]],
         goal: &["distance(0, 1, 5.5)", "right_of(3, 2)"],
         edges: &[(0, 1), (2, 3)],
-        moves: &[(1, [12.0, 16.0], 0.3), (3, [20.0, 4.0], DEFAULT_MOVE_TOLERANCE)],
+        moves: &[
+            (1, [12.0, 16.0], 0.3),
+            (3, [20.0, 4.0], DEFAULT_MOVE_TOLERANCE),
+        ],
         budget: 300,
         // watchmove.md says train 6 satisfies distance(0, 1, 5.5), but with the table's own
         // positions the centres are √52 ≈ 7.21 apart, outside 5.5 ± 0.5.
@@ -112,7 +121,10 @@ const EXPECTED: [Expected; 9] = [
         tests: &[&[(14.0, 16.0), (16.0, 12.0), (18.0, 20.0), (18.0, 8.0)]],
         goal: &["diagonal(0, 1)", "farther_than(2, 0, 5)"],
         edges: &[(0, 1), (0, 2)],
-        moves: &[(2, [18.0, 15.0], DEFAULT_MOVE_TOLERANCE), (0, [16.0, 9.0], DEFAULT_MOVE_TOLERANCE)],
+        moves: &[
+            (2, [18.0, 15.0], DEFAULT_MOVE_TOLERANCE),
+            (0, [16.0, 9.0], DEFAULT_MOVE_TOLERANCE),
+        ],
         budget: 200,
         single_relations_train: &[],
         single_relations_tests: &[&["farther_than(2, 0, 5)"]],

@@ -33,7 +33,11 @@ impl<T: Float> EdgeMlp<T> {
         let mut tensors = Vec::with_capacity(2 * config.num_linear_layers());
         for layer in 0..config.num_linear_layers() {
             let (outputs, inputs) = config.layer_shape(layer);
-            tensors.push((weight_name(layer), vec![outputs, inputs], self.weight(layer)));
+            tensors.push((
+                weight_name(layer),
+                vec![outputs, inputs],
+                self.weight(layer),
+            ));
             tensors.push((bias_name(layer), vec![outputs], self.bias(layer)));
         }
         let bytes: Vec<Vec<u8>> = tensors
@@ -56,7 +60,10 @@ impl<T: Float> EdgeMlp<T> {
         let metadata = HashMap::from([
             ("format".to_string(), "gem-edge-mlp".to_string()),
             ("width".to_string(), config.width.to_string()),
-            ("hidden_layers".to_string(), config.hidden_layers.to_string()),
+            (
+                "hidden_layers".to_string(),
+                config.hidden_layers.to_string(),
+            ),
         ]);
         Ok(safetensors::serialize(views, &Some(metadata))?)
     }
@@ -136,9 +143,11 @@ fn read_tensor<T: Float>(
     }
     let start = out.len();
     match view.dtype() {
-        Dtype::F32 => out.extend(view.data().chunks_exact(4).map(|b| {
-            T::from_f64(f32::from_le_bytes(b.try_into().expect("4 bytes")) as f64)
-        })),
+        Dtype::F32 => out.extend(
+            view.data()
+                .chunks_exact(4)
+                .map(|b| T::from_f64(f32::from_le_bytes(b.try_into().expect("4 bytes")) as f64)),
+        ),
         Dtype::F64 => out.extend(
             view.data()
                 .chunks_exact(8)

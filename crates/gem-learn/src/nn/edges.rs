@@ -30,7 +30,10 @@ impl<T: Float> EdgeBatch<T> {
 
     /// An empty batch with room for `states` states without reallocating.
     pub fn with_capacity(pairs_per_state: usize, states: usize) -> Self {
-        assert!(pairs_per_state > 0, "a state needs at least one ordered pair");
+        assert!(
+            pairs_per_state > 0,
+            "a state needs at least one ordered pair"
+        );
         EdgeBatch {
             features: Vec::with_capacity(states * pairs_per_state * EDGE_FEATURES),
             pairs_per_state,
@@ -55,7 +58,10 @@ impl<T: Float> EdgeBatch<T> {
 
     /// Empties the batch, keeping its allocation, for states of `pairs_per_state` pairs.
     pub fn reset(&mut self, pairs_per_state: usize) {
-        assert!(pairs_per_state > 0, "a state needs at least one ordered pair");
+        assert!(
+            pairs_per_state > 0,
+            "a state needs at least one ordered pair"
+        );
         self.features.clear();
         self.pairs_per_state = pairs_per_state;
     }

@@ -5,14 +5,16 @@
 //! `wt`, the backward pass rows of `w`, so both inner loops are contiguous `axpy`s that the
 //! compiler vectorises across the output units.
 //!
-//! No `mul_add` anywhere and a fixed summation order: a product is rounded before it is added,
-//! so the result does not depend on whether the CPU has FMA or on the vector width chosen at
-//! run time — the SIMD and portable builds of these loops agree bit for bit.
+//! Every multiply-accumulate is fused (`mul_add`, one rounding) and every sum runs in a fixed
+//! order, never reassociated, so results do not depend on the CPU: the AVX2+FMA build, the
+//! baseline build (where `mul_add` becomes a call to the C library's `fma` — exact, but slow)
+//! and other architectures (native FMA) agree bit for bit. The vector width only changes how
+//! many independent output units are computed at once.
 //!
-//! The hidden `W → W` layers, where nearly all the time goes, come in two implementations of
-//! [`HiddenKernels`]: [`Fixed`] with the width as a const generic (the accumulators of a block of
-//! rows live in registers; fastest at the default width 32) and [`Gemm`] on `matrixmultiply`
-//! for any other width (faster from about 128 on).
+//! Two implementations of [`Kernels`]: [`Fixed`] with the width as a const generic (the
+//! accumulators of a block of rows live in registers; fastest at the default width 32), each
+//! operation compiled twice — for the baseline instruction set and with AVX2+FMA, chosen at run
+//! time — and [`Gemm`] on `matrixmultiply` for any other width (faster from about 128 on).
 
 // Index loops over const-size arrays read like the maths and compile to the same code.
 #![allow(clippy::needless_range_loop)]
@@ -20,12 +22,289 @@
 use super::edges::EDGE_FEATURES;
 use super::float::Float;
 
-/// Rows processed together by the fixed-size kernels: two rows share each load of a weight row.
-const BLOCK_ROWS: usize = 2;
+/// Rows processed together by the fixed-size hidden-layer kernels in the baseline build; each
+/// build picks its own (the `ROWS` of `avx2` and `avx512`) so that a block's accumulators fill
+/// its vector registers and hide the latency of the multiply-adds.
+const BASELINE_ROWS: usize = 2;
 
 /// Edges per tile of the weight-gradient kernel, so that the tile's deltas and inputs stay in L1
 /// while every pair of gradient rows sweeps over them.
 const GRAD_TILE_EDGES: usize = 64;
+
+/// The operations of a forward and backward pass, layer by layer over a whole batch.
+pub(crate) trait Kernels<T: Float> {
+    /// Input layer: `h = relu(x · W₀ᵀ + b₀)` with `w0t = W₀ᵀ` (`26 × W`).
+    fn input_forward(&self, x: &[T], w0t: &[T], b0: &[T], h: &mut [T]);
+    /// Hidden layer: `h_out = relu(h_in · Wᵀ + b)`.
+    fn hidden_forward(&self, h_in: &[T], wt: &[T], b: &[T], h_out: &mut [T]);
+    /// Output layer: `y = h · w + b` per edge.
+    fn output_forward(&self, h: &[T], w: &[T], b: T, y: &mut [T]);
+    /// Output layer's gradients from `dy = ∂L/∂y`: `∂w += Σ dy·h`, `∂b += Σ dy`.
+    fn output_weight_grad(&self, dy: &[T], h: &[T], grad_w: &mut [T], grad_b: &mut T);
+    /// Delta of the last hidden layer: `δ = (dy·w) ⊙ 1[h > 0]`.
+    fn output_delta(&self, dy: &[T], w: &[T], h: &[T], delta: &mut [T]);
+    /// Hidden layer's gradients: `∂W += δᵀ · h_in`, `∂b += Σ_rows δ`.
+    fn hidden_weight_grad(&self, delta: &[T], h_in: &[T], grad_w: &mut [T], grad_b: &mut [T]);
+    /// Delta of the layer below a hidden layer: `δ_in = (δ_out · W) ⊙ 1[h_in > 0]`.
+    fn hidden_delta(&self, delta_out: &[T], w: &[T], h_in: &[T], delta_in: &mut [T]);
+    /// Input layer's gradients, the weight's transposed: `∂W₀ᵀ += xᵀ · δ`, `∂b₀ += Σ δ`.
+    fn input_weight_grad(&self, delta: &[T], x: &[T], grad_w0t: &mut [T], grad_b0: &mut [T]);
+    /// Gradient of the edge features: `∂x = δ · W₀` (`E × 26`, overwritten).
+    fn input_grad(&self, delta: &[T], w0: &[T], d_x: &mut [T]);
+}
+
+/// Instruction sets the fixed-size kernels are built for, best last.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Isa {
+    /// The target's baseline (SSE2 on x86-64).
+    Baseline,
+    /// x86-64 with AVX2 and FMA: 256-bit vectors.
+    Avx2,
+    /// x86-64 with AVX-512F: 512-bit vectors.
+    Avx512,
+}
+
+impl Isa {
+    /// The best instruction set of the running CPU.
+    pub(crate) fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2 = std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma");
+            if avx2 && std::arch::is_x86_feature_detected!("avx512f") {
+                return Isa::Avx512;
+            }
+            if avx2 {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Baseline
+    }
+}
+
+/// Fixed-size kernels for width `W`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Fixed<const W: usize> {
+    /// The build to run; never one the running CPU lacks.
+    isa: Isa,
+}
+
+impl<const W: usize> Fixed<W> {
+    /// Kernels built for the CPU's best instruction set if `allow_simd`, else the baseline.
+    pub(crate) fn new(allow_simd: bool) -> Self {
+        let isa = if allow_simd {
+            Isa::detect()
+        } else {
+            Isa::Baseline
+        };
+        Fixed { isa }
+    }
+}
+
+/// Calls kernel `$kernel::<T, W, rows>` through its build for `$self.isa` (modules `avx2`,
+/// `avx512`).
+macro_rules! best_build {
+    ($self:ident, $kernel:ident($($arg:expr),* $(,)?)) => {{
+        match $self.isa {
+            // SAFETY: `isa` is only ever an instruction set that `Isa::detect` found.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512::$kernel::<T, W>($($arg),*) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::$kernel::<T, W>($($arg),*) },
+            _ => $kernel::<T, W, BASELINE_ROWS>($($arg),*),
+        }
+    }};
+}
+
+impl<T: Float, const W: usize> Kernels<T> for Fixed<W> {
+    fn input_forward(&self, x: &[T], w0t: &[T], b0: &[T], h: &mut [T]) {
+        best_build!(self, input_forward(x, w0t, b0, h))
+    }
+    fn hidden_forward(&self, h_in: &[T], wt: &[T], b: &[T], h_out: &mut [T]) {
+        best_build!(self, hidden_forward(h_in, wt, b, h_out))
+    }
+    fn output_forward(&self, h: &[T], w: &[T], b: T, y: &mut [T]) {
+        best_build!(self, output_forward(h, w, b, y))
+    }
+    fn output_weight_grad(&self, dy: &[T], h: &[T], grad_w: &mut [T], grad_b: &mut T) {
+        best_build!(self, output_weight_grad(dy, h, grad_w, grad_b))
+    }
+    fn output_delta(&self, dy: &[T], w: &[T], h: &[T], delta: &mut [T]) {
+        best_build!(self, output_delta(dy, w, h, delta))
+    }
+    fn hidden_weight_grad(&self, delta: &[T], h_in: &[T], grad_w: &mut [T], grad_b: &mut [T]) {
+        best_build!(self, hidden_weight_grad(delta, h_in, grad_w, grad_b))
+    }
+    fn hidden_delta(&self, delta_out: &[T], w: &[T], h_in: &[T], delta_in: &mut [T]) {
+        best_build!(self, hidden_delta(delta_out, w, h_in, delta_in))
+    }
+    fn input_weight_grad(&self, delta: &[T], x: &[T], grad_w0t: &mut [T], grad_b0: &mut [T]) {
+        best_build!(self, input_weight_grad(delta, x, grad_w0t, grad_b0))
+    }
+    fn input_grad(&self, delta: &[T], w0: &[T], d_x: &mut [T]) {
+        best_build!(self, input_grad(delta, w0, d_x))
+    }
+}
+
+/// Modules `avx2` and `avx512`: the fixed-size kernels compiled with those target features.
+/// Each wrapper's body is the `inline(always)` generic kernel, so it is code-generated for that
+/// instruction set (wider vectors; `mul_add` one instruction).
+macro_rules! isa_builds {
+    ($(fn $name:ident($($arg:ident: $ty:ty),*);)*) => {
+        #[cfg(target_arch = "x86_64")]
+        mod avx2 {
+            use super::Float;
+            /// 2 rows × 32 f32 = eight 256-bit accumulators.
+            const ROWS: usize = 2;
+            $(
+                #[target_feature(enable = "avx2,fma")]
+                pub(super) fn $name<T: Float, const W: usize>($($arg: $ty),*) {
+                    super::$name::<T, W, ROWS>($($arg),*)
+                }
+            )*
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        mod avx512 {
+            use super::Float;
+            /// 4 rows × 32 f32 = eight 512-bit accumulators.
+            const ROWS: usize = 4;
+            $(
+                #[target_feature(enable = "avx512f,avx2,fma")]
+                pub(super) fn $name<T: Float, const W: usize>($($arg: $ty),*) {
+                    super::$name::<T, W, ROWS>($($arg),*)
+                }
+            )*
+        }
+    };
+}
+
+isa_builds! {
+    fn input_forward(x: &[T], w0t: &[T], b0: &[T], h: &mut [T]);
+    fn hidden_forward(h_in: &[T], wt: &[T], b: &[T], h_out: &mut [T]);
+    fn output_forward(h: &[T], w: &[T], b: T, y: &mut [T]);
+    fn output_weight_grad(dy: &[T], h: &[T], grad_w: &mut [T], grad_b: &mut T);
+    fn output_delta(dy: &[T], w: &[T], h: &[T], delta: &mut [T]);
+    fn hidden_weight_grad(delta: &[T], h_in: &[T], grad_w: &mut [T], grad_b: &mut [T]);
+    fn hidden_delta(delta_out: &[T], w: &[T], h_in: &[T], delta_in: &mut [T]);
+    fn input_weight_grad(delta: &[T], x: &[T], grad_w0t: &mut [T], grad_b0: &mut [T]);
+    fn input_grad(delta: &[T], w0: &[T], d_x: &mut [T]);
+}
+
+/// Kernels for any width, the hidden layers on `matrixmultiply`'s GEMM.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Gemm {
+    pub(crate) width: usize,
+}
+
+impl<T: Float> Kernels<T> for Gemm {
+    fn input_forward(&self, x: &[T], w0t: &[T], b0: &[T], h: &mut [T]) {
+        for out in h.chunks_exact_mut(self.width) {
+            out.copy_from_slice(b0);
+        }
+        let edges = x.len() / EDGE_FEATURES;
+        gemm(
+            edges,
+            EDGE_FEATURES,
+            self.width,
+            (x, EDGE_FEATURES, 1),
+            (w0t, self.width, 1),
+            T::ONE,
+            h,
+        );
+        relu_in_place(h);
+    }
+
+    fn hidden_forward(&self, h_in: &[T], wt: &[T], b: &[T], h_out: &mut [T]) {
+        let w = self.width;
+        for out in h_out.chunks_exact_mut(w) {
+            out.copy_from_slice(b);
+        }
+        let edges = h_in.len() / w;
+        gemm(edges, w, w, (h_in, w, 1), (wt, w, 1), T::ONE, h_out);
+        relu_in_place(h_out);
+    }
+
+    fn output_forward(&self, h: &[T], w: &[T], b: T, y: &mut [T]) {
+        for (h_e, y_e) in h.chunks_exact(self.width).zip(y.iter_mut()) {
+            *y_e = dot(h_e, w) + b;
+        }
+    }
+
+    fn output_weight_grad(&self, dy: &[T], h: &[T], grad_w: &mut [T], grad_b: &mut T) {
+        for (&dy_e, h_e) in dy.iter().zip(h.chunks_exact(self.width)) {
+            *grad_b += dy_e;
+            for (g, &a) in grad_w.iter_mut().zip(h_e) {
+                *g = dy_e.mul_add(a, *g);
+            }
+        }
+    }
+
+    fn output_delta(&self, dy: &[T], w: &[T], h: &[T], delta: &mut [T]) {
+        for ((&dy_e, h_e), d_e) in dy
+            .iter()
+            .zip(h.chunks_exact(self.width))
+            .zip(delta.chunks_exact_mut(self.width))
+        {
+            for ((d, &w_j), &a) in d_e.iter_mut().zip(w).zip(h_e) {
+                *d = if a > T::ZERO { dy_e * w_j } else { T::ZERO };
+            }
+        }
+    }
+
+    fn hidden_weight_grad(&self, delta: &[T], h_in: &[T], grad_w: &mut [T], grad_b: &mut [T]) {
+        let w = self.width;
+        let edges = delta.len() / w;
+        // δᵀ is δ read with swapped strides.
+        gemm(w, edges, w, (delta, 1, w), (h_in, w, 1), T::ONE, grad_w);
+        sum_rows_into_any(delta, grad_b);
+    }
+
+    fn hidden_delta(&self, delta_out: &[T], w_matrix: &[T], h_in: &[T], delta_in: &mut [T]) {
+        let w = self.width;
+        let edges = delta_out.len() / w;
+        gemm(
+            edges,
+            w,
+            w,
+            (delta_out, w, 1),
+            (w_matrix, w, 1),
+            T::ZERO,
+            delta_in,
+        );
+        mask_by_active(delta_in, h_in);
+    }
+
+    fn input_weight_grad(&self, delta: &[T], x: &[T], grad_w0t: &mut [T], grad_b0: &mut [T]) {
+        let w = self.width;
+        let edges = delta.len() / w;
+        gemm(
+            EDGE_FEATURES,
+            edges,
+            w,
+            (x, 1, EDGE_FEATURES),
+            (delta, w, 1),
+            T::ONE,
+            grad_w0t,
+        );
+        sum_rows_into_any(delta, grad_b0);
+    }
+
+    fn input_grad(&self, delta: &[T], w0: &[T], d_x: &mut [T]) {
+        let w = self.width;
+        let edges = delta.len() / w;
+        gemm(
+            edges,
+            w,
+            EDGE_FEATURES,
+            (delta, w, 1),
+            (w0, EDGE_FEATURES, 1),
+            T::ZERO,
+            d_x,
+        );
+    }
+}
 
 /// ReLU that lets NaN through (unlike `max`), so that a diverging network stays detectable.
 #[inline(always)]
@@ -34,6 +313,13 @@ fn relu<T: Float>(a: T) -> T {
         T::ZERO
     } else {
         a
+    }
+}
+
+#[inline(always)]
+fn relu_in_place<T: Float>(values: &mut [T]) {
+    for v in values.iter_mut() {
+        *v = relu(*v);
     }
 }
 
@@ -66,16 +352,16 @@ fn accumulate_rows<T: Float, const K: usize, const N: usize, const R: usize>(
         for r in 0..R {
             let x = inputs[r * K + k];
             for j in 0..N {
-                acc[r][j] += x * m_k[j];
+                acc[r][j] = x.mul_add(m_k[j], acc[r][j]);
             }
         }
     }
 }
 
 /// `output[e] = init + input[e] · m` for every row `e`, `m` row-major `W × W`; rows go in
-/// blocks of [`BLOCK_ROWS`], then singly for the remainder.
+/// blocks of `R`, then singly for the remainder.
 #[inline(always)]
-fn rows_times_matrix<T: Float, const W: usize>(
+fn rows_times_matrix<T: Float, const W: usize, const R: usize>(
     input: &[T],
     m: &[T],
     init: &[T; W],
@@ -83,11 +369,11 @@ fn rows_times_matrix<T: Float, const W: usize>(
 ) {
     assert_eq!(m.len(), W * W);
     assert_eq!(input.len(), output.len());
-    let mut input_blocks = input.chunks_exact(BLOCK_ROWS * W);
-    let mut output_blocks = output.chunks_exact_mut(BLOCK_ROWS * W);
+    let mut input_blocks = input.chunks_exact(R * W);
+    let mut output_blocks = output.chunks_exact_mut(R * W);
     for (inp, out) in (&mut input_blocks).zip(&mut output_blocks) {
-        let mut acc = [*init; BLOCK_ROWS];
-        accumulate_rows::<T, W, W, BLOCK_ROWS>(inp, m, &mut acc);
+        let mut acc = [*init; R];
+        accumulate_rows::<T, W, W, R>(inp, m, &mut acc);
         out.copy_from_slice(acc.as_flattened());
     }
     let rest_in = input_blocks.remainder().chunks_exact(W);
@@ -99,109 +385,63 @@ fn rows_times_matrix<T: Float, const W: usize>(
     }
 }
 
-/// The three `W → W` operations of a hidden layer.
-pub(crate) trait HiddenKernels<T: Float> {
-    /// `h_out = relu(h_in · Wᵀ + b)`.
-    fn forward(&self, h_in: &[T], wt: &[T], b: &[T], h_out: &mut [T]);
-    /// `δ_in = (δ_out · W) ⊙ 1[h_in > 0]`: the delta of the layer below.
-    fn backward(&self, delta_out: &[T], w: &[T], h_in: &[T], delta_in: &mut [T]);
-    /// `∂W += δᵀ · h_in` and `∂b += Σ_rows δ`.
-    fn weight_grad(&self, delta: &[T], h_in: &[T], grad_w: &mut [T], grad_b: &mut [T]);
+#[inline(always)]
+fn hidden_forward<T: Float, const W: usize, const R: usize>(
+    h_in: &[T],
+    wt: &[T],
+    b: &[T],
+    h_out: &mut [T],
+) {
+    rows_times_matrix::<T, W, R>(h_in, wt, row(b, 0), h_out);
+    relu_in_place(h_out);
 }
 
-/// Fixed-size kernels for width `W`. Everything is `inline(always)` so that the whole pass
-/// compiles inside the caller's instruction-set context (see `mlp::run_fixed_avx2`); closures
-/// are avoided for the same reason, as they could be left out of line.
-pub(crate) struct Fixed<const W: usize>;
+#[inline(always)]
+fn hidden_delta<T: Float, const W: usize, const R: usize>(
+    delta_out: &[T],
+    w: &[T],
+    h_in: &[T],
+    delta_in: &mut [T],
+) {
+    rows_times_matrix::<T, W, R>(delta_out, w, &[T::ZERO; W], delta_in);
+    mask_by_active(delta_in, h_in);
+}
 
-impl<T: Float, const W: usize> HiddenKernels<T> for Fixed<W> {
-    #[inline(always)]
-    fn forward(&self, h_in: &[T], wt: &[T], b: &[T], h_out: &mut [T]) {
-        rows_times_matrix::<T, W>(h_in, wt, row(b, 0), h_out);
-        for h in h_out.iter_mut() {
-            *h = relu(*h);
-        }
-    }
-
-    #[inline(always)]
-    fn backward(&self, delta_out: &[T], w: &[T], h_in: &[T], delta_in: &mut [T]) {
-        rows_times_matrix::<T, W>(delta_out, w, &[T::ZERO; W], delta_in);
-        mask_by_active(delta_in, h_in);
-    }
-
-    #[inline(always)]
-    fn weight_grad(&self, delta: &[T], h_in: &[T], grad_w: &mut [T], grad_b: &mut [T]) {
-        assert_eq!(grad_w.len(), W * W);
-        assert_eq!(delta.len(), h_in.len());
-        for (delta_tile, h_tile) in delta
-            .chunks(GRAD_TILE_EDGES * W)
-            .zip(h_in.chunks(GRAD_TILE_EDGES * W))
-        {
-            // Two gradient rows stay in registers while the tile's edges stream past.
-            for j0 in (0..W).step_by(BLOCK_ROWS) {
-                let rows_here = BLOCK_ROWS.min(W - j0);
-                let mut acc = [[T::ZERO; W]; BLOCK_ROWS];
-                for (r, acc_r) in acc.iter_mut().enumerate().take(rows_here) {
-                    *acc_r = *row(grad_w, j0 + r);
-                }
-                for (d, h) in delta_tile.chunks_exact(W).zip(h_tile.chunks_exact(W)) {
-                    let h: &[T; W] = row(h, 0);
-                    for (r, acc_r) in acc.iter_mut().enumerate().take(rows_here) {
-                        let d_j = d[j0 + r];
-                        for k in 0..W {
-                            acc_r[k] += d_j * h[k];
-                        }
+#[inline(always)]
+fn hidden_weight_grad<T: Float, const W: usize, const R: usize>(
+    delta: &[T],
+    h_in: &[T],
+    grad_w: &mut [T],
+    grad_b: &mut [T],
+) {
+    assert_eq!(grad_w.len(), W * W);
+    assert_eq!(delta.len(), h_in.len());
+    for (delta_tile, h_tile) in delta
+        .chunks(GRAD_TILE_EDGES * W)
+        .zip(h_in.chunks(GRAD_TILE_EDGES * W))
+    {
+        // `R` gradient rows stay in registers while the tile's edges stream past.
+        for j0 in (0..W).step_by(R) {
+            let rows_here = R.min(W - j0);
+            let mut acc = [[T::ZERO; W]; R];
+            for r in 0..rows_here {
+                acc[r] = *row(grad_w, j0 + r);
+            }
+            for (d, h) in delta_tile.chunks_exact(W).zip(h_tile.chunks_exact(W)) {
+                let h: &[T; W] = row(h, 0);
+                for r in 0..rows_here {
+                    let d_j = d[j0 + r];
+                    for k in 0..W {
+                        acc[r][k] = d_j.mul_add(h[k], acc[r][k]);
                     }
                 }
-                for (r, acc_r) in acc.iter().enumerate().take(rows_here) {
-                    *row_mut(grad_w, j0 + r) = *acc_r;
-                }
+            }
+            for r in 0..rows_here {
+                *row_mut(grad_w, j0 + r) = acc[r];
             }
         }
-        sum_rows_into(delta, grad_b);
     }
-}
-
-/// Kernels for any width on `matrixmultiply`'s GEMM.
-pub(crate) struct Gemm {
-    pub(crate) width: usize,
-}
-
-impl<T: Float> HiddenKernels<T> for Gemm {
-    fn forward(&self, h_in: &[T], wt: &[T], b: &[T], h_out: &mut [T]) {
-        let w = self.width;
-        for out in h_out.chunks_exact_mut(w) {
-            out.copy_from_slice(b);
-        }
-        let edges = h_in.len() / w;
-        gemm(edges, w, w, (h_in, w, 1), (wt, w, 1), T::ONE, h_out);
-        for h in h_out.iter_mut() {
-            *h = relu(*h);
-        }
-    }
-
-    fn backward(&self, delta_out: &[T], w_matrix: &[T], h_in: &[T], delta_in: &mut [T]) {
-        let w = self.width;
-        let edges = delta_out.len() / w;
-        gemm(
-            edges,
-            w,
-            w,
-            (delta_out, w, 1),
-            (w_matrix, w, 1),
-            T::ZERO,
-            delta_in,
-        );
-        mask_by_active(delta_in, h_in);
-    }
-
-    fn weight_grad(&self, delta: &[T], h_in: &[T], grad_w: &mut [T], grad_b: &mut [T]) {
-        let w = self.width;
-        let edges = delta.len() / w;
-        // δᵀ is δ read with swapped strides.
-        gemm(w, edges, w, (delta, 1, w), (h_in, w, 1), T::ONE, grad_w);
-        sum_rows_into(delta, grad_b);
-    }
+    sum_rows_into::<T, W>(delta, grad_b);
 }
 
 /// `c (m × n, row-major, contiguous) ← a · b + beta · c`, with `a` (`m × k`) and `b` (`k × n`)
@@ -254,14 +494,27 @@ fn gemm<T: Float>(
 /// `δ ⊙= 1[h > 0]`, the derivative of ReLU written in terms of its output.
 #[inline(always)]
 fn mask_by_active<T: Float>(delta: &mut [T], h: &[T]) {
+    assert_eq!(delta.len(), h.len());
     for (d, &a) in delta.iter_mut().zip(h) {
         *d = if a > T::ZERO { *d } else { T::ZERO };
     }
 }
 
-/// `sums[j] += Σ_rows m[row][j]` for a row-major matrix with `sums.len()` columns.
+/// `sums[j] += Σ_rows m[row][j]` for a row-major matrix with `W` columns.
 #[inline(always)]
-fn sum_rows_into<T: Float>(m: &[T], sums: &mut [T]) {
+fn sum_rows_into<T: Float, const W: usize>(m: &[T], sums: &mut [T]) {
+    let mut acc: [T; W] = *row(sums, 0);
+    for r in m.chunks_exact(W) {
+        let r: &[T; W] = row(r, 0);
+        for j in 0..W {
+            acc[j] += r[j];
+        }
+    }
+    *row_mut(sums, 0) = acc;
+}
+
+/// `sums[j] += Σ_rows m[row][j]` for a row-major matrix with `sums.len()` columns.
+fn sum_rows_into_any<T: Float>(m: &[T], sums: &mut [T]) {
     for r in m.chunks_exact(sums.len()) {
         for (s, &v) in sums.iter_mut().zip(r) {
             *s += v;
@@ -269,62 +522,88 @@ fn sum_rows_into<T: Float>(m: &[T], sums: &mut [T]) {
     }
 }
 
-/// Input layer: `h = relu(x · W₀ᵀ + b₀)` with `w0t = W₀ᵀ` (`26 × W`).
+/// Writes the indices of the non-zero entries of an edge row to the front of `index` and
+/// returns how many there are.
 ///
-/// The colour and shape blocks of `x` are one-hot, so about two thirds of its entries are
-/// zero; skipping them is exact (they would add `0 · w`) and makes this layer cheap.
+/// The colour and shape blocks of an edge row are one-hot, so about two thirds of its entries
+/// are zero; skipping them is exact (they would add `0 · w`) and makes the input layer cheap.
+/// Collected without branches, so that varying one-hot patterns cost no mispredictions. (The
+/// buffer is the caller's: returned by value, the array's copy stalls on store forwarding.)
 #[inline(always)]
-pub(crate) fn input_forward<T: Float>(x: &[T], w0t: &[T], b0: &[T], h: &mut [T]) {
-    let width = b0.len();
-    for (x_e, h_e) in x.chunks_exact(EDGE_FEATURES).zip(h.chunks_exact_mut(width)) {
-        h_e.copy_from_slice(b0);
-        for (&x_k, w_k) in x_e.iter().zip(w0t.chunks_exact(width)) {
-            if x_k != T::ZERO {
-                for (h_j, &w_kj) in h_e.iter_mut().zip(w_k) {
-                    *h_j += x_k * w_kj;
-                }
+fn nonzero_features<T: Float>(x: &[T; EDGE_FEATURES], index: &mut [usize; EDGE_FEATURES]) -> usize {
+    let mut count = 0;
+    for k in 0..EDGE_FEATURES {
+        index[count.min(EDGE_FEATURES - 1)] = k;
+        count += usize::from(x[k] != T::ZERO);
+    }
+    count
+}
+
+#[inline(always)]
+fn input_forward<T: Float, const W: usize, const R: usize>(
+    x: &[T],
+    w0t: &[T],
+    b0: &[T],
+    h: &mut [T],
+) {
+    assert_eq!(w0t.len(), EDGE_FEATURES * W);
+    let b0: &[T; W] = row(b0, 0);
+    let mut index = [0; EDGE_FEATURES];
+    for (x_e, h_e) in x.chunks_exact(EDGE_FEATURES).zip(h.chunks_exact_mut(W)) {
+        let x_e: &[T; EDGE_FEATURES] = row(x_e, 0);
+        let count = nonzero_features(x_e, &mut index);
+        let mut acc = *b0;
+        for &k in &index[..count] {
+            let x_k = x_e[k];
+            let w_k: &[T; W] = row(w0t, k);
+            for j in 0..W {
+                acc[j] = x_k.mul_add(w_k[j], acc[j]);
             }
         }
-        for h_j in h_e.iter_mut() {
-            *h_j = relu(*h_j);
+        let h_e: &mut [T; W] = row_mut(h_e, 0);
+        for j in 0..W {
+            h_e[j] = relu(acc[j]);
         }
     }
 }
 
-/// Input layer's weight gradient in transposed form: `∂W₀ᵀ += xᵀ · δ` (`26 × W`, zero entries of
-/// `x` skipped), and `∂b₀ += Σ δ`.
 #[inline(always)]
-pub(crate) fn input_weight_grad<T: Float>(
+fn input_weight_grad<T: Float, const W: usize, const R: usize>(
     delta: &[T],
     x: &[T],
     grad_w0t: &mut [T],
     grad_b0: &mut [T],
 ) {
-    let width = grad_b0.len();
-    for (x_e, d_e) in x.chunks_exact(EDGE_FEATURES).zip(delta.chunks_exact(width)) {
-        for (&x_k, g_k) in x_e.iter().zip(grad_w0t.chunks_exact_mut(width)) {
-            if x_k != T::ZERO {
-                for (g, &d) in g_k.iter_mut().zip(d_e) {
-                    *g += x_k * d;
-                }
+    assert_eq!(grad_w0t.len(), EDGE_FEATURES * W);
+    let mut index = [0; EDGE_FEATURES];
+    for (x_e, d_e) in x.chunks_exact(EDGE_FEATURES).zip(delta.chunks_exact(W)) {
+        let x_e: &[T; EDGE_FEATURES] = row(x_e, 0);
+        let d_e: &[T; W] = row(d_e, 0);
+        let count = nonzero_features(x_e, &mut index);
+        for &k in &index[..count] {
+            let x_k = x_e[k];
+            let g_k: &mut [T; W] = row_mut(grad_w0t, k);
+            for j in 0..W {
+                g_k[j] = x_k.mul_add(d_e[j], g_k[j]);
             }
         }
     }
-    sum_rows_into(delta, grad_b0);
+    sum_rows_into::<T, W>(delta, grad_b0);
 }
 
-/// Gradient of the edge inputs: `∂x = δ · W₀` (`E × 26`, overwritten).
 #[inline(always)]
-pub(crate) fn input_grad<T: Float>(delta: &[T], w0: &[T], d_x: &mut [T]) {
-    let width = w0.len() / EDGE_FEATURES;
+fn input_grad<T: Float, const W: usize, const R: usize>(delta: &[T], w0: &[T], d_x: &mut [T]) {
+    assert_eq!(w0.len(), W * EDGE_FEATURES);
     for (d_e, dx_e) in delta
-        .chunks_exact(width)
+        .chunks_exact(W)
         .zip(d_x.chunks_exact_mut(EDGE_FEATURES))
     {
         let mut acc = [T::ZERO; EDGE_FEATURES];
-        for (&d_j, w_j) in d_e.iter().zip(w0.chunks_exact(EDGE_FEATURES)) {
-            for (a, &w) in acc.iter_mut().zip(w_j) {
-                *a += d_j * w;
+        for j in 0..W {
+            let d_j = d_e[j];
+            let w_j: &[T; EDGE_FEATURES] = row(w0, j);
+            for k in 0..EDGE_FEATURES {
+                acc[k] = d_j.mul_add(w_j[k], acc[k]);
             }
         }
         dx_e.copy_from_slice(&acc);
@@ -343,46 +622,56 @@ fn dot<T: Float>(a: &[T], b: &[T]) -> T {
         .zip(b[..whole].chunks_exact(LANES))
     {
         for l in 0..LANES {
-            partial[l] += ca[l] * cb[l];
+            partial[l] = ca[l].mul_add(cb[l], partial[l]);
         }
     }
     for (l, (&x, &y)) in a[whole..].iter().zip(&b[whole..]).enumerate() {
-        partial[l] += x * y;
+        partial[l] = x.mul_add(y, partial[l]);
     }
     let [p0, p1, p2, p3, p4, p5, p6, p7] = partial;
     ((p0 + p1) + (p2 + p3)) + ((p4 + p5) + (p6 + p7))
 }
 
-/// Output layer: `y = h · w + b` per edge.
 #[inline(always)]
-pub(crate) fn output_forward<T: Float>(h: &[T], w: &[T], b: T, y: &mut [T]) {
-    for (h_e, y_e) in h.chunks_exact(w.len()).zip(y.iter_mut()) {
+fn output_forward<T: Float, const W: usize, const R: usize>(h: &[T], w: &[T], b: T, y: &mut [T]) {
+    let w: &[T; W] = row(w, 0);
+    for (h_e, y_e) in h.chunks_exact(W).zip(y.iter_mut()) {
         *y_e = dot(h_e, w) + b;
     }
 }
 
-/// Output layer's gradients, given `dy = ∂L/∂y` per edge: `∂w += Σ dy·h`, `∂b += Σ dy`.
 #[inline(always)]
-pub(crate) fn output_weight_grad<T: Float>(dy: &[T], h: &[T], grad_w: &mut [T], grad_b: &mut T) {
-    for (&dy_e, h_e) in dy.iter().zip(h.chunks_exact(grad_w.len())) {
+fn output_weight_grad<T: Float, const W: usize, const R: usize>(
+    dy: &[T],
+    h: &[T],
+    grad_w: &mut [T],
+    grad_b: &mut T,
+) {
+    let mut acc: [T; W] = *row(grad_w, 0);
+    for (&dy_e, h_e) in dy.iter().zip(h.chunks_exact(W)) {
         *grad_b += dy_e;
-        for (g, &a) in grad_w.iter_mut().zip(h_e) {
-            *g += dy_e * a;
+        let h_e: &[T; W] = row(h_e, 0);
+        for j in 0..W {
+            acc[j] = dy_e.mul_add(h_e[j], acc[j]);
         }
     }
+    *row_mut(grad_w, 0) = acc;
 }
 
-/// Delta of the last hidden layer: `δ = (dy·w) ⊙ 1[h > 0]`.
 #[inline(always)]
-pub(crate) fn output_delta<T: Float>(dy: &[T], w: &[T], h: &[T], delta: &mut [T]) {
-    let width = w.len();
-    for ((&dy_e, h_e), d_e) in dy
-        .iter()
-        .zip(h.chunks_exact(width))
-        .zip(delta.chunks_exact_mut(width))
-    {
-        for ((d, &w_j), &a) in d_e.iter_mut().zip(w).zip(h_e) {
-            *d = if a > T::ZERO { dy_e * w_j } else { T::ZERO };
+fn output_delta<T: Float, const W: usize, const R: usize>(
+    dy: &[T],
+    w: &[T],
+    h: &[T],
+    delta: &mut [T],
+) {
+    let w: &[T; W] = row(w, 0);
+    for (&dy_e, d_e) in dy.iter().zip(delta.chunks_exact_mut(W)) {
+        let d_e: &mut [T; W] = row_mut(d_e, 0);
+        for j in 0..W {
+            d_e[j] = dy_e * w[j];
         }
     }
+    // A separate pass: fused with the product, the select is compiled into branches.
+    mask_by_active(delta, h);
 }

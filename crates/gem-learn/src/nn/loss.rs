@@ -31,9 +31,21 @@ pub fn ranking_loss<T: Float>(
     d_negatives: &mut [T],
     d_positives: &mut [T],
 ) -> T {
-    assert_eq!(negatives.len(), positives.len(), "negatives and positives pair up");
-    assert_eq!(negatives.len(), d_negatives.len(), "one gradient per negative");
-    assert_eq!(positives.len(), d_positives.len(), "one gradient per positive");
+    assert_eq!(
+        negatives.len(),
+        positives.len(),
+        "negatives and positives pair up"
+    );
+    assert_eq!(
+        negatives.len(),
+        d_negatives.len(),
+        "one gradient per negative"
+    );
+    assert_eq!(
+        positives.len(),
+        d_positives.len(),
+        "one gradient per positive"
+    );
     if negatives.is_empty() {
         return T::ZERO;
     }

@@ -29,7 +29,7 @@ use watchmove::OBS_PER_OBJECT;
 use super::edges::{EdgeBatch, EDGE_FEATURES};
 use super::error::NnError;
 use super::float::Float;
-use super::kernels::{self, Fixed, Gemm, HiddenKernels};
+use super::kernels::{Fixed, Gemm, Kernels};
 
 /// Shape of an edge MLP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -123,11 +123,13 @@ impl EdgeMlpConfig {
 /// `Auto` and `Portable` agree bit for bit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum KernelChoice {
-    /// Fixed-size kernels where the width has one (16, 32, 64), using AVX2 when the CPU has
-    /// it; GEMM otherwise.
+    /// Fixed-size kernels where the width has one (16, 32, 64), using AVX2 and FMA when the
+    /// CPU has them; GEMM otherwise.
     #[default]
     Auto,
-    /// The same fixed-size kernels built for the baseline instruction set only.
+    /// The same fixed-size kernels built for the baseline instruction set only; on x86-64
+    /// their fused multiply-adds go through the C library, so this is slow — it exists to check
+    /// that results do not depend on the instruction set.
     Portable,
     /// `matrixmultiply` GEMM at any width (rounding differs from the fixed-size kernels, and
     /// may differ between CPUs because it uses FMA where available).
@@ -283,9 +285,9 @@ impl<T: Float> EdgeMlp<T> {
             let range = self.layout.weights[layer].clone();
             let w = &self.params[range.clone()];
             let wt = &mut self.transposed[range];
-            for o in 0..outputs {
-                for i in 0..inputs {
-                    wt[i * outputs + o] = w[o * inputs + i];
+            for (i, wt_row) in wt.chunks_exact_mut(outputs).enumerate() {
+                for (o, value) in wt_row.iter_mut().enumerate() {
+                    *value = w[o * inputs + i];
                 }
             }
         }
@@ -410,16 +412,8 @@ impl<T: Float> EdgeMlp<T> {
     fn run_forward(&self, features: &[T], ws: &mut Workspace<T>, keep: bool) {
         let edges = features.len() / EDGE_FEATURES;
         ws.prepare_forward(edges, &self.config, keep);
-        run_pass(
-            self.kernels,
-            self.config.width,
-            ForwardPass {
-                net: self,
-                features,
-                ws,
-                keep,
-            },
-        );
+        let kernels = KernelSet::new(self.kernels, self.config.width);
+        self.forward_pass(kernels.get(), features, ws, keep);
     }
 
     fn run_backward(
@@ -442,7 +436,11 @@ impl<T: Float> EdgeMlp<T> {
             }),
             "backward needs the activations of forward on the same batch"
         );
-        assert_eq!(d_rewards.len(), batch.num_states(), "one gradient per state");
+        assert_eq!(
+            d_rewards.len(),
+            batch.num_states(),
+            "one gradient per state"
+        );
         if let Some(g) = &grads {
             assert_eq!(g.config, self.config, "gradients of another network shape");
         }
@@ -452,23 +450,12 @@ impl<T: Float> EdgeMlp<T> {
         ws.prepare_backward(edges, &self.config);
         // ∂L/∂y_p = g_s / P: the mean's backward.
         let count = T::from_f64(pairs as f64);
-        for (dy, &g) in ws.d_outputs[..edges]
-            .chunks_exact_mut(pairs)
-            .zip(d_rewards)
-        {
+        for (dy, &g) in ws.d_outputs[..edges].chunks_exact_mut(pairs).zip(d_rewards) {
             dy.fill(g / count);
         }
-        run_pass(
-            self.kernels,
-            self.config.width,
-            BackwardPass {
-                net: self,
-                features: &batch.features,
-                ws,
-                grads: grads.map(|g| g.values.as_mut_slice()),
-                d_features,
-            },
-        );
+        let kernels = KernelSet::new(self.kernels, self.config.width);
+        let grads = grads.map(|g| g.values.as_mut_slice());
+        self.backward_pass(kernels.get(), &batch.features, ws, grads, d_features);
     }
 }
 
@@ -532,7 +519,10 @@ impl<T: Float> Gradients<T> {
 
     /// Whether every gradient is finite.
     pub fn is_finite(&self) -> bool {
-        self.values.iter().all(|g| g.is_finite())
+        // A fold rather than `all`: without the early exit the loop vectorises.
+        self.values
+            .iter()
+            .fold(true, |finite, g| finite & g.is_finite())
     }
 
     /// The shape of the network these gradients belong to.
@@ -640,71 +630,77 @@ fn src_dst<T>(buffer: &mut [T], stride: usize, src: usize, dst: usize) -> (&[T],
     }
 }
 
-/// A forward or backward pass, generic over the hidden-layer kernels so that [`run_pass`] can
-/// pick the kernels (and the instruction set) once for the whole pass.
-trait Pass<T: Float> {
-    fn run<K: HiddenKernels<T>>(self, hidden: &K);
+/// The kernels for a width and a [`KernelChoice`].
+enum KernelSet {
+    W16(Fixed<16>),
+    W32(Fixed<32>),
+    W64(Fixed<64>),
+    Gemm(Gemm),
 }
 
-struct ForwardPass<'a, T: Float> {
-    net: &'a EdgeMlp<T>,
-    features: &'a [T],
-    ws: &'a mut Workspace<T>,
-    keep: bool,
+impl KernelSet {
+    fn new(choice: KernelChoice, width: usize) -> Self {
+        let simd = choice == KernelChoice::Auto;
+        match (choice, width) {
+            (KernelChoice::Gemm, _) => KernelSet::Gemm(Gemm { width }),
+            (_, 16) => KernelSet::W16(Fixed::new(simd)),
+            (_, 32) => KernelSet::W32(Fixed::new(simd)),
+            (_, 64) => KernelSet::W64(Fixed::new(simd)),
+            _ => KernelSet::Gemm(Gemm { width }),
+        }
+    }
+
+    fn get<T: Float>(&self) -> &dyn Kernels<T> {
+        match self {
+            KernelSet::W16(k) => k,
+            KernelSet::W32(k) => k,
+            KernelSet::W64(k) => k,
+            KernelSet::Gemm(k) => k,
+        }
+    }
 }
 
-impl<T: Float> Pass<T> for ForwardPass<'_, T> {
-    #[inline(always)]
-    fn run<K: HiddenKernels<T>>(self, hidden: &K) {
-        let ForwardPass {
-            net,
-            features,
-            ws,
-            keep,
-        } = self;
-        let layers = net.config.hidden_layers;
+impl<T: Float> EdgeMlp<T> {
+    /// Forward pass over all edge rows into `ws.hidden` (every layer kept when `keep`) and
+    /// `ws.outputs`.
+    fn forward_pass(&self, k: &dyn Kernels<T>, features: &[T], ws: &mut Workspace<T>, keep: bool) {
+        let layers = self.config.hidden_layers;
         let edges = features.len() / EDGE_FEATURES;
-        let stride = edges * net.config.width;
+        let stride = edges * self.config.width;
         let acts = &mut ws.hidden;
 
         // h_0 = relu(W_0 x + b_0)
-        let h0 = &mut acts[..stride];
-        kernels::input_forward(features, net.weight_t(0), net.bias(0), h0);
+        k.input_forward(
+            features,
+            self.weight_t(0),
+            self.bias(0),
+            &mut acts[..stride],
+        );
 
         // h_l = relu(W_l h_{l-1} + b_l)
         for l in 1..layers {
             let (h_prev, h_l) = src_dst(acts, stride, slot(l - 1, keep), slot(l, keep));
-            hidden.forward(h_prev, net.weight_t(l), net.bias(l), h_l);
+            k.hidden_forward(h_prev, self.weight_t(l), self.bias(l), h_l);
         }
 
         // y = w_L · h_{L-1} + b_L
         let last = slot(layers - 1, keep);
         let h_last = &acts[last * stride..(last + 1) * stride];
         let y = &mut ws.outputs[..edges];
-        kernels::output_forward(h_last, net.weight(layers), net.bias(layers)[0], y);
+        k.output_forward(h_last, self.weight(layers), self.bias(layers)[0], y);
     }
-}
 
-struct BackwardPass<'a, T: Float> {
-    net: &'a EdgeMlp<T>,
-    features: &'a [T],
-    ws: &'a mut Workspace<T>,
-    grads: Option<&'a mut [T]>,
-    d_features: Option<&'a mut [T]>,
-}
-
-impl<T: Float> Pass<T> for BackwardPass<'_, T> {
-    #[inline(always)]
-    fn run<K: HiddenKernels<T>>(self, hidden: &K) {
-        let BackwardPass {
-            net,
-            features,
-            ws,
-            mut grads,
-            d_features,
-        } = self;
-        let layers = net.config.hidden_layers;
-        let width = net.config.width;
+    /// Backward pass from `ws.d_outputs = ∂L/∂y`, using the activations `forward_pass` kept.
+    fn backward_pass(
+        &self,
+        k: &dyn Kernels<T>,
+        features: &[T],
+        ws: &mut Workspace<T>,
+        mut grads: Option<&mut [T]>,
+        d_features: Option<&mut [T]>,
+    ) {
+        let layers = self.config.hidden_layers;
+        let width = self.config.width;
         let edges = features.len() / EDGE_FEATURES;
         let stride = edges * width;
         let h = |l: usize| &ws.hidden[l * stride..(l + 1) * stride];
@@ -713,21 +709,20 @@ impl<T: Float> Pass<T> for BackwardPass<'_, T> {
         let mut delta_below = &mut ws.delta_below[..stride];
 
         // Output layer: ∂w_L += Σ dy·h_{L-1}, ∂b_L += Σ dy, δ_{L-1} = (dy·w_L) ⊙ 1[h_{L-1} > 0]
-        let w_out = net.weight(layers);
         if let Some(g) = grads.as_deref_mut() {
-            let (grad_w, grad_b) = net.layout.layer_mut(g, layers);
-            kernels::output_weight_grad(dy, h(layers - 1), grad_w, &mut grad_b[0]);
+            let (grad_w, grad_b) = self.layout.layer_mut(g, layers);
+            k.output_weight_grad(dy, h(layers - 1), grad_w, &mut grad_b[0]);
         }
-        kernels::output_delta(dy, w_out, h(layers - 1), delta);
+        k.output_delta(dy, self.weight(layers), h(layers - 1), delta);
 
         // Hidden layers, top down: ∂W_l += δ_l h_{l-1}ᵀ, ∂b_l += Σ δ_l,
         // δ_{l-1} = (W_lᵀ δ_l) ⊙ 1[h_{l-1} > 0]
         for l in (1..layers).rev() {
             if let Some(g) = grads.as_deref_mut() {
-                let (grad_w, grad_b) = net.layout.layer_mut(g, l);
-                hidden.weight_grad(delta, h(l - 1), grad_w, grad_b);
+                let (grad_w, grad_b) = self.layout.layer_mut(g, l);
+                k.hidden_weight_grad(delta, h(l - 1), grad_w, grad_b);
             }
-            hidden.backward(delta, net.weight(l), h(l - 1), delta_below);
+            k.hidden_delta(delta, self.weight(l), h(l - 1), delta_below);
             std::mem::swap(&mut delta, &mut delta_below);
         }
 
@@ -735,8 +730,8 @@ impl<T: Float> Pass<T> for BackwardPass<'_, T> {
         if let Some(g) = grads {
             let grad_w0t = &mut ws.grad_w0t[..EDGE_FEATURES * width];
             grad_w0t.fill(T::ZERO);
-            let (grad_w, grad_b) = net.layout.layer_mut(g, 0);
-            kernels::input_weight_grad(delta, features, grad_w0t, grad_b);
+            let (grad_w, grad_b) = self.layout.layer_mut(g, 0);
+            k.input_weight_grad(delta, features, grad_w0t, grad_b);
             for (o, grad_row) in grad_w.chunks_exact_mut(EDGE_FEATURES).enumerate() {
                 for (i, g) in grad_row.iter_mut().enumerate() {
                     *g += grad_w0t[i * width + o];
@@ -746,38 +741,7 @@ impl<T: Float> Pass<T> for BackwardPass<'_, T> {
 
         // ∂L/∂x = W_0ᵀ δ_0
         if let Some(d_x) = d_features {
-            kernels::input_grad(delta, net.weight(0), d_x);
+            k.input_grad(delta, self.weight(0), d_x);
         }
     }
-}
-
-/// Runs `pass` with the hidden-layer kernels for `width` and, where it pays, the best
-/// instruction set of this CPU.
-fn run_pass<T: Float, P: Pass<T>>(choice: KernelChoice, width: usize, pass: P) {
-    match (choice, width) {
-        (KernelChoice::Gemm, _) => pass.run(&Gemm { width }),
-        (_, 16) => run_fixed::<T, P, 16>(choice, pass),
-        (_, 32) => run_fixed::<T, P, 32>(choice, pass),
-        (_, 64) => run_fixed::<T, P, 64>(choice, pass),
-        _ => pass.run(&Gemm { width }),
-    }
-}
-
-fn run_fixed<T: Float, P: Pass<T>, const W: usize>(choice: KernelChoice, pass: P) {
-    #[cfg(target_arch = "x86_64")]
-    if choice == KernelChoice::Auto && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2, checked just above.
-        unsafe { run_fixed_avx2::<T, P, W>(pass) };
-        return;
-    }
-    let _ = choice;
-    pass.run(&Fixed::<W>);
-}
-
-/// The whole pass compiled with AVX2 enabled (everything it calls is `inline(always)`), so the
-/// kernels' loops use 256-bit vectors. No FMA: see the rounding note in `kernels`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn run_fixed_avx2<T: Float, P: Pass<T>, const W: usize>(pass: P) {
-    pass.run(&Fixed::<W>);
 }

@@ -1,6 +1,6 @@
 //! The nine built-in tasks of the paper, embedded in the binary from `tasks/taskN.toml`.
 
-use super::{parse, DemoSource, Loaded, Task, TaskError};
+use super::{parse, DemoMove, DemoSource, Loaded, Task, TaskError};
 
 const NAMES: [&str; 9] = [
     "task1", "task2", "task3", "task4", "task5", "task6", "task7", "task8", "task9",
@@ -18,11 +18,38 @@ const SOURCES: [&str; 9] = [
     include_str!("../../tasks/task9.toml"),
 ];
 
-/// The recorded demonstration shipped beside each built-in task (`tasks/taskN.demo.json`), in
-/// task order. To ship one, replace its `None` by
-/// `Some(include_str!("../../tasks/taskN.demo.json"))`; `builtin` then checks it against the
-/// task (goal included) and uses it instead of planning.
-const RECORDED_DEMOS: [Option<&str>; 9] = [None, None, None, None, None, None, None, None, None];
+/// The recorded demonstration shipped beside each built-in task (`tasks/taskN.demo.json`, the
+/// task's moves planned with [`crate::planner::BUILTIN_DEMO_SEED`]), in task order. `builtin`
+/// checks each against its task (goal included) and uses it instead of planning, so a run never
+/// re-plans; `tests/demos_shipped.rs` re-plans them and compares.
+const RECORDED_DEMOS: [Option<&str>; 9] = [
+    Some(include_str!("../../tasks/task1.demo.json")),
+    Some(include_str!("../../tasks/task2.demo.json")),
+    Some(include_str!("../../tasks/task3.demo.json")),
+    Some(include_str!("../../tasks/task4.demo.json")),
+    Some(include_str!("../../tasks/task5.demo.json")),
+    Some(include_str!("../../tasks/task6.demo.json")),
+    Some(include_str!("../../tasks/task7.demo.json")),
+    Some(include_str!("../../tasks/task8.demo.json")),
+    Some(include_str!("../../tasks/task9.demo.json")),
+];
+
+/// The planner moves of a built-in task (`task5` or `5`) as its file gives them, also when a
+/// recorded demonstration is shipped (the recording is these moves planned with
+/// [`crate::planner::BUILTIN_DEMO_SEED`]).
+pub fn builtin_moves(name: &str) -> Option<Vec<DemoMove>> {
+    let i = position(name)?;
+    let no_files = |file: &str| Err(format!("built-in tasks cannot refer to files (`{file}`)"));
+    match parse::parse(SOURCES[i], NAMES[i], &no_files)
+        .ok()?
+        .task
+        .scenario
+        .demo
+    {
+        DemoSource::Moves(moves) => Some(moves),
+        DemoSource::Recorded(_) => None,
+    }
+}
 
 /// Position of a built-in task given as `task5` or `5`.
 fn position(name: &str) -> Option<usize> {

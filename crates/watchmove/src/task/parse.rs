@@ -3,8 +3,9 @@
 //! `demo.moves[0].to`) and say what was expected there.
 
 use super::{
-    failing_relations, DemoMove, DEFAULT_MOVE_TOLERANCE, MAX_MOVE_TOLERANCE, DemoSource, Loaded, Scenario, Task, TaskError,
-    DEMO_START_TOLERANCE, FORMAT_VERSION, MAX_NAME_LEN, MAX_OBJECT_SIZE, MIN_OBJECT_SIZE,
+    failing_relations, DemoMove, DemoSource, Loaded, Scenario, Task, TaskError,
+    DEFAULT_MOVE_TOLERANCE, DEMO_START_TOLERANCE, FORMAT_VERSION, MAX_MOVE_TOLERANCE, MAX_NAME_LEN,
+    MAX_OBJECT_SIZE, MIN_OBJECT_SIZE,
 };
 use crate::demo::{pose_from_slice, Demonstration};
 use crate::feasibility::{Feasibility, Infeasible};

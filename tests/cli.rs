@@ -1,0 +1,200 @@
+//! The `gem` binary end to end: every command of the foundation, its `--json` output, and the
+//! exit code 2 with one clear line for bad input.
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn gem(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gem"))
+        .args(args)
+        .output()
+        .expect("the gem binary runs")
+}
+
+fn json_of(output: &Output) -> Value {
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).expect("stdout is one JSON object")
+}
+
+/// Asserts exit code 2, no panic, and a one-line error containing `fragment`.
+fn assert_bad_input(output: &Output, fragment: &str) {
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "stderr: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        stderr.contains(fragment),
+        "expected `{fragment}` in: {stderr}"
+    );
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let path = dir.join(name);
+    std::fs::write(&path, text).expect("write test file");
+    path.to_string_lossy().into_owned()
+}
+
+#[test]
+fn tasks_lists_the_nine() {
+    let v = json_of(&gem(&["tasks", "--json"]));
+    let tasks = v["tasks"].as_array().expect("tasks array");
+    assert_eq!(tasks.len(), 9);
+    assert_eq!(tasks[4]["name"], "task5");
+    assert_eq!(tasks[4]["budget"], 300);
+    assert_eq!(tasks[8]["budget"], 30);
+    let table = gem(&["tasks"]);
+    assert!(String::from_utf8_lossy(&table.stdout).contains("task9"));
+}
+
+#[test]
+fn judge_relation_by_relation() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let good = write(dir.path(), "good.json", "[[10, 16], [8, 4], [10, 4.2]]");
+    let v = json_of(&gem(&["judge", "task5", &good, "--json"]));
+    assert_eq!(v["satisfied"], true);
+    assert_eq!(v["lenient_satisfied"], true);
+    let relations = v["relations"].as_array().expect("relations");
+    assert_eq!(relations.len(), 3);
+    assert_eq!(relations[0]["relation"], "right_of");
+    assert_eq!(relations[0]["a"], 2);
+    assert_eq!(relations[0]["b"], 1);
+    assert_eq!(relations[0]["holds"], true);
+
+    let near_miss = write(
+        dir.path(),
+        "miss.json",
+        "[[10, 16, 0.5], [8, 4], [10, 6.2]]",
+    );
+    let v = json_of(&gem(&["judge", "5", &near_miss, "--json"]));
+    assert_eq!(v["satisfied"], false);
+    let holds: Vec<bool> = v["relations"]
+        .as_array()
+        .expect("relations")
+        .iter()
+        .map(|r| r["holds"].as_bool().expect("bool"))
+        .collect();
+    assert_eq!(holds, [false, true, false]);
+    let text = gem(&["judge", "task5", &near_miss]);
+    let stdout = String::from_utf8_lossy(&text.stdout);
+    assert!(stdout.contains("right_of(2, 1): fails"), "{stdout}");
+}
+
+#[test]
+fn judge_rejects_bad_states() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let overlap = write(dir.path(), "o.json", "[[10, 16], [8, 4], [8.5, 4]]");
+    assert_bad_input(&gem(&["judge", "task5", &overlap]), "closer than 1.6");
+    let outside = write(dir.path(), "out.json", "[[30, 16], [8, 4], [12, 4]]");
+    assert_bad_input(&gem(&["judge", "task5", &outside]), "outside the bounds");
+    let count = write(dir.path(), "c.json", "[[10, 16], [8, 4]]");
+    assert_bad_input(&gem(&["judge", "task5", &count]), "has 3 objects");
+    let garbage = write(dir.path(), "g.json", "{\"x\": 1}");
+    assert_bad_input(&gem(&["judge", "task5", &garbage]), "not a state");
+    let short = write(dir.path(), "s.json", "[[10], [8, 4], [12, 4]]");
+    assert_bad_input(&gem(&["judge", "task5", &short]), "object 0");
+    assert_bad_input(
+        &gem(&["judge", "task5", "/nonexistent/s.json"]),
+        "cannot read",
+    );
+    assert_bad_input(
+        &gem(&["judge", "task42", &overlap]),
+        "unknown task `task42`",
+    );
+}
+
+#[test]
+fn trace_steps_the_world() {
+    let v = json_of(&gem(&[
+        "trace",
+        "task1",
+        "--object",
+        "0",
+        "--actions",
+        "down,down,right",
+        "--json",
+    ]));
+    let steps = v["steps"].as_array().expect("steps");
+    assert_eq!(steps.len(), 3);
+    // A free circle moves 0.362658 per step (watchmove.md).
+    let y1 = steps[0][0][1].as_f64().expect("y");
+    assert!((20.0 - y1 - 0.362658).abs() < 0.01 * 0.362658, "{y1}");
+    let x3 = steps[2][0][0].as_f64().expect("x");
+    assert!((x3 - 18.0 - 0.362658).abs() < 0.01 * 0.362658, "{x3}");
+    // The others never move.
+    assert_eq!(steps[2][1], serde_json::json!([16.0, 12.0, 0.0]));
+    assert_bad_input(
+        &gem(&["trace", "task1", "--object", "3", "--actions", "up"]),
+        "out of range",
+    );
+    assert_bad_input(
+        &gem(&["trace", "task1", "--object", "0", "--actions", "up,jump"]),
+        "unknown action `jump`",
+    );
+}
+
+#[test]
+fn demo_plans_and_writes_files() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().to_string_lossy().into_owned();
+    let v = json_of(&gem(&["demo", "task4", "--out", &out, "--json"]));
+    assert_eq!(v["task"], "task4");
+    assert_eq!(v["satisfied"], true);
+    let length = v["length"].as_u64().expect("length");
+    assert!((8..=35).contains(&length));
+    assert_eq!(v["final_state"].as_array().expect("state").len(), 3);
+    let gif = std::fs::read(dir.path().join("task4.demo.gif")).expect("gif written");
+    assert!(gif.starts_with(b"GIF89a"));
+    let json = std::fs::read_to_string(dir.path().join("task4.demo.json")).expect("json written");
+    assert!(json.contains("\"format\":1"));
+    // Re-planning a built-in task gives its shipped demonstration.
+    let replanned = json_of(&gem(&[
+        "demo", "task4", "--replan", "--out", &out, "--json",
+    ]));
+    assert_eq!(replanned, v);
+}
+
+#[test]
+fn show_writes_pictures() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().to_string_lossy().into_owned();
+    let output = gem(&["show", "task5", "--goal", "--out", &out]);
+    assert!(output.status.success());
+    for name in ["task5_train", "task5_test0", "task5_test1"] {
+        let png = std::fs::read(dir.path().join(format!("{name}.png"))).expect("png");
+        assert!(png.starts_with(b"\x89PNG"));
+        let svg = std::fs::read_to_string(dir.path().join(format!("{name}.svg"))).expect("svg");
+        assert!(svg.contains("<svg"));
+    }
+}
+
+#[test]
+fn task_files_work_where_names_do() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let source = watchmove::task::builtin_source("task9").expect("task9 source");
+    let custom = source.replace("name = \"task9\"", "name = \"my-task\"");
+    let path = write(dir.path(), "my.toml", &custom);
+    let v = json_of(&gem(&[
+        "demo",
+        "--task-file",
+        &path,
+        "--out",
+        &dir.path().to_string_lossy(),
+        "--json",
+    ]));
+    assert_eq!(v["task"], "my-task");
+    assert_eq!(v["satisfied"], true);
+    let broken = write(
+        dir.path(),
+        "broken.toml",
+        &source.replace("circle", "hexagon"),
+    );
+    assert_bad_input(
+        &gem(&["show", "--task-file", &broken]),
+        "unknown shape `hexagon`",
+    );
+    assert_bad_input(&gem(&["tasks", "--bogus"]), "--bogus");
+}
