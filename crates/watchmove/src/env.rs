@@ -157,3 +157,51 @@ impl WatchMoveEnv {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::action::Move;
+    use crate::task::builtin;
+
+    #[test]
+    fn gymnasium_style_episode() {
+        let task = builtin("task1").expect("task1");
+        let mut env = WatchMoveEnv::new(&task.scenario)
+            .with_max_episode_steps(3)
+            .with_reward(Box::new(|s: &State| s.poses[0].y))
+            .with_termination(Box::new(|s: &State| s.poses[0].y < 19.5));
+        assert_eq!(env.action_space_size(), 33);
+        assert_eq!(env.observation_size(), 39);
+        let obs = env.reset(Some(1));
+        assert_eq!(obs, task.scenario.train.observation(&task.scenario.objects));
+        let down = Action::new(0, Move::Down).to_flat();
+        let first = env.step(down).expect("valid action");
+        assert!(first.reward < 20.0 && !first.terminated && !first.truncated);
+        let second = env.step(down).expect("valid action");
+        assert!(second.terminated && !second.truncated);
+        let third = env.step(down).expect("valid action");
+        assert!(third.truncated);
+        assert_eq!(
+            env.step(33),
+            Err(InvalidAction {
+                action: 33,
+                size: 33
+            })
+        );
+        // Reset starts over from the same layout.
+        assert_eq!(env.reset(None), obs);
+    }
+
+    #[test]
+    fn random_starts_follow_the_seed() {
+        let task = builtin("task6").expect("task6");
+        let mut env = WatchMoveEnv::new(&task.scenario).with_start(StartLayout::Random);
+        let a = env.reset(Some(9));
+        let b = env.reset(Some(9));
+        let c = env.reset(Some(10));
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        assert!(task.scenario.feasibility().is_feasible(&env.state()));
+    }
+}

@@ -675,3 +675,104 @@ fn output_delta<T: Float, const W: usize, const R: usize>(
     // A separate pass: fused with the product, the select is compiled into branches.
     mask_by_active(delta, h);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Every build this CPU can run.
+    fn available() -> Vec<Isa> {
+        let best = Isa::detect();
+        [Isa::Baseline, Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .filter(|isa| match isa {
+                Isa::Baseline => true,
+                Isa::Avx2 => best != Isa::Baseline,
+                Isa::Avx512 => best == Isa::Avx512,
+            })
+            .collect()
+    }
+
+    fn random<T: Float>(rng: &mut impl Rng, len: usize, zero_share: f64) -> Vec<T> {
+        (0..len)
+            .map(|_| {
+                if rng.gen_bool(zero_share) {
+                    T::ZERO
+                } else {
+                    T::from_f64(rng.gen_range(-2.0..2.0))
+                }
+            })
+            .collect()
+    }
+
+    /// Runs every kernel once on random data (7 edges: blocks and a remainder for every
+    /// `ROWS`) and returns all outputs, for comparison across builds.
+    fn all_outputs<T: Float, const W: usize>(k: &dyn Kernels<T>) -> Vec<T> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(W as u64);
+        let edges = 7;
+        let x = random::<T>(&mut rng, edges * EDGE_FEATURES, 0.6);
+        let w0t = random::<T>(&mut rng, EDGE_FEATURES * W, 0.0);
+        let w = random::<T>(&mut rng, W * W, 0.0);
+        let b = random::<T>(&mut rng, W, 0.0);
+        let h_in = random::<T>(&mut rng, edges * W, 0.5);
+        let dy = random::<T>(&mut rng, edges, 0.0);
+        let mut out = Vec::new();
+        let mut h = vec![T::ZERO; edges * W];
+        k.input_forward(&x, &w0t, &b, &mut h);
+        out.extend_from_slice(&h);
+        k.hidden_forward(&h_in, &w, &b, &mut h);
+        out.extend_from_slice(&h);
+        let mut y = vec![T::ZERO; edges];
+        k.output_forward(&h_in, &b, T::ONE, &mut y);
+        out.extend_from_slice(&y);
+        let (mut gw, mut gb) = (b.clone(), T::ONE);
+        k.output_weight_grad(&dy, &h_in, &mut gw, &mut gb);
+        out.extend_from_slice(&gw);
+        out.push(gb);
+        let mut delta = vec![T::ZERO; edges * W];
+        k.output_delta(&dy, &b, &h_in, &mut delta);
+        out.extend_from_slice(&delta);
+        let (mut gw, mut gb) = (w.clone(), b.clone());
+        k.hidden_weight_grad(&h_in, &h, &mut gw, &mut gb);
+        out.extend_from_slice(&gw);
+        out.extend_from_slice(&gb);
+        k.hidden_delta(&h_in, &w, &h, &mut delta);
+        out.extend_from_slice(&delta);
+        let (mut gw0t, mut gb) = (w0t.clone(), b.clone());
+        k.input_weight_grad(&h_in, &x, &mut gw0t, &mut gb);
+        out.extend_from_slice(&gw0t);
+        out.extend_from_slice(&gb);
+        let mut dx = vec![T::ZERO; edges * EDGE_FEATURES];
+        k.input_grad(&h_in, &w0t, &mut dx);
+        out.extend_from_slice(&dx);
+        out
+    }
+
+    fn assert_builds_agree<T: Float, const W: usize>() {
+        let bits = |v: Vec<T>| v.iter().map(|x| x.to_f64().to_bits()).collect::<Vec<_>>();
+        let reference = bits(all_outputs::<T, W>(&Fixed::<W> { isa: Isa::Baseline }));
+        for isa in available() {
+            let outputs = all_outputs::<T, W>(&Fixed::<W> { isa });
+            assert_eq!(bits(outputs), reference, "{isa:?}, width {W}");
+        }
+    }
+
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        assert_builds_agree::<f32, 16>();
+        assert_builds_agree::<f32, 32>();
+        assert_builds_agree::<f32, 64>();
+        assert_builds_agree::<f64, 32>();
+    }
+
+    #[test]
+    fn gemm_kernels_agree_with_fixed_ones_to_rounding() {
+        let fixed = all_outputs::<f64, 32>(&Fixed::<32> { isa: Isa::detect() });
+        let gemm = all_outputs::<f64, 32>(&Gemm { width: 32 });
+        assert_eq!(fixed.len(), gemm.len());
+        for (a, b) in fixed.iter().zip(&gemm) {
+            assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "{a} vs {b}");
+        }
+    }
+}
