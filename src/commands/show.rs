@@ -1,6 +1,6 @@
 //! `gem show`: pictures of a task's train and test layouts.
 
-use crate::files::write_atomic;
+use crate::files::{print_json, write_atomic};
 use crate::task_arg::TaskArg;
 use anyhow::Result;
 use std::path::PathBuf;
@@ -21,6 +21,9 @@ pub struct Args {
     /// Directory for the pictures.
     #[arg(long, default_value = ".")]
     out: PathBuf,
+    /// Print one JSON object on stdout (the files written) instead of their paths.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Runs `gem show`.
@@ -42,6 +45,7 @@ pub fn run(args: Args) -> Result<()> {
             .enumerate()
             .map(|(i, t)| (format!("test{i}"), t)),
     );
+    let mut written = Vec::new();
     for (label, state) in layouts {
         let scene = Scene::new(&s.objects, &s.world, state)
             .with_edges(edges.clone())
@@ -52,7 +56,14 @@ pub fn run(args: Args) -> Result<()> {
         ] {
             let path = args.out.join(format!("{}_{label}.{ext}", s.name));
             write_atomic(&path, &bytes)?;
-            println!("{}", path.display());
+            written.push(path.display().to_string());
+        }
+    }
+    if args.json {
+        print_json(&serde_json::json!({ "task": s.name, "files": written }));
+    } else {
+        for path in written {
+            println!("{path}");
         }
     }
     Ok(())

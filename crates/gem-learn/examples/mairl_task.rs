@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release -p gem-learn --example mairl_task -- task5 [--steps N] [--seed S]
-//!     [--batch B] [--lr LR] [--updates U] [--clip NORM] [--log-points K] [--cache NODES]
+//!     [--demo-seed S (default: the seed)] [--batch B] [--lr LR] [--updates U] [--clip NORM] [--log-points K] [--cache NODES]
 //! ```
 
 use std::ops::ControlFlow;
@@ -17,6 +17,7 @@ use watchmove::{Dynamics, State};
 struct Args {
     task: String,
     seed: u64,
+    demo_seed: Option<u64>,
     config: MairlConfig,
     log_points: usize,
 }
@@ -29,6 +30,7 @@ fn parse_args() -> Result<Args, String> {
     let mut parsed = Args {
         task,
         seed: 0,
+        demo_seed: None,
         config: MairlConfig::default(),
         log_points: 8,
     };
@@ -38,6 +40,7 @@ fn parse_args() -> Result<Args, String> {
         match flag.as_str() {
             "--steps" => parsed.config.generator_steps = value.parse().map_err(|e| bad(&e))?,
             "--seed" => parsed.seed = value.parse().map_err(|e| bad(&e))?,
+            "--demo-seed" => parsed.demo_seed = Some(value.parse().map_err(|e| bad(&e))?),
             "--batch" => parsed.config.generated_batch = Some(value.parse().map_err(|e| bad(&e))?),
             "--lr" => parsed.config.adam.lr = value.parse().map_err(|e| bad(&e))?,
             "--updates" => parsed.config.updates_per_round = value.parse().map_err(|e| bad(&e))?,
@@ -148,13 +151,14 @@ fn main() -> ExitCode {
         }
     };
     let scenario = &task.scenario;
-    let demo = match watchmove::planner::demonstration(scenario, args.seed) {
-        Ok(demo) => demo,
-        Err(e) => {
-            eprintln!("planning the demonstration: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
+    let demo =
+        match watchmove::planner::demonstration(scenario, args.demo_seed.unwrap_or(args.seed)) {
+            Ok(demo) => demo,
+            Err(e) => {
+                eprintln!("planning the demonstration: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
     println!(
         "{}: {} objects, active {:?}, demo of {} steps, budget {} steps",
         scenario.name,

@@ -51,6 +51,18 @@ impl Move {
         Move::Stop,
     ];
 
+    /// The eight pushes (every move but the turns and stop), in index order.
+    pub const TRANSLATIONS: [Move; 8] = [
+        Move::Up,
+        Move::Down,
+        Move::Left,
+        Move::Right,
+        Move::UpLeft,
+        Move::UpRight,
+        Move::DownLeft,
+        Move::DownRight,
+    ];
+
     /// Index of the move (0 … 10).
     pub fn index(self) -> usize {
         self as usize
@@ -78,8 +90,8 @@ impl Move {
         }
     }
 
-    /// Unit-free push direction in the body frame (diagonals have 0.707 per axis); zero for
-    /// turns and stop.
+    /// Unit push direction in the body frame (diagonals have 1/√2 per axis); zero for turns
+    /// and stop. (The physics applies the original's 0.707 per axis itself.)
     pub fn body_direction(self) -> [f64; 2] {
         const D: f64 = std::f64::consts::FRAC_1_SQRT_2;
         match self {

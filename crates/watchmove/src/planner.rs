@@ -71,17 +71,6 @@ pub enum PlanError {
     TooLong(usize),
 }
 
-const TRANSLATIONS: [Move; 8] = [
-    Move::Up,
-    Move::Down,
-    Move::Left,
-    Move::Right,
-    Move::UpLeft,
-    Move::UpRight,
-    Move::DownLeft,
-    Move::DownRight,
-];
-
 fn distance_to(state: &State, object: usize, target: [f64; 2]) -> f64 {
     let p = &state.poses[object];
     (p.x - target[0]).hypot(p.y - target[1])
@@ -146,7 +135,7 @@ fn drive(
     rng: &mut ChaCha8Rng,
     config: &PlannerConfig,
 ) -> Result<(), PlanError> {
-    let mut order = TRANSLATIONS;
+    let mut order = Move::TRANSLATIONS;
     loop {
         let current = states.last().expect("states start non-empty").clone();
         let distance = distance_to(&current, m.object, m.to);

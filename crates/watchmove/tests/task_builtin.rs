@@ -3,8 +3,8 @@
 
 use std::path::Path;
 use watchmove::task::{
-    builtin, builtin_demo_json, builtin_names, builtin_source, load_builtin, DemoMove, DemoSource,
-    Task, TaskError, DEFAULT_MOVE_TOLERANCE,
+    builtin, builtin_demo_json, builtin_moves, builtin_names, builtin_source, load_builtin,
+    DemoMove, DemoSource, Task, TaskError, DEFAULT_MOVE_TOLERANCE,
 };
 use watchmove::{Color, ObjectSpec, Shape, State, WorldConfig};
 
@@ -208,7 +208,11 @@ fn every_builtin_matches_the_table() {
             .iter()
             .map(|&(object, to, within)| DemoMove { object, to, within })
             .collect();
-        assert_eq!(s.demo, DemoSource::Moves(moves), "{name}");
+        assert_eq!(builtin_moves(&name), Some(moves), "{name}");
+        assert!(
+            matches!(s.demo, DemoSource::Recorded(_)),
+            "{name}: built-ins use their shipped recording"
+        );
         let goal: Vec<String> = task
             .goal()
             .relations()
@@ -290,7 +294,11 @@ fn no_recorded_demo_is_shipped_yet_and_sources_are_the_files() {
 #[test]
 fn builtins_round_trip_through_the_writer() {
     for name in builtin_names() {
-        let task = builtin(name).expect("built-in loads");
+        // The file form with its planner moves (the shipped recording is a separate file).
+        let source = builtin_source(name).expect("built-in source");
+        let task = Task::parse_str(source, "source.toml", Path::new("."))
+            .expect("built-in source parses")
+            .task;
         let text = task.to_toml();
         let again = Task::parse_str(&text, "written.toml", Path::new("."))
             .unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));

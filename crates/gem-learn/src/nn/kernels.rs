@@ -6,15 +6,15 @@
 //! compiler vectorises across the output units.
 //!
 //! Every multiply-accumulate is fused (`mul_add`, one rounding) and every sum runs in a fixed
-//! order, never reassociated, so results do not depend on the CPU: the AVX2+FMA build, the
-//! baseline build (where `mul_add` becomes a call to the C library's `fma` — exact, but slow)
+//! order, never reassociated, so results do not depend on the CPU: the AVX-512 and AVX2+FMA
+//! builds, the baseline build (where `mul_add` becomes a call to the C library's `fma` — exact, but slow)
 //! and other architectures (native FMA) agree bit for bit. The vector width only changes how
 //! many independent output units are computed at once.
 //!
 //! Two implementations of [`Kernels`]: [`Fixed`] with the width as a const generic (the
 //! accumulators of a block of rows live in registers; fastest at the default width 32), each
-//! operation compiled twice — for the baseline instruction set and with AVX2+FMA, chosen at run
-//! time — and [`Gemm`] on `matrixmultiply` for any other width (faster from about 128 on).
+//! operation compiled three times — for the baseline instruction set, AVX2+FMA and AVX-512F,
+//! the best the CPU has chosen at run time — and [`Gemm`] on `matrixmultiply` for any other width (faster from about 128 on).
 
 // Index loops over const-size arrays read like the maths and compile to the same code.
 #![allow(clippy::needless_range_loop)]
@@ -228,7 +228,12 @@ impl<T: Float> Kernels<T> for Gemm {
 
     fn output_forward(&self, h: &[T], w: &[T], b: T, y: &mut [T]) {
         for (h_e, y_e) in h.chunks_exact(self.width).zip(y.iter_mut()) {
-            *y_e = dot(h_e, w) + b;
+            // Plain multiply and add: outside the fixed-size builds `mul_add` is a libm call.
+            let sum = h_e
+                .iter()
+                .zip(w)
+                .fold(T::ZERO, |acc, (&a, &w_j)| acc + a * w_j);
+            *y_e = sum + b;
         }
     }
 
@@ -236,7 +241,7 @@ impl<T: Float> Kernels<T> for Gemm {
         for (&dy_e, h_e) in dy.iter().zip(h.chunks_exact(self.width)) {
             *grad_b += dy_e;
             for (g, &a) in grad_w.iter_mut().zip(h_e) {
-                *g = dy_e.mul_add(a, *g);
+                *g += dy_e * a;
             }
         }
     }

@@ -119,12 +119,12 @@ impl EdgeMlpConfig {
     }
 }
 
-/// Which implementation of the hidden layers to run. All choices compute the same function;
+/// Which implementation of the layer loops to run. All choices compute the same function;
 /// `Auto` and `Portable` agree bit for bit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum KernelChoice {
-    /// Fixed-size kernels where the width has one (16, 32, 64), using AVX2 and FMA when the
-    /// CPU has them; GEMM otherwise.
+    /// Fixed-size kernels where the width has one (16, 32, 64), built for the CPU's best
+    /// instruction set (AVX-512F, else AVX2+FMA, else the baseline); GEMM otherwise.
     #[default]
     Auto,
     /// The same fixed-size kernels built for the baseline instruction set only; on x86-64
@@ -165,7 +165,7 @@ impl Layout {
 /// The graph reward network: one MLP applied to every ordered pair of a state's graph, the
 /// reward being the mean of its outputs.
 ///
-/// Cloning is cheap (about 3 500 numbers at the default size): a fine-tune works on a copy.
+/// Cloning is cheap (4 065 parameters at the default size): a fine-tune works on a copy.
 #[derive(Debug, Clone)]
 pub struct EdgeMlp<T: Float> {
     config: EdgeMlpConfig,

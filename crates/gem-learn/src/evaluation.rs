@@ -1,0 +1,398 @@
+//! Test time: the learner picks a goal state in a test layout with its reward, the experimenter
+//! scores that state against the true goal, and the oracle line says what was achievable.
+//!
+//! Goal choice (learner side, no goal): from the test layout, feasible candidates in which every
+//! object that has an edge in the graph moves by U(−10, 10) per axis; the argmax of
+//! R(s | G) − 0.02 · Σ|p_i − p_i⁰|, then (by default) a few rounds of resampling around the best
+//! with a shrinking radius, because the goal regions are narrow (close < 2.5, directions within
+//! ±18°) and one random argmax flips between success and failure from draw to draw.
+//!
+//! Score (experimenter side): R_eval = 1[goal holds, strict] − 0.02 · displacement of the same
+//! chosen state, with lenient success and the displacement reported beside it. Oracle line:
+//! the best R_eval achievable, max over goal-satisfying feasible states of 1 − 0.02 ·
+//! displacement, found by sampling with the true relations and refining locally.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use watchmove::sampler::perturb_many;
+use watchmove::{Feasibility, Goal, ObjectSpec, Scenario, State};
+
+use crate::gem::rewards;
+use crate::graph::Graph;
+use crate::nn::EdgeMlp;
+
+/// Stream of the goal choice's candidates (the caller indexes it, e.g. by iteration).
+pub const GOAL_STREAM: &str = "eval.goal";
+/// Stream of the oracle line's search.
+pub const ORACLE_LINE_STREAM: &str = "eval.oracle_line";
+
+/// How the search around the argmax refines it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Refinement {
+    /// The plain argmax over the candidates (the paper's).
+    None,
+    /// Rounds of candidates around the best so far, the radius multiplied by `shrink` each
+    /// round (starting from `radius · shrink`); the best is kept when nothing beats it.
+    Resample {
+        /// Number of rounds.
+        rounds: usize,
+        /// Candidates per round.
+        candidates: usize,
+        /// Radius factor per round, in (0, 1).
+        shrink: f64,
+    },
+}
+
+/// Settings of the goal choice; the defaults are the spec's plus the local refinement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GoalSearchConfig {
+    /// Candidates of the first search (10 000).
+    pub candidates: usize,
+    /// Each movable object's centre moves by U(−r, r) per axis (10).
+    pub radius: f64,
+    /// Weight of the displacement in the objective and in R_eval (0.02).
+    pub displacement_weight: f64,
+    /// Local refinement of the argmax.
+    pub refinement: Refinement,
+}
+
+impl Default for GoalSearchConfig {
+    fn default() -> Self {
+        GoalSearchConfig {
+            candidates: 10_000,
+            radius: 10.0,
+            displacement_weight: 0.02,
+            refinement: Refinement::Resample {
+                rounds: 6,
+                candidates: 500,
+                shrink: 0.5,
+            },
+        }
+    }
+}
+
+impl GoalSearchConfig {
+    /// The paper's search: the plain argmax.
+    pub fn paper() -> Self {
+        GoalSearchConfig {
+            refinement: Refinement::None,
+            ..GoalSearchConfig::default()
+        }
+    }
+}
+
+/// The goal state the learner picked in one test layout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GoalChoice {
+    /// The chosen state.
+    pub state: State,
+    /// R(s | G) there.
+    pub reward: f32,
+    /// The objective R − w · displacement there.
+    pub objective: f64,
+    /// Σ_i |p_i − p_i⁰| from the layout.
+    pub displacement: f64,
+    /// The objective of the plain argmax, before refinement.
+    pub argmax_objective: f64,
+    /// The objects that were allowed to move (those with an edge in the graph).
+    pub movable: Vec<usize>,
+    /// Candidates scored, refinement included.
+    pub candidates: usize,
+}
+
+/// The objects with at least one edge in `graph`, sorted.
+pub fn objects_with_edges(graph: &Graph) -> Vec<usize> {
+    let mut objects: Vec<usize> = graph.edges().flat_map(|(i, j)| [i, j]).collect();
+    objects.sort_unstable();
+    objects.dedup();
+    objects
+}
+
+/// The learner's goal state for `layout` under reward `net` on `graph`.
+pub fn choose_goal<R: Rng + ?Sized>(
+    net: &EdgeMlp<f32>,
+    graph: &Graph,
+    objects: &[ObjectSpec],
+    feasibility: &Feasibility,
+    layout: &State,
+    config: &GoalSearchConfig,
+    rng: &mut R,
+) -> GoalChoice {
+    let movable = objects_with_edges(graph);
+    let weight = config.displacement_weight;
+    // The layout itself is a candidate: not moving at all may be the best choice.
+    let mut best = Best::new(layout.clone());
+    best.offer(
+        std::slice::from_ref(layout),
+        &rewards(net, objects, graph, std::slice::from_ref(layout)),
+        layout,
+        weight,
+    );
+    let mut scored = 1;
+    let search = |origin: &State, radius: f64, count: usize, best: &mut Best, rng: &mut R| {
+        let candidates = perturb_many(feasibility, origin, &movable, radius, count, rng);
+        let values = rewards(net, objects, graph, &candidates);
+        best.offer(&candidates, &values, layout, weight);
+        candidates.len()
+    };
+    if !movable.is_empty() {
+        scored += search(layout, config.radius, config.candidates, &mut best, rng);
+    }
+    let argmax_objective = best.objective;
+    if let Refinement::Resample {
+        rounds,
+        candidates,
+        shrink,
+    } = config.refinement
+    {
+        let mut radius = config.radius;
+        for _ in 0..rounds {
+            radius *= shrink;
+            if movable.is_empty() || radius <= 0.0 {
+                break;
+            }
+            let origin = best.state.clone();
+            scored += search(&origin, radius, candidates, &mut best, rng);
+        }
+    }
+    GoalChoice {
+        displacement: best.state.displacement_from(layout),
+        state: best.state,
+        reward: best.reward,
+        objective: best.objective,
+        argmax_objective,
+        movable,
+        candidates: scored,
+    }
+}
+
+/// The running argmax of the goal objective.
+struct Best {
+    state: State,
+    reward: f32,
+    objective: f64,
+}
+
+impl Best {
+    fn new(state: State) -> Self {
+        Best {
+            state,
+            reward: f32::NAN,
+            objective: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Keeps the first strictly better candidate, so ties go to the earlier draw.
+    fn offer(&mut self, candidates: &[State], rewards: &[f32], layout: &State, weight: f64) {
+        for (state, &reward) in candidates.iter().zip(rewards) {
+            let objective = f64::from(reward) - weight * state.displacement_from(layout);
+            if objective > self.objective {
+                self.objective = objective;
+                self.reward = reward;
+                self.state = state.clone();
+            }
+        }
+    }
+}
+
+/// The experimenter's score of a chosen state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Score {
+    /// 1[goal holds, strict] − w · displacement.
+    pub r_eval: f64,
+    /// Whether the goal holds (strict relations).
+    pub success: bool,
+    /// Whether the goal holds with the lenient relations (reported, never the score).
+    pub lenient_success: bool,
+    /// Σ_i |p_i − p_i⁰| from the layout.
+    pub displacement: f64,
+}
+
+/// Scores `chosen` in `layout` against the true goal.
+pub fn score(goal: &Goal, layout: &State, chosen: &State, displacement_weight: f64) -> Score {
+    let success = goal.holds(chosen);
+    let displacement = chosen.displacement_from(layout);
+    Score {
+        r_eval: f64::from(u8::from(success)) - displacement_weight * displacement,
+        success,
+        lenient_success: goal.holds_lenient(chosen),
+        displacement,
+    }
+}
+
+/// One goal choice and its score.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trial {
+    /// Index of the test layout in the scenario.
+    pub layout: usize,
+    /// Index of the draw (independent candidate sets) for that layout.
+    pub draw: usize,
+    /// The learner's choice.
+    pub choice: GoalChoice,
+    /// Its score.
+    pub score: Score,
+}
+
+/// Goal choices and scores over every test layout and several draws, with their means.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Every trial, layout by layout, draw by draw.
+    pub trials: Vec<Trial>,
+    /// Mean R_eval over the trials.
+    pub r_eval: f64,
+    /// Fraction of trials in which the goal holds (strict).
+    pub success_rate: f64,
+    /// Fraction of trials in which the goal holds (lenient).
+    pub lenient_success_rate: f64,
+    /// Mean displacement.
+    pub displacement: f64,
+}
+
+/// Chooses and scores a goal state in every test layout of `scenario`, `draws` times each (at
+/// least once), drawing candidates from `rng` in that order.
+pub fn evaluate<R: Rng + ?Sized>(
+    scenario: &Scenario,
+    goal: &Goal,
+    graph: &Graph,
+    net: &EdgeMlp<f32>,
+    config: &GoalSearchConfig,
+    draws: usize,
+    rng: &mut R,
+) -> Evaluation {
+    let feasibility = scenario.feasibility();
+    let mut trials = Vec::new();
+    for (layout_index, layout) in scenario.tests.iter().enumerate() {
+        for draw in 0..draws.max(1) {
+            let choice = choose_goal(
+                net,
+                graph,
+                &scenario.objects,
+                &feasibility,
+                layout,
+                config,
+                rng,
+            );
+            let score = score(goal, layout, &choice.state, config.displacement_weight);
+            trials.push(Trial {
+                layout: layout_index,
+                draw,
+                choice,
+                score,
+            });
+        }
+    }
+    let n = trials.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&Trial) -> f64| trials.iter().map(f).sum::<f64>() / n;
+    Evaluation {
+        r_eval: mean(&|t| t.score.r_eval),
+        success_rate: mean(&|t| f64::from(u8::from(t.score.success))),
+        lenient_success_rate: mean(&|t| f64::from(u8::from(t.score.lenient_success))),
+        displacement: mean(&|t| t.score.displacement),
+        trials,
+    }
+}
+
+/// Settings of the oracle-line search.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OracleLineConfig {
+    /// Candidates per subset of the goal's objects and per radius.
+    pub candidates: usize,
+    /// Radii of the first search (each object of the subset moves by U(−r, r) per axis).
+    pub radii: [f64; 4],
+    /// Rounds of local refinement around the best goal-satisfying state.
+    pub refine_rounds: usize,
+    /// Candidates per refinement round.
+    pub refine_candidates: usize,
+    /// Radius factor per round.
+    pub shrink: f64,
+    /// Weight of the displacement (0.02).
+    pub displacement_weight: f64,
+}
+
+impl Default for OracleLineConfig {
+    fn default() -> Self {
+        OracleLineConfig {
+            candidates: 2000,
+            radii: [2.5, 5.0, 10.0, 16.0],
+            refine_rounds: 10,
+            refine_candidates: 400,
+            shrink: 0.7,
+            displacement_weight: 0.02,
+        }
+    }
+}
+
+/// The best achievable R_eval in one layout, and the state that achieves it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OracleLine {
+    /// 1 − w · displacement of the best goal-satisfying state found.
+    pub r_eval: f64,
+    /// That state.
+    pub state: State,
+    /// Its displacement from the layout.
+    pub displacement: f64,
+}
+
+/// The oracle line of `layout`: the least-displacement goal-satisfying feasible state found by
+/// moving every non-empty subset of the goal's objects, then refining locally. `None` when no
+/// sampled state satisfies the goal. The layout itself counts when it already satisfies it.
+pub fn oracle_line<R: Rng + ?Sized>(
+    goal: &Goal,
+    feasibility: &Feasibility,
+    layout: &State,
+    config: &OracleLineConfig,
+    rng: &mut R,
+) -> Option<OracleLine> {
+    let objects = goal.objects();
+    let mut best: Option<(f64, State, Vec<usize>)> = None;
+    let consider = |candidates: Vec<State>, movable: &[usize], best: &mut Option<(f64, State, Vec<usize>)>| {
+        for state in candidates {
+            if !goal.holds(&state) {
+                continue;
+            }
+            let displacement = state.displacement_from(layout);
+            if best.as_ref().is_none_or(|(d, _, _)| displacement < *d) {
+                *best = Some((displacement, state, movable.to_vec()));
+            }
+        }
+    };
+    if feasibility.is_feasible(layout) {
+        consider(vec![layout.clone()], &objects, &mut best);
+    }
+    // Subsets as bit masks over the goal's objects (at most four objects in the benchmark).
+    for mask in 1u32..(1 << objects.len().min(16)) {
+        let movable: Vec<usize> = objects
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| mask & (1 << k) != 0)
+            .map(|(_, &o)| o)
+            .collect();
+        for &radius in &config.radii {
+            let candidates = perturb_many(feasibility, layout, &movable, radius, config.candidates, rng);
+            consider(candidates, &movable, &mut best);
+        }
+    }
+    let (_, mut state, movable) = best.as_ref()?.clone();
+    let mut displacement = state.displacement_from(layout);
+    // Local refinement: around the best, from a radius on the order of its displacement.
+    let mut radius = (displacement / movable.len().max(1) as f64).max(0.5);
+    for _ in 0..config.refine_rounds {
+        let mut round = None;
+        let candidates =
+            perturb_many(feasibility, &state, &movable, radius, config.refine_candidates, rng);
+        consider(candidates, &movable, &mut round);
+        if let Some((d, s, _)) = round {
+            if d < displacement {
+                displacement = d;
+                state = s;
+            }
+        }
+        radius *= config.shrink;
+    }
+    Some(OracleLine {
+        r_eval: 1.0 - config.displacement_weight * displacement,
+        state,
+        displacement,
+    })
+}

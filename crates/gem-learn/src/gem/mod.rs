@@ -1,0 +1,872 @@
+//! Phase 2 of GEM: active reward refinement with an oracle (the spec's Algorithm 1), and the
+//! ablations of the benchmark as switches on the same loop.
+//!
+//! Setup: S_D = the demo states with targets R0(s_t); S+ = the last two demo states; S− = ∅; the
+//! current hypothesis is the full graph without mappings with network R0; the query centre is
+//! the final demo state. Each iteration (one query):
+//!
+//! 1. propose a change of the current hypothesis ([`crate::proposal::propose`]);
+//! 2. fine-tune a copy of the current network under the proposal (regression on S_D, plus the
+//!    ranking hinge of S+ over S− once S− is not empty; the proposal's mappings applied to every
+//!    sampled state with fresh randomness);
+//! 3. search the query: among feasible perturbations of the query centre, the argmax of
+//!    R(s | G', θ') − λ·R(s | G, θ);
+//! 4. ask the oracle: accept → the proposal (graph, network, query centre) becomes current and
+//!    the query joins S_D (target r_T) and S+; reject → the query joins S−; skip → nothing.
+//!
+//! After every answer the loop picks the hypothesis used at test time (see
+//! [`selection`](SelectionRule)): the paper's rule under [`Variant::Paper`], the
+//! consistency-and-refit rule by default.
+//!
+//! The loop runs one query at a time — [`GemLoop::prepare`] computes the query,
+//! [`GemLoop::resolve`] takes the answer — so that a caller can show a query to a person, log,
+//! evaluate and checkpoint between queries; [`GemLoop::step`] does both with an [`Oracle`].
+//! [`GemState`] is the whole state (serde), and a loop restored from it continues exactly as
+//! the uninterrupted one: every random draw comes from a stream named after its stage and
+//! indexed by the iteration (`gem.proposal`, `gem.finetune`, `gem.query`, `gem.select`).
+//!
+//! The loop never sees the goal: it gets the scenario's objects and room, the demonstration,
+//! R0 and an oracle.
+
+mod selection;
+mod serde_defs;
+mod training;
+
+use std::fmt;
+use std::str::FromStr;
+use std::time::Instant;
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use watchmove::{Demonstration, Feasibility, ObjectSpec, Scenario, State};
+
+pub use selection::{SelectionConfig, SelectionRule, TestChoice};
+pub use training::{Evidence, EvidenceFit, LossSummary, Target};
+
+use crate::graph::Graph;
+use crate::mappings::MappingConfig;
+use crate::nn::{EdgeMlp, FineTuneConfig, NnError, Workspace};
+use crate::oracle::{Answer, Oracle, OracleError, Query};
+use crate::proposal::{propose, Proposal, ProposalConfig, ProposalScope};
+use crate::seed::Seeds;
+use serde_defs::{network, option_proposal, MappingConfigDef, ProposalScopeDef};
+use training::{fine_tune, observations, Observed, Plan};
+
+/// Stream of the proposals (substream per iteration).
+pub const PROPOSAL_STREAM: &str = "gem.proposal";
+/// Stream of the fine-tune's batch draws and mappings (substream per iteration).
+pub const FINETUNE_STREAM: &str = "gem.finetune";
+/// Stream of the query candidates (substream per iteration).
+pub const QUERY_STREAM: &str = "gem.query";
+/// Stream of the test-time choice's refits (substream per iteration; 0 = before any query).
+pub const SELECT_STREAM: &str = "gem.select";
+
+/// Which loop: the paper's exactly as written, or the default with the measured remedies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Variant {
+    /// The paper's loop with the consistency-and-refit test-time choice.
+    #[default]
+    Gem,
+    /// The paper's loop and test-time rule exactly as written.
+    Paper,
+}
+
+/// How queries are made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QueryMode {
+    /// Propose, fine-tune, search the query that separates new from old (GEM).
+    #[default]
+    Search,
+    /// A uniformly random feasible state; the hypothesis stays the full graph without mappings
+    /// and the network is fine-tuned on the evidence after every answer (`random-query`).
+    Random,
+}
+
+/// The methods of the benchmark that this loop runs (the spec's table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// The default GEM.
+    Gem,
+    /// The paper's loop exactly (`--variant paper`).
+    GemPaper,
+    /// λ = 0 in the query objective.
+    GemNoPrev,
+    /// Only mapping proposals; the graph stays fully connected.
+    GemFullGraph,
+    /// Only graph proposals; no mapping flag is ever set (the global shift stays).
+    GemNoMappings,
+    /// Uniformly random queries, full graph, no mappings, same losses.
+    RandomQuery,
+}
+
+impl Method {
+    /// Every method, in the spec's order.
+    pub const ALL: [Method; 6] = [
+        Method::Gem,
+        Method::GemPaper,
+        Method::GemNoPrev,
+        Method::GemFullGraph,
+        Method::GemNoMappings,
+        Method::RandomQuery,
+    ];
+
+    /// The method's name on the command line and in run directories.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Gem => "gem",
+            Method::GemPaper => "gem-paper",
+            Method::GemNoPrev => "gem-no-prev",
+            Method::GemFullGraph => "gem-full-graph",
+            Method::GemNoMappings => "gem-no-mappings",
+            Method::RandomQuery => "random-query",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+                format!("unknown method {s:?} (expected one of: {})", names.join(", "))
+            })
+    }
+}
+
+/// Settings of the loop; the defaults are the spec's numbers and the default variant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GemConfig {
+    /// Which loop (recorded for logs; the settings below are what acts).
+    pub variant: Variant,
+    /// Updates of each proposal's fine-tune (5000).
+    pub finetune_steps: usize,
+    /// Optimiser, clipping and ranking margin of the proposal fine-tune (lr 3e-4, clip 1, 0).
+    pub finetune: FineTuneConfig,
+    /// States from S_D per update (16).
+    pub regression_batch: usize,
+    /// Positives and negatives per update once S− is not empty (16 each).
+    pub ranking_batch: usize,
+    /// The equivalence mappings Φ.
+    #[serde(with = "MappingConfigDef")]
+    pub mapping: MappingConfig,
+    /// Probability of a mapping toggle; `None` = the spec's (0.2 for ≤ 3 objects, else 0.5).
+    pub q_type: Option<f64>,
+    /// Probability of removing rather than adding an edge (0.5).
+    pub q_remove: f64,
+    /// Which kinds of change proposals make.
+    #[serde(with = "ProposalScopeDef")]
+    pub proposal_scope: ProposalScope,
+    /// How queries are made.
+    pub query_mode: QueryMode,
+    /// Feasible candidates per query search (1000).
+    pub query_candidates: usize,
+    /// Each object's centre moves by U(−r, r) per axis in a query candidate (6).
+    pub query_radius: f64,
+    /// Weight λ of the old reward in the query objective (0.2).
+    pub lambda: f64,
+    /// How many of the last demo states start S+ (2; the paper's text says 1).
+    pub initial_positives: usize,
+    /// The test-time choice of hypothesis.
+    pub selection: SelectionConfig,
+}
+
+impl Default for GemConfig {
+    fn default() -> Self {
+        GemConfig {
+            variant: Variant::Gem,
+            finetune_steps: 5000,
+            finetune: FineTuneConfig::default(),
+            regression_batch: 16,
+            ranking_batch: 16,
+            mapping: MappingConfig::default(),
+            q_type: None,
+            q_remove: 0.5,
+            proposal_scope: ProposalScope::All,
+            query_mode: QueryMode::Search,
+            query_candidates: 1000,
+            query_radius: 6.0,
+            lambda: 0.2,
+            initial_positives: 2,
+            selection: SelectionConfig::default(),
+        }
+    }
+}
+
+impl GemConfig {
+    /// The paper's loop and test-time rule exactly as written.
+    pub fn paper() -> Self {
+        GemConfig {
+            variant: Variant::Paper,
+            selection: SelectionConfig::paper(),
+            ..GemConfig::default()
+        }
+    }
+
+    /// The settings of `method`: the ablations are switches on the default loop.
+    pub fn for_method(method: Method) -> Self {
+        let default = GemConfig::default();
+        match method {
+            Method::Gem => default,
+            Method::GemPaper => GemConfig::paper(),
+            Method::GemNoPrev => GemConfig {
+                lambda: 0.0,
+                ..default
+            },
+            Method::GemFullGraph => GemConfig {
+                proposal_scope: ProposalScope::MappingsOnly,
+                ..default
+            },
+            Method::GemNoMappings => GemConfig {
+                proposal_scope: ProposalScope::GraphOnly,
+                ..default
+            },
+            Method::RandomQuery => GemConfig {
+                query_mode: QueryMode::Random,
+                ..default
+            },
+        }
+    }
+
+    /// The proposal distribution for `num_objects` objects.
+    pub fn proposal_config(&self, num_objects: usize) -> ProposalConfig {
+        let mut config = ProposalConfig::for_objects(num_objects).with_scope(self.proposal_scope);
+        if let Some(q_type) = self.q_type {
+            config.q_type = q_type;
+        }
+        config.q_remove = self.q_remove;
+        config
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), GemError> {
+        let bad = |what: &str| Err(GemError::InvalidConfig(what.to_string()));
+        let probability = |p: f64| (0.0..=1.0).contains(&p);
+        if self.regression_batch == 0 {
+            return bad("regression_batch must be positive");
+        }
+        if self.query_candidates == 0 {
+            return bad("query_candidates must be positive");
+        }
+        if !(self.query_radius.is_finite() && self.query_radius > 0.0) {
+            return bad("query_radius must be positive");
+        }
+        if !self.lambda.is_finite() {
+            return bad("lambda must be finite");
+        }
+        if !probability(self.q_remove) || !self.q_type.is_none_or(probability) {
+            return bad("q_type and q_remove are probabilities");
+        }
+        if self.initial_positives == 0 {
+            return bad("initial_positives must be at least 1");
+        }
+        let s = &self.selection;
+        if !(0.0..=1.0).contains(&s.max_violation_rate) {
+            return bad("selection.max_violation_rate is a fraction");
+        }
+        if !(s.refit_margin.is_finite() && s.refit_margin >= 0.0) {
+            return bad("selection.refit_margin must be non-negative");
+        }
+        Ok(())
+    }
+}
+
+/// Why the loop could not go on.
+#[derive(Debug, thiserror::Error)]
+pub enum GemError {
+    /// A setting is out of range.
+    #[error("invalid GEM configuration: {0}")]
+    InvalidConfig(String),
+    /// The inputs do not fit together (object counts, an empty demonstration, …).
+    #[error("GEM inputs do not fit: {0}")]
+    Mismatch(String),
+    /// Training diverged.
+    #[error("fine-tune failed: {0}")]
+    Nn(#[from] NnError),
+    /// The oracle gave no answer.
+    #[error(transparent)]
+    Oracle(#[from] OracleError),
+    /// [`GemLoop::resolve`] without a prepared query.
+    #[error("no query is waiting for an answer")]
+    NoPendingQuery,
+}
+
+/// An accepted hypothesis with its networks.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Hypothesis {
+    /// Graph and mappings.
+    pub graph: Graph,
+    /// The query whose accept added it; `None` for the initial full graph with R0.
+    pub accepted_at: Option<usize>,
+    /// The network fine-tuned under it when it was proposed (R0 for the initial one).
+    #[serde(with = "network")]
+    pub network: EdgeMlp<f32>,
+    /// The latest refit on the evidence that explained it at least as well (default variant).
+    #[serde(with = "network::option")]
+    pub refit: Option<EdgeMlp<f32>>,
+    /// Labels (|S_D| + |S−|) its test network was last fitted on.
+    pub fitted_on: usize,
+}
+
+impl Hypothesis {
+    /// The network used at test time: the refit if there is one, else the stored network.
+    pub fn test_network(&self) -> &EdgeMlp<f32> {
+        self.refit.as_ref().unwrap_or(&self.network)
+    }
+}
+
+/// The query search's scores of the chosen query.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct QueryScores {
+    /// R(s | G', θ') of the query.
+    pub new_reward: f32,
+    /// R(s | G, θ) of the query.
+    pub old_reward: f32,
+    /// The objective new − λ·old.
+    pub objective: f32,
+    /// Feasible candidates the search compared.
+    pub candidates: usize,
+}
+
+/// Wall-clock seconds spent in each stage of an iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Timings {
+    /// Proposal fine-tune (for random queries: the fine-tune after the answer).
+    pub finetune_s: f64,
+    /// Candidate sampling and scoring.
+    pub query_s: f64,
+    /// The test-time choice, refits included.
+    pub selection_s: f64,
+    /// The whole iteration (the oracle's thinking time excluded).
+    pub total_s: f64,
+}
+
+/// A query computed and waiting for its answer.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PendingQuery {
+    /// What the oracle is shown.
+    pub query: Query,
+    /// The change it tests (`None` for random queries or when no change was possible).
+    #[serde(with = "option_proposal")]
+    pub proposal: Option<Proposal>,
+    /// The network fine-tuned under the proposal.
+    #[serde(with = "network")]
+    pub network: EdgeMlp<f32>,
+    /// Scores of the query.
+    pub scores: QueryScores,
+    /// Losses of the proposal's fine-tune.
+    pub losses: LossSummary,
+    /// Time spent so far.
+    pub timings: Timings,
+}
+
+/// Everything one iteration did, for `queries.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    /// Index of the query, from 0.
+    pub iteration: usize,
+    /// The change tested.
+    #[serde(with = "option_proposal")]
+    pub proposal: Option<Proposal>,
+    /// The current hypothesis before the answer.
+    pub previous: Graph,
+    /// The hypothesis the query tested.
+    pub proposed: Graph,
+    /// The query state.
+    pub query: State,
+    /// Its scores in the search.
+    pub scores: QueryScores,
+    /// The oracle's answer.
+    pub answer: Answer,
+    /// The current hypothesis after the answer (the accepted graph and mappings).
+    pub accepted: Graph,
+    /// Losses of the iteration's fine-tune.
+    pub losses: LossSummary,
+    /// The test-time choice after the answer.
+    pub test_choice: TestChoice,
+    /// |S+|, |S−| and the number of accepted hypotheses after the answer.
+    pub positives: usize,
+    /// |S−| after the answer.
+    pub negatives: usize,
+    /// Accepted hypotheses after the answer (the initial one included).
+    pub hypotheses: usize,
+    /// Where the time went.
+    pub timings: Timings,
+}
+
+/// The whole state of a run's phase 2 (serde), from which [`GemLoop::from_state`] continues.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct GemState {
+    /// The run seed the streams derive from.
+    pub run_seed: u64,
+    /// Objects of the scenario (checked on restore).
+    pub num_objects: usize,
+    /// Queries answered (skips included).
+    pub iteration: usize,
+    /// The labelled states.
+    pub evidence: Evidence,
+    /// Every accepted hypothesis, the initial one first.
+    pub hypotheses: Vec<Hypothesis>,
+    /// Index of the current hypothesis.
+    pub current: usize,
+    /// The state query candidates are drawn around.
+    pub query_centre: State,
+    /// The hypothesis used at test time.
+    pub test_choice: TestChoice,
+    /// A query computed and not answered yet.
+    pub pending: Option<PendingQuery>,
+}
+
+impl GemState {
+    fn labels(&self) -> usize {
+        self.evidence.regression.len() + self.evidence.negatives.len()
+    }
+}
+
+/// The GEM loop of one run.
+pub struct GemLoop {
+    config: GemConfig,
+    seeds: Seeds,
+    objects: Vec<ObjectSpec>,
+    feasibility: Feasibility,
+    state: GemState,
+}
+
+impl GemLoop {
+    /// A new run from the demonstration and R0 (the phase-1 reward on the full graph).
+    pub fn new(
+        scenario: &Scenario,
+        demo: &Demonstration,
+        r0: &EdgeMlp<f32>,
+        config: GemConfig,
+        seeds: Seeds,
+    ) -> Result<Self, GemError> {
+        config.validate()?;
+        let objects = scenario.objects.clone();
+        if demo.is_empty() {
+            return Err(GemError::Mismatch("the demonstration has no state".into()));
+        }
+        if objects.len() < 2 {
+            return Err(GemError::Mismatch("GEM needs at least two objects".into()));
+        }
+        if let Some(bad) = demo.states.iter().find(|s| s.len() != objects.len()) {
+            return Err(GemError::Mismatch(format!(
+                "a demo state has {} objects, the scenario {}",
+                bad.len(),
+                objects.len()
+            )));
+        }
+        let full = Graph::full(objects.len());
+        let targets = rewards(r0, &objects, &full, &demo.states);
+        let regression: Vec<Target> = demo
+            .states
+            .iter()
+            .zip(&targets)
+            .map(|(state, &target)| Target {
+                state: state.clone(),
+                target,
+            })
+            .collect();
+        let first = config.initial_positives.min(demo.states.len());
+        let evidence = Evidence {
+            positives: demo.states[demo.states.len() - first..].to_vec(),
+            negatives: Vec::new(),
+            initial_target: targets[0],
+            final_target: targets[targets.len() - 1],
+            regression,
+        };
+        let initial = Hypothesis {
+            graph: full.clone(),
+            accepted_at: None,
+            network: r0.clone(),
+            refit: None,
+            fitted_on: evidence.regression.len(),
+        };
+        let state = GemState {
+            run_seed: seeds.run_seed(),
+            num_objects: objects.len(),
+            iteration: 0,
+            evidence,
+            hypotheses: vec![initial],
+            current: 0,
+            query_centre: demo.last().clone(),
+            test_choice: TestChoice {
+                hypothesis: 0,
+                graph: full,
+                accepted_at: None,
+                refitted: false,
+                fit: EvidenceFit::default(),
+                consistent: true,
+                refits_run: 0,
+                refits_kept: 0,
+                refit_losses: None,
+            },
+            pending: None,
+        };
+        let mut gem = GemLoop {
+            config,
+            seeds,
+            feasibility: scenario.feasibility(),
+            objects,
+            state,
+        };
+        gem.state.test_choice = gem.choose_test_hypothesis(0)?;
+        Ok(gem)
+    }
+
+    /// A run restored from its state (the scenario must be the run's).
+    pub fn from_state(
+        scenario: &Scenario,
+        config: GemConfig,
+        state: GemState,
+    ) -> Result<Self, GemError> {
+        config.validate()?;
+        if state.num_objects != scenario.objects.len() {
+            return Err(GemError::Mismatch(format!(
+                "the state is of {} objects, the scenario has {}",
+                state.num_objects,
+                scenario.objects.len()
+            )));
+        }
+        if state.hypotheses.is_empty() || state.current >= state.hypotheses.len() {
+            return Err(GemError::Mismatch(
+                "the state's hypotheses are inconsistent".into(),
+            ));
+        }
+        Ok(GemLoop {
+            config,
+            seeds: Seeds::new(state.run_seed),
+            objects: scenario.objects.clone(),
+            feasibility: scenario.feasibility(),
+            state,
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &GemConfig {
+        &self.config
+    }
+
+    /// The whole state, for a checkpoint.
+    pub fn state(&self) -> &GemState {
+        &self.state
+    }
+
+    /// The state, consuming the loop.
+    pub fn into_state(self) -> GemState {
+        self.state
+    }
+
+    /// Queries answered so far.
+    pub fn iteration(&self) -> usize {
+        self.state.iteration
+    }
+
+    /// The current hypothesis.
+    pub fn current_graph(&self) -> &Graph {
+        &self.state.hypotheses[self.state.current].graph
+    }
+
+    /// The current network.
+    pub fn current_network(&self) -> &EdgeMlp<f32> {
+        &self.state.hypotheses[self.state.current].network
+    }
+
+    /// The test-time choice after the last answer.
+    pub fn test_choice(&self) -> &TestChoice {
+        &self.state.test_choice
+    }
+
+    /// The graph and network to use at test time.
+    pub fn test_reward(&self) -> (&Graph, &EdgeMlp<f32>) {
+        let h = &self.state.hypotheses[self.state.test_choice.hypothesis];
+        (&h.graph, h.test_network())
+    }
+
+    /// The query waiting for an answer, if any.
+    pub fn pending(&self) -> Option<&PendingQuery> {
+        self.state.pending.as_ref()
+    }
+
+    /// Computes the next query (proposal, fine-tune, search) unless one is already waiting,
+    /// and returns it.
+    pub fn prepare(&mut self) -> Result<&PendingQuery, GemError> {
+        if self.state.pending.is_none() {
+            let pending = self.compute_query()?;
+            self.state.pending = Some(pending);
+        }
+        Ok(self.state.pending.as_ref().expect("just computed"))
+    }
+
+    /// Applies the answer to the waiting query, picks the test-time hypothesis again and
+    /// returns the iteration's record.
+    pub fn resolve(&mut self, answer: Answer) -> Result<IterationRecord, GemError> {
+        let pending = self.state.pending.take().ok_or(GemError::NoPendingQuery)?;
+        let start = Instant::now();
+        let iteration = self.state.iteration;
+        let previous = self.current_graph().clone();
+        let query_state = pending.query.state.clone();
+        let mut timings = pending.timings;
+        let mut losses = pending.losses;
+        let evidence = &mut self.state.evidence;
+        match answer {
+            Answer::Accept => {
+                evidence.regression.push(Target {
+                    state: query_state.clone(),
+                    target: evidence.final_target,
+                });
+                evidence.positives.push(query_state.clone());
+            }
+            Answer::Reject => evidence.negatives.push(query_state.clone()),
+            Answer::Skip => {}
+        }
+        let labels = self.state.labels();
+        match self.config.query_mode {
+            QueryMode::Search => {
+                if answer == Answer::Accept {
+                    self.state.hypotheses.push(Hypothesis {
+                        graph: pending.query.proposed.clone(),
+                        accepted_at: Some(iteration),
+                        network: pending.network,
+                        refit: None,
+                        // Fine-tuned before this query's label existed.
+                        fitted_on: labels - 1,
+                    });
+                    self.state.current = self.state.hypotheses.len() - 1;
+                    self.state.query_centre = query_state.clone();
+                }
+            }
+            QueryMode::Random => {
+                if answer != Answer::Skip {
+                    let tuned_at = Instant::now();
+                    let graph = self.current_graph().clone();
+                    let mut net = self.current_network().clone();
+                    let observed = Observed::new(&self.state.evidence, &self.objects);
+                    let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
+                    losses = fine_tune(&mut net, &graph, &observed, &self.plan(), &mut rng)?;
+                    let current = &mut self.state.hypotheses[self.state.current];
+                    current.network = net;
+                    current.refit = None;
+                    current.fitted_on = labels;
+                    timings.finetune_s += tuned_at.elapsed().as_secs_f64();
+                }
+            }
+        }
+        self.state.iteration += 1;
+        let selected_at = Instant::now();
+        if answer != Answer::Skip {
+            self.state.test_choice = self.choose_test_hypothesis(self.state.iteration as u64)?;
+        }
+        timings.selection_s = selected_at.elapsed().as_secs_f64();
+        timings.total_s += start.elapsed().as_secs_f64();
+        Ok(IterationRecord {
+            iteration,
+            proposal: pending.proposal,
+            previous,
+            proposed: pending.query.proposed,
+            query: query_state,
+            scores: pending.scores,
+            answer,
+            accepted: self.current_graph().clone(),
+            losses,
+            test_choice: self.state.test_choice.clone(),
+            positives: self.state.evidence.positives.len(),
+            negatives: self.state.evidence.negatives.len(),
+            hypotheses: self.state.hypotheses.len(),
+            timings,
+        })
+    }
+
+    /// One whole iteration: prepare the query, ask `oracle`, resolve. When the oracle fails,
+    /// the query stays pending (a later call asks again).
+    pub fn step(&mut self, oracle: &mut dyn Oracle) -> Result<IterationRecord, GemError> {
+        let answer = oracle.answer(&self.prepare()?.query)?;
+        self.resolve(answer)
+    }
+
+    fn plan(&self) -> Plan {
+        Plan {
+            steps: self.config.finetune_steps,
+            regression: self.config.regression_batch,
+            ranking: self.config.ranking_batch,
+            negative_regression: 0,
+            negative_target: self.state.evidence.initial_target,
+            finetune: self.config.finetune,
+            mapping: self.config.mapping,
+        }
+    }
+
+    fn compute_query(&self) -> Result<PendingQuery, GemError> {
+        let start = Instant::now();
+        let iteration = self.state.iteration;
+        let current = &self.state.hypotheses[self.state.current];
+        let (proposal, proposed, network, losses, finetune_s) = match self.config.query_mode {
+            QueryMode::Search => {
+                let mut rng = self.seeds.substream(PROPOSAL_STREAM, iteration as u64);
+                let proposal_config = self.config.proposal_config(self.objects.len());
+                let proposed = propose(&current.graph, &proposal_config, &mut rng);
+                let (proposal, graph) = match proposed {
+                    Some(p) => (Some(p.change), p.graph),
+                    // Nothing can change (one edge of two objects, graph-only): re-test it.
+                    None => (None, current.graph.clone()),
+                };
+                let tuned_at = Instant::now();
+                let mut net = current.network.clone();
+                let observed = Observed::new(&self.state.evidence, &self.objects);
+                let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
+                let losses = fine_tune(&mut net, &graph, &observed, &self.plan(), &mut rng)?;
+                (
+                    proposal,
+                    graph,
+                    net,
+                    losses,
+                    tuned_at.elapsed().as_secs_f64(),
+                )
+            }
+            QueryMode::Random => (
+                None,
+                current.graph.clone(),
+                current.network.clone(),
+                LossSummary::default(),
+                0.0,
+            ),
+        };
+        let searched_at = Instant::now();
+        let mut rng = self.seeds.substream(QUERY_STREAM, iteration as u64);
+        let (state, scores) = match self.config.query_mode {
+            QueryMode::Search => self.search_query(&proposed, &network, &mut rng),
+            QueryMode::Random => (self.random_query(&mut rng), QueryScores::default()),
+        };
+        let query_s = searched_at.elapsed().as_secs_f64();
+        Ok(PendingQuery {
+            query: Query {
+                iteration,
+                state,
+                proposal: proposal.map(|p| p.to_string()),
+                current: current.graph.clone(),
+                proposed,
+            },
+            proposal,
+            network,
+            scores,
+            losses,
+            timings: Timings {
+                finetune_s,
+                query_s,
+                selection_s: 0.0,
+                total_s: start.elapsed().as_secs_f64(),
+            },
+        })
+    }
+
+    /// The argmax of R(s | G', θ') − λ·R(s | G, θ) over feasible perturbations of the query
+    /// centre (every object moved); the centre itself when no perturbation is feasible.
+    fn search_query<R: Rng + ?Sized>(
+        &self,
+        graph: &Graph,
+        network: &EdgeMlp<f32>,
+        rng: &mut R,
+    ) -> (State, QueryScores) {
+        let centre = &self.state.query_centre;
+        let movable: Vec<usize> = (0..self.objects.len()).collect();
+        let mut candidates = watchmove::sampler::perturb_many(
+            &self.feasibility,
+            centre,
+            &movable,
+            self.config.query_radius,
+            self.config.query_candidates,
+            rng,
+        );
+        if candidates.is_empty() {
+            candidates.push(centre.clone());
+        }
+        let current = &self.state.hypotheses[self.state.current];
+        let new = rewards(network, &self.objects, graph, &candidates);
+        let old = rewards(&current.network, &self.objects, &current.graph, &candidates);
+        let lambda = self.config.lambda as f32;
+        let (best, objective) = new
+            .iter()
+            .zip(&old)
+            .map(|(&n, &o)| n - lambda * o)
+            .enumerate()
+            .fold((0, f32::NEG_INFINITY), |(bi, bv), (i, v)| {
+                if v > bv {
+                    (i, v)
+                } else {
+                    (bi, bv)
+                }
+            });
+        let scores = QueryScores {
+            new_reward: new[best],
+            old_reward: old[best],
+            objective,
+            candidates: candidates.len(),
+        };
+        (candidates.swap_remove(best), scores)
+    }
+
+    /// A uniformly random feasible layout (a perturbation of the centre if none is found).
+    fn random_query<R: Rng + ?Sized>(&self, rng: &mut R) -> State {
+        let centre = &self.state.query_centre;
+        watchmove::sampler::uniform(&self.feasibility, centre, rng).unwrap_or_else(|| centre.clone())
+    }
+
+    fn choose_test_hypothesis(&mut self, index: u64) -> Result<TestChoice, GemError> {
+        let observed = Observed::new(&self.state.evidence, &self.objects);
+        let inputs = selection::ChoiceInputs {
+            evidence: &self.state.evidence,
+            observed: &observed,
+            labels: self.state.labels(),
+            base_plan: self.plan(),
+        };
+        let mut rng = self.seeds.substream(SELECT_STREAM, index);
+        Ok(selection::choose(
+            &mut self.state.hypotheses,
+            &inputs,
+            &self.config.selection,
+            &mut rng,
+        )?)
+    }
+}
+
+/// Rewards R(s | graph) of `states` under `net` (0 for a graph without edges). Large sets are
+/// scored on rayon's pool, with the same result as on one thread.
+pub fn rewards(
+    net: &EdgeMlp<f32>,
+    objects: &[ObjectSpec],
+    graph: &Graph,
+    states: &[State],
+) -> Vec<f32> {
+    let mut out = vec![0.0f32; states.len()];
+    let pairs: Vec<(usize, usize)> = graph.ordered_pairs().collect();
+    if pairs.is_empty() || states.is_empty() {
+        return out;
+    }
+    let observed = observations(states, objects);
+    if states.len() >= PARALLEL_SCORING_MIN_STATES {
+        net.score_states_parallel(&observed, objects.len(), &pairs, &mut out);
+    } else {
+        net.score_states(
+            &observed,
+            objects.len(),
+            &pairs,
+            &mut Workspace::new(),
+            &mut out,
+        );
+    }
+    out
+}
+
+/// Below this many states one thread scores faster than splitting the work.
+const PARALLEL_SCORING_MIN_STATES: usize = 2048;

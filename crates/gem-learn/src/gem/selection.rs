@@ -1,0 +1,256 @@
+//! Which accepted hypothesis (and which network) the learner uses at test time.
+//!
+//! The paper's rule — the sparsest accepted graph, ties to most mapping flags, then to the most
+//! recent — is one-way: a single chance accept of a wrong sparse graph is final, and a rejected
+//! query never reaches the test network. The default rule ("consistent") is the remedy the
+//! spec's follow-up prototype measured to work: among the accepted hypotheses, the sparsest
+//! whose network ranks the labelled positives above the labelled negatives (at most
+//! [`SelectionConfig::max_violation_rate`] of the pairs the wrong way round), its network
+//! refitted on all the evidence — and the refit is kept only when it explains the evidence at
+//! least as well as the network it started from.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use super::training::{evidence_fit, fine_tune, Evidence, EvidenceFit, LossSummary, Observed, Plan};
+use super::Hypothesis;
+use crate::graph::Graph;
+use crate::nn::{NnError, Workspace};
+
+/// The rule that picks the test-time hypothesis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SelectionRule {
+    /// The sparsest hypothesis consistent with the labelled queries, refitted (the default).
+    #[default]
+    Consistent,
+    /// The paper's: sparsest accepted, ties → most mapping flags → most recent; stored network.
+    Paper,
+}
+
+/// Settings of the test-time choice.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SelectionConfig {
+    /// The rule.
+    pub rule: SelectionRule,
+    /// Largest fraction of (positive, negative) pairs ranked the wrong way round for which a
+    /// hypothesis still counts as consistent (0.05).
+    pub max_violation_rate: f64,
+    /// Whether the chosen hypothesis' network is refitted on all the evidence.
+    pub refit: bool,
+    /// Updates per refit (warm start, fresh optimiser).
+    pub refit_steps: usize,
+    /// Margin of the refit's ranking hinge, as a fraction of |r_T − r_0| (0.5).
+    pub refit_margin: f64,
+    /// S− states per refit update regressed toward r_0 (16).
+    pub negative_regression_batch: usize,
+    /// Refits allowed per choice on hypotheses that are not consistent before a refit (a
+    /// stale network of the right graph may only need one); the chosen hypothesis' own refit
+    /// comes on top.
+    pub max_rescue_refits: usize,
+}
+
+impl Default for SelectionConfig {
+    fn default() -> Self {
+        SelectionConfig {
+            rule: SelectionRule::Consistent,
+            max_violation_rate: 0.05,
+            refit: true,
+            refit_steps: 1000,
+            refit_margin: 0.5,
+            negative_regression_batch: 16,
+            max_rescue_refits: 1,
+        }
+    }
+}
+
+impl SelectionConfig {
+    /// The paper's rule, without refit.
+    pub fn paper() -> Self {
+        SelectionConfig {
+            rule: SelectionRule::Paper,
+            refit: false,
+            ..SelectionConfig::default()
+        }
+    }
+}
+
+/// The hypothesis used at test time, and how it was chosen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TestChoice {
+    /// Index into the run's accepted hypotheses (0 = the initial full graph with R0).
+    pub hypothesis: usize,
+    /// Its graph and mappings.
+    pub graph: Graph,
+    /// The query whose accept added it (`None` for the initial hypothesis).
+    pub accepted_at: Option<usize>,
+    /// Whether its test network is a refit rather than the network stored at the accept.
+    pub refitted: bool,
+    /// How well the test network explains the evidence.
+    pub fit: EvidenceFit,
+    /// Whether the fit met the consistency threshold (reported under the paper's rule too,
+    /// which does not use it).
+    pub consistent: bool,
+    /// Refits run while choosing, and how many of them were kept.
+    pub refits_run: usize,
+    /// Refits kept because they explained the evidence at least as well.
+    pub refits_kept: usize,
+    /// Losses of the last refit run, if any.
+    pub refit_losses: Option<LossSummary>,
+}
+
+/// What a choice needs besides the hypotheses.
+pub(crate) struct ChoiceInputs<'a> {
+    pub evidence: &'a Evidence,
+    pub observed: &'a Observed,
+    /// Labels so far (|S_D| + |S−|), to know whether a network has seen all of them.
+    pub labels: usize,
+    /// The fine-tune plan a refit starts from (batch sizes, optimiser, mappings).
+    pub base_plan: Plan,
+}
+
+pub(crate) fn choose<R: Rng + ?Sized>(
+    hypotheses: &mut [Hypothesis],
+    inputs: &ChoiceInputs<'_>,
+    config: &SelectionConfig,
+    rng: &mut R,
+) -> Result<TestChoice, NnError> {
+    assert!(!hypotheses.is_empty(), "the initial hypothesis is always there");
+    let margin = config.refit_margin * inputs.evidence.reward_scale();
+    let negative_target = inputs.evidence.initial_target;
+    let mut ws = Workspace::new();
+    let mut fit_of = |h: &Hypothesis| {
+        evidence_fit(
+            h.test_network(),
+            &h.graph,
+            inputs.observed,
+            margin,
+            negative_target,
+            &mut ws,
+        )
+    };
+
+    if config.rule == SelectionRule::Paper {
+        let index = paper_choice(hypotheses);
+        let fit = fit_of(&hypotheses[index]);
+        let consistent = fit.violation_rate <= config.max_violation_rate;
+        return Ok(choice_of(hypotheses, index, fit, consistent, 0, 0, None));
+    }
+
+    let mut fits: Vec<EvidenceFit> = hypotheses.iter().map(&mut fit_of).collect();
+    let mut order: Vec<usize> = (0..hypotheses.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (ha, hb) = (&hypotheses[a], &hypotheses[b]);
+        ha.graph
+            .num_edges()
+            .cmp(&hb.graph.num_edges())
+            .then(fits[a].violation_rate.total_cmp(&fits[b].violation_rate))
+            .then(hb.graph.mapping_count().cmp(&ha.graph.mapping_count()))
+            .then(b.cmp(&a))
+    });
+
+    let refit_plan = Plan {
+        steps: config.refit_steps,
+        negative_regression: config.negative_regression_batch,
+        negative_target,
+        finetune: crate::nn::FineTuneConfig {
+            ranking_margin: margin,
+            ..inputs.base_plan.finetune
+        },
+        ..inputs.base_plan
+    };
+    let can_refit = config.refit && config.refit_steps > 0;
+    let (mut refits_run, mut refits_kept, mut last_losses) = (0, 0, None);
+    let mut refit = |h: &mut Hypothesis,
+                     fit: &mut EvidenceFit,
+                     rng: &mut R,
+                     ws: &mut Workspace<f32>|
+     -> Result<(), NnError> {
+        let mut net = h.test_network().clone();
+        let losses = fine_tune(&mut net, &h.graph, inputs.observed, &refit_plan, rng)?;
+        refits_run += 1;
+        last_losses = Some(losses);
+        let new_fit = evidence_fit(&net, &h.graph, inputs.observed, margin, negative_target, ws);
+        if new_fit.at_least_as_good_as(fit) {
+            refits_kept += 1;
+            h.refit = Some(net);
+            *fit = new_fit;
+        }
+        h.fitted_on = inputs.labels;
+        Ok(())
+    };
+
+    let consistent = |fit: &EvidenceFit| fit.violation_rate <= config.max_violation_rate;
+    let mut chosen = None;
+    let mut rescues_left = config.max_rescue_refits;
+    for &index in &order {
+        if consistent(&fits[index]) {
+            chosen = Some(index);
+            break;
+        }
+        if can_refit && rescues_left > 0 && hypotheses[index].fitted_on < inputs.labels {
+            rescues_left -= 1;
+            refit(&mut hypotheses[index], &mut fits[index], rng, &mut ws)?;
+            if consistent(&fits[index]) {
+                chosen = Some(index);
+                break;
+            }
+        }
+    }
+    // Nothing consistent: the hypothesis that explains the evidence best, in the same order.
+    let index = chosen.unwrap_or_else(|| {
+        *order
+            .iter()
+            .min_by(|&&a, &&b| fits[a].violation_rate.total_cmp(&fits[b].violation_rate))
+            .expect("at least one hypothesis")
+    });
+    if can_refit && hypotheses[index].fitted_on < inputs.labels {
+        refit(&mut hypotheses[index], &mut fits[index], rng, &mut ws)?;
+    }
+    let is_consistent = consistent(&fits[index]);
+    Ok(choice_of(
+        hypotheses,
+        index,
+        fits[index],
+        is_consistent,
+        refits_run,
+        refits_kept,
+        last_losses,
+    ))
+}
+
+/// The paper's rule: fewest edges, then most mapping flags, then the most recent.
+fn paper_choice(hypotheses: &[Hypothesis]) -> usize {
+    (0..hypotheses.len())
+        .min_by(|&a, &b| {
+            let (ga, gb) = (&hypotheses[a].graph, &hypotheses[b].graph);
+            ga.num_edges()
+                .cmp(&gb.num_edges())
+                .then(gb.mapping_count().cmp(&ga.mapping_count()))
+                .then(b.cmp(&a))
+        })
+        .expect("at least one hypothesis")
+}
+
+fn choice_of(
+    hypotheses: &[Hypothesis],
+    index: usize,
+    fit: EvidenceFit,
+    consistent: bool,
+    refits_run: usize,
+    refits_kept: usize,
+    refit_losses: Option<LossSummary>,
+) -> TestChoice {
+    let h = &hypotheses[index];
+    TestChoice {
+        hypothesis: index,
+        graph: h.graph.clone(),
+        accepted_at: h.accepted_at,
+        refitted: h.refit.is_some(),
+        fit,
+        consistent,
+        refits_run,
+        refits_kept,
+        refit_losses,
+    }
+}

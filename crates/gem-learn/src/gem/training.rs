@@ -1,0 +1,287 @@
+//! The labelled evidence of a run and the fine-tune that fits a network to it under a
+//! hypothesis, with the hypothesis' equivalence mappings applied to every sampled state.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use watchmove::{ObjectSpec, State, OBS_PER_OBJECT};
+
+use crate::graph::Graph;
+use crate::mappings::{
+    edge_features_len, mapped_observation_edge_features, MappingConfig, MappingDraw,
+};
+use crate::nn::{EdgeBatch, EdgeMlp, FineTuneConfig, FineTuner, NnError, Workspace};
+
+/// A state with the reward the regression loss pulls it toward.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Target {
+    /// The state.
+    pub state: State,
+    /// Its regression target.
+    pub target: f32,
+}
+
+/// Everything the oracle and the demonstration have told the learner so far.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evidence {
+    /// S_D: the demo states with targets R0(s_t), then every accepted query with target r_T.
+    pub regression: Vec<Target>,
+    /// S+: the last demo states, then every accepted query.
+    pub positives: Vec<State>,
+    /// S−: every rejected query.
+    pub negatives: Vec<State>,
+    /// r_0 = R0 of the demo's initial state (where the default's refit pushes negatives).
+    pub initial_target: f32,
+    /// r_T = R0 of the demo's final state (the target of accepted queries).
+    pub final_target: f32,
+}
+
+impl Evidence {
+    /// The scale of R0 along the demonstration, |r_T − r_0| (at least 1e-3), which the
+    /// refit's margin is measured in, so that no setting depends on a task's reward scale.
+    pub fn reward_scale(&self) -> f64 {
+        (f64::from(self.final_target) - f64::from(self.initial_target))
+            .abs()
+            .max(1e-3)
+    }
+}
+
+/// The evidence as observations, computed once per fine-tune instead of once per sample.
+pub(crate) struct Observed {
+    state_len: usize,
+    regression: Vec<f32>,
+    targets: Vec<f32>,
+    positives: Vec<f32>,
+    negatives: Vec<f32>,
+}
+
+/// Observations of `states`, one after another.
+pub(crate) fn observations(states: &[State], objects: &[ObjectSpec]) -> Vec<f32> {
+    let state_len = objects.len() * OBS_PER_OBJECT;
+    let mut out = vec![0.0; states.len() * state_len];
+    for (state, chunk) in states.iter().zip(out.chunks_exact_mut(state_len.max(1))) {
+        watchmove::state::write_observation(state, objects, chunk);
+    }
+    out
+}
+
+impl Observed {
+    pub(crate) fn new(evidence: &Evidence, objects: &[ObjectSpec]) -> Self {
+        let states: Vec<State> = evidence
+            .regression
+            .iter()
+            .map(|t| t.state.clone())
+            .collect();
+        Observed {
+            state_len: objects.len() * OBS_PER_OBJECT,
+            regression: observations(&states, objects),
+            targets: evidence.regression.iter().map(|t| t.target).collect(),
+            positives: observations(&evidence.positives, objects),
+            negatives: observations(&evidence.negatives, objects),
+        }
+    }
+
+    fn count(&self, pool: &[f32]) -> usize {
+        pool.len() / self.state_len
+    }
+
+    fn state<'a>(&self, pool: &'a [f32], index: usize) -> &'a [f32] {
+        &pool[index * self.state_len..(index + 1) * self.state_len]
+    }
+
+    pub(crate) fn num_negatives(&self) -> usize {
+        self.count(&self.negatives)
+    }
+}
+
+/// How one fine-tune samples its batches.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Plan {
+    pub steps: usize,
+    /// States drawn from S_D per update.
+    pub regression: usize,
+    /// Pairs (positive, negative) per update, when S− is not empty.
+    pub ranking: usize,
+    /// Negatives per update regressed toward `negative_target` (0 in the paper's fine-tune).
+    pub negative_regression: usize,
+    pub negative_target: f32,
+    pub finetune: FineTuneConfig,
+    pub mapping: MappingConfig,
+}
+
+/// The loss of a fine-tune at its start and at its end.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LossSummary {
+    /// Updates taken.
+    pub steps: usize,
+    /// Mean loss over the first updates (up to 100).
+    pub initial: f64,
+    /// Mean loss over the last updates (up to 100).
+    pub last: f64,
+}
+
+/// Updates averaged for [`LossSummary`].
+const LOSS_WINDOW: usize = 100;
+
+/// Fine-tunes `net` in place under `graph` on the evidence (fresh optimiser).
+pub(crate) fn fine_tune<R: Rng + ?Sized>(
+    net: &mut EdgeMlp<f32>,
+    graph: &Graph,
+    data: &Observed,
+    plan: &Plan,
+    rng: &mut R,
+) -> Result<LossSummary, NnError> {
+    let pairs = graph.num_ordered_pairs();
+    let num_regression = data.count(&data.regression);
+    let num_positives = data.count(&data.positives);
+    let num_negatives = data.count(&data.negatives);
+    if pairs == 0 || plan.steps == 0 || num_regression == 0 {
+        return Ok(LossSummary::default());
+    }
+    let ranking = if num_negatives > 0 && num_positives > 0 {
+        plan.ranking
+    } else {
+        0
+    };
+    let negative_regression = if num_negatives > 0 {
+        plan.negative_regression
+    } else {
+        0
+    };
+    let regression_states = plan.regression + negative_regression;
+    let states = regression_states + 2 * ranking;
+    let per_state = edge_features_len(graph);
+
+    let mut tuner = FineTuner::new(plan.finetune, net);
+    let mut batch = EdgeBatch::<f32>::with_capacity(pairs, states);
+    batch.features.resize(states * per_state, 0.0);
+    let mut targets = vec![0.0f32; regression_states];
+    let mut losses = Vec::with_capacity(plan.steps);
+    for _ in 0..plan.steps {
+        let mut rows = batch.features.chunks_exact_mut(per_state);
+        let mut write = |pool: &[f32], count: usize, rng: &mut R| -> usize {
+            let index = pick(rng, count);
+            let draw = MappingDraw::sample(&plan.mapping, rng);
+            let out = rows.next().expect("one block of rows per sampled state");
+            mapped_observation_edge_features(
+                data.state(pool, index),
+                graph,
+                &draw,
+                &plan.mapping,
+                out,
+            );
+            index
+        };
+        for target in &mut targets[..plan.regression] {
+            let index = write(&data.regression, num_regression, rng);
+            *target = data.targets[index];
+        }
+        for target in &mut targets[plan.regression..] {
+            write(&data.negatives, num_negatives, rng);
+            *target = plan.negative_target;
+        }
+        for _ in 0..ranking {
+            write(&data.positives, num_positives, rng);
+        }
+        for _ in 0..ranking {
+            write(&data.negatives, num_negatives, rng);
+        }
+        losses.push(tuner.step(net, &batch, &targets, ranking)?.loss);
+    }
+    let window = LOSS_WINDOW.min(losses.len());
+    let mean = |values: &[f64]| values.iter().sum::<f64>() / values.len() as f64;
+    Ok(LossSummary {
+        steps: losses.len(),
+        initial: mean(&losses[..window]),
+        last: mean(&losses[losses.len() - window..]),
+    })
+}
+
+/// A uniform index below `count` (> 0), drawn as a `u64` so a seed gives the same batches on
+/// every platform.
+fn pick<R: Rng + ?Sized>(rng: &mut R, count: usize) -> usize {
+    rng.gen_range(0..count as u64) as usize
+}
+
+/// How well a network under a graph explains the evidence, measured on the plain states.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct EvidenceFit {
+    /// Fraction of (positive, negative) pairs that the reward does not rank positive first
+    /// (0 when S− is empty).
+    pub violation_rate: f64,
+    /// The refit objective on the plain states: mean squared error on S_D, mean squared error
+    /// of S− to r_0, and the mean margin hinge over every (positive, negative) pair.
+    pub loss: f64,
+}
+
+impl EvidenceFit {
+    /// Whether `self` explains the evidence at least as well as `other`: fewer ranking
+    /// violations, or as few and no larger loss.
+    pub fn at_least_as_good_as(&self, other: &EvidenceFit) -> bool {
+        self.violation_rate < other.violation_rate
+            || (self.violation_rate == other.violation_rate && self.loss <= other.loss)
+    }
+}
+
+/// The fit of `net` under `graph` to the evidence.
+pub(crate) fn evidence_fit(
+    net: &EdgeMlp<f32>,
+    graph: &Graph,
+    data: &Observed,
+    margin: f64,
+    negative_target: f32,
+    ws: &mut Workspace<f32>,
+) -> EvidenceFit {
+    let pairs: Vec<(usize, usize)> = graph.ordered_pairs().collect();
+    if pairs.is_empty() {
+        return EvidenceFit {
+            violation_rate: if data.num_negatives() > 0 { 1.0 } else { 0.0 },
+            loss: f64::INFINITY,
+        };
+    }
+    let num_objects = data.state_len / OBS_PER_OBJECT;
+    let mut score = |pool: &[f32]| {
+        let mut rewards = vec![0.0f32; data.count(pool)];
+        if !rewards.is_empty() {
+            net.score_states(pool, num_objects, &pairs, ws, &mut rewards);
+        }
+        rewards
+    };
+    let regression = score(&data.regression);
+    let positives = score(&data.positives);
+    let negatives = score(&data.negatives);
+
+    let mse = |rewards: &[f32], target: &dyn Fn(usize) -> f32| {
+        if rewards.is_empty() {
+            return 0.0;
+        }
+        let sum: f64 = rewards
+            .iter()
+            .enumerate()
+            .map(|(k, &r)| (f64::from(r) - f64::from(target(k))).powi(2))
+            .sum();
+        sum / rewards.len() as f64
+    };
+    let mut loss = mse(&regression, &|k| data.targets[k]);
+    let (mut violations, mut hinge) = (0usize, 0.0f64);
+    if !negatives.is_empty() && !positives.is_empty() {
+        loss += mse(&negatives, &|_| negative_target);
+        for &p in &positives {
+            for &n in &negatives {
+                if n >= p {
+                    violations += 1;
+                }
+                hinge += (margin + f64::from(n) - f64::from(p)).max(0.0);
+            }
+        }
+        let total = (positives.len() * negatives.len()) as f64;
+        loss += hinge / total;
+        return EvidenceFit {
+            violation_rate: violations as f64 / total,
+            loss,
+        };
+    }
+    EvidenceFit {
+        violation_rate: 0.0,
+        loss,
+    }
+}
