@@ -57,9 +57,7 @@ fn parse_args() -> Result<Args, String> {
             "--seed" => parsed.seed = value.parse().map_err(|e| bad(&e))?,
             "--method" => parsed.method = value.parse().map_err(|e: String| bad(&e))?,
             "--mairl-steps" => parsed.mairl_steps = value.parse().map_err(|e| bad(&e))?,
-            "--finetune-steps" => {
-                parsed.finetune_steps = Some(value.parse().map_err(|e| bad(&e))?)
-            }
+            "--finetune-steps" => parsed.finetune_steps = Some(value.parse().map_err(|e| bad(&e))?),
             "--draws" => parsed.draws = value.parse().map_err(|e| bad(&e))?,
             _ => return Err(format!("unknown flag {flag}")),
         }
@@ -115,7 +113,13 @@ fn run(args: &Args) -> Result<(), String> {
     let feasibility = scenario.feasibility();
     for (k, layout) in scenario.tests.iter().enumerate() {
         let mut rng = seeds.substream(ORACLE_LINE_STREAM, k as u64);
-        match oracle_line(&goal, &feasibility, layout, &OracleLineConfig::default(), &mut rng) {
+        match oracle_line(
+            &goal,
+            &feasibility,
+            layout,
+            &OracleLineConfig::default(),
+            &mut rng,
+        ) {
             Some(line) => println!(
                 "oracle line, test layout {k}: R_eval {:.3} (displacement {:.2})",
                 line.r_eval, line.displacement
@@ -124,8 +128,8 @@ fn run(args: &Args) -> Result<(), String> {
         }
     }
 
-    let mut gem = GemLoop::new(scenario, &demo, &mairl.reward, config, seeds)
-        .map_err(|e| e.to_string())?;
+    let mut gem =
+        GemLoop::new(scenario, &demo, &mairl.reward, config, seeds).map_err(|e| e.to_string())?;
     let mut oracle = SimulatedOracle::new(goal.clone());
     let report = |gem: &GemLoop, iteration: u64| {
         let (graph, net) = gem.test_reward();
@@ -159,7 +163,11 @@ fn run(args: &Args) -> Result<(), String> {
             choice.graph,
             if choice.refitted { " refit" } else { "" },
             choice.fit.violation_rate,
-            if choice.consistent { "" } else { ", inconsistent" },
+            if choice.consistent {
+                ""
+            } else {
+                ", inconsistent"
+            },
             last.r_eval,
             last.success_rate,
             last.lenient_success_rate,

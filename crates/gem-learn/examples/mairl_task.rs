@@ -159,11 +159,21 @@ fn main() -> ExitCode {
                 return ExitCode::FAILURE;
             }
         };
+    let moved: Vec<String> = demo
+        .moving_objects()
+        .into_iter()
+        .map(|i| {
+            format!(
+                "{i} by {:.2}",
+                demo.last().poses[i].distance(&demo.initial().poses[i])
+            )
+        })
+        .collect();
     println!(
-        "{}: {} objects, active {:?}, demo of {} steps, budget {} steps",
+        "{}: {} objects, active (moved from start to end) [{}], demo of {} steps, budget {} steps",
         scenario.name,
         scenario.objects.len(),
-        demo.moving_objects(),
+        moved.join(", "),
         demo.len(),
         args.config.generator_steps
     );

@@ -121,15 +121,8 @@ pub fn choose_goal<R: Rng + ?Sized>(
 ) -> GoalChoice {
     let movable = objects_with_edges(graph);
     let weight = config.displacement_weight;
-    // The layout itself is a candidate: not moving at all may be the best choice.
     let mut best = Best::new(layout.clone());
-    best.offer(
-        std::slice::from_ref(layout),
-        &rewards(net, objects, graph, std::slice::from_ref(layout)),
-        layout,
-        weight,
-    );
-    let mut scored = 1;
+    let mut scored = 0;
     let search = |origin: &State, radius: f64, count: usize, best: &mut Best, rng: &mut R| {
         let candidates = perturb_many(feasibility, origin, &movable, radius, count, rng);
         let values = rewards(net, objects, graph, &candidates);
@@ -138,6 +131,12 @@ pub fn choose_goal<R: Rng + ?Sized>(
     };
     if !movable.is_empty() {
         scored += search(layout, config.radius, config.candidates, &mut best, rng);
+    }
+    if scored == 0 {
+        // Nothing may move, or no perturbation is feasible: the layout is the only choice.
+        let reward = rewards(net, objects, graph, std::slice::from_ref(layout));
+        best.offer(std::slice::from_ref(layout), &reward, layout, weight);
+        scored = 1;
     }
     let argmax_objective = best.objective;
     if let Refinement::Resample {
@@ -346,17 +345,18 @@ pub fn oracle_line<R: Rng + ?Sized>(
 ) -> Option<OracleLine> {
     let objects = goal.objects();
     let mut best: Option<(f64, State, Vec<usize>)> = None;
-    let consider = |candidates: Vec<State>, movable: &[usize], best: &mut Option<(f64, State, Vec<usize>)>| {
-        for state in candidates {
-            if !goal.holds(&state) {
-                continue;
+    let consider =
+        |candidates: Vec<State>, movable: &[usize], best: &mut Option<(f64, State, Vec<usize>)>| {
+            for state in candidates {
+                if !goal.holds(&state) {
+                    continue;
+                }
+                let displacement = state.displacement_from(layout);
+                if best.as_ref().is_none_or(|(d, _, _)| displacement < *d) {
+                    *best = Some((displacement, state, movable.to_vec()));
+                }
             }
-            let displacement = state.displacement_from(layout);
-            if best.as_ref().is_none_or(|(d, _, _)| displacement < *d) {
-                *best = Some((displacement, state, movable.to_vec()));
-            }
-        }
-    };
+        };
     if feasibility.is_feasible(layout) {
         consider(vec![layout.clone()], &objects, &mut best);
     }
@@ -369,7 +369,14 @@ pub fn oracle_line<R: Rng + ?Sized>(
             .map(|(_, &o)| o)
             .collect();
         for &radius in &config.radii {
-            let candidates = perturb_many(feasibility, layout, &movable, radius, config.candidates, rng);
+            let candidates = perturb_many(
+                feasibility,
+                layout,
+                &movable,
+                radius,
+                config.candidates,
+                rng,
+            );
             consider(candidates, &movable, &mut best);
         }
     }
@@ -379,8 +386,14 @@ pub fn oracle_line<R: Rng + ?Sized>(
     let mut radius = (displacement / movable.len().max(1) as f64).max(0.5);
     for _ in 0..config.refine_rounds {
         let mut round = None;
-        let candidates =
-            perturb_many(feasibility, &state, &movable, radius, config.refine_candidates, rng);
+        let candidates = perturb_many(
+            feasibility,
+            &state,
+            &movable,
+            radius,
+            config.refine_candidates,
+            rng,
+        );
         consider(candidates, &movable, &mut round);
         if let Some((d, s, _)) = round {
             if d < displacement {

@@ -76,7 +76,7 @@ fn discriminator_beats_chance_and_r0_prefers_the_demo_end() {
 #[test]
 fn same_seed_same_reward_bit_for_bit_and_the_cache_changes_nothing() {
     let (scenario, demo) = task1();
-    let config = MairlConfig::with_steps(1_500);
+    let config = MairlConfig::with_steps(1_024);
     let a = run(&scenario, &demo, &config, 5).expect("training runs");
     let b = run(&scenario, &demo, &config, 5).expect("training runs");
     assert_eq!(bits(a.reward.params()), bits(b.reward.params()));

@@ -4,6 +4,10 @@ use crate::action::{Action, Move};
 use crate::state::{Pose, State};
 use serde::{Deserialize, Serialize};
 
+/// How far (metres, or radians) an object must move in a state-only demonstration to count as
+/// acting rather than being nudged by a push.
+pub const ACTIVE_MOTION: f64 = 0.1;
+
 /// A demonstration: the expert's states, and the actions between them when known.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Demonstration {
@@ -107,18 +111,26 @@ impl Demonstration {
             .expect("a demonstration has at least one state")
     }
 
-    /// Objects whose pose changes at some point of the demonstration (derived from the states,
-    /// never from the goal): the "active" objects of M-AIRL's policy.
+    /// The objects the expert acts with — the "active" objects of M-AIRL's policy, derived from
+    /// the demonstration, never from the goal: those named by its actions, or, for a state-only
+    /// demonstration, those that move more than [`ACTIVE_MOTION`] (m or rad) from their start at
+    /// some point (so that a neighbour nudged by a push does not count).
     pub fn moving_objects(&self) -> Vec<usize> {
         let first = self.initial();
-        (0..first.len())
-            .filter(|&i| {
-                self.states.iter().any(|s| {
-                    let (p, q) = (&s.poses[i], &first.poses[i]);
-                    p.x != q.x || p.y != q.y || p.angle != q.angle
+        let mut objects: Vec<usize> = match &self.actions {
+            Some(actions) => actions.iter().map(|a| a.object).collect(),
+            None => (0..first.len())
+                .filter(|&i| {
+                    self.states.iter().any(|s| {
+                        let (p, q) = (&s.poses[i], &first.poses[i]);
+                        p.distance(q) > ACTIVE_MOTION || (p.angle - q.angle).abs() > ACTIVE_MOTION
+                    })
                 })
-            })
-            .collect()
+                .collect(),
+        };
+        objects.sort_unstable();
+        objects.dedup();
+        objects
     }
 
     /// Parses the JSON form and checks its structure against a task of `num_objects` objects.
@@ -210,6 +222,11 @@ mod tests {
         let text = demo.to_json("t");
         assert_eq!(Demonstration::from_json(&text, 2), Ok(demo.clone()));
         assert_eq!(demo.moving_objects(), vec![0]);
+        // Without actions: object 0 moved 0.5, past the threshold; a 0.05 nudge does not count.
+        let mut state_only = demo.clone();
+        state_only.actions = None;
+        state_only.states[1].poses[1].x += 0.05;
+        assert_eq!(state_only.moving_objects(), vec![0]);
         assert!(matches!(
             Demonstration::from_json(&text, 3),
             Err(DemoError::ObjectCount { .. })

@@ -50,7 +50,7 @@ use crate::oracle::{Answer, Oracle, OracleError, Query};
 use crate::proposal::{propose, Proposal, ProposalConfig, ProposalScope};
 use crate::seed::Seeds;
 use serde_defs::{network, option_proposal, MappingConfigDef, ProposalScopeDef};
-use training::{fine_tune, observations, Observed, Plan};
+use training::{evidence_fit, fine_tune, observations, Observed, Plan};
 
 /// Stream of the proposals (substream per iteration).
 pub const PROPOSAL_STREAM: &str = "gem.proposal";
@@ -140,7 +140,10 @@ impl FromStr for Method {
             .find(|m| m.name() == s)
             .ok_or_else(|| {
                 let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-                format!("unknown method {s:?} (expected one of: {})", names.join(", "))
+                format!(
+                    "unknown method {s:?} (expected one of: {})",
+                    names.join(", ")
+                )
             })
     }
 }
@@ -309,7 +312,12 @@ pub struct Hypothesis {
     pub graph: Graph,
     /// The query whose accept added it; `None` for the initial full graph with R0.
     pub accepted_at: Option<usize>,
-    /// The network fine-tuned under it when it was proposed (R0 for the initial one).
+    /// The latest query that accepted it (several when duplicates are merged).
+    pub last_accepted_at: Option<usize>,
+    /// How many queries accepted it.
+    pub accepts: usize,
+    /// The network fine-tuned under it when it was accepted (R0 for the initial one); with
+    /// merged duplicates, the accept's network that explained the evidence best.
     #[serde(with = "network")]
     pub network: EdgeMlp<f32>,
     /// The latest refit on the evidence that explained it at least as well (default variant).
@@ -395,7 +403,7 @@ pub struct IterationRecord {
     pub losses: LossSummary,
     /// The test-time choice after the answer.
     pub test_choice: TestChoice,
-    /// |S+|, |S−| and the number of accepted hypotheses after the answer.
+    /// |S+| after the answer.
     pub positives: usize,
     /// |S−| after the answer.
     pub negatives: usize,
@@ -416,10 +424,13 @@ pub struct GemState {
     pub iteration: usize,
     /// The labelled states.
     pub evidence: Evidence,
-    /// Every accepted hypothesis, the initial one first.
+    /// The current hypothesis (the loop's, which proposals change).
+    pub current_graph: Graph,
+    /// The current network.
+    #[serde(with = "network")]
+    pub current_network: EdgeMlp<f32>,
+    /// Every accepted hypothesis, the initial one first: the candidates of the test-time choice.
     pub hypotheses: Vec<Hypothesis>,
-    /// Index of the current hypothesis.
-    pub current: usize,
     /// The state query candidates are drawn around.
     pub query_centre: State,
     /// The hypothesis used at test time.
@@ -489,6 +500,8 @@ impl GemLoop {
         let initial = Hypothesis {
             graph: full.clone(),
             accepted_at: None,
+            last_accepted_at: None,
+            accepts: 0,
             network: r0.clone(),
             refit: None,
             fitted_on: evidence.regression.len(),
@@ -498,8 +511,9 @@ impl GemLoop {
             num_objects: objects.len(),
             iteration: 0,
             evidence,
+            current_graph: full.clone(),
+            current_network: r0.clone(),
             hypotheses: vec![initial],
-            current: 0,
             query_centre: demo.last().clone(),
             test_choice: TestChoice {
                 hypothesis: 0,
@@ -539,7 +553,10 @@ impl GemLoop {
                 scenario.objects.len()
             )));
         }
-        if state.hypotheses.is_empty() || state.current >= state.hypotheses.len() {
+        if state.hypotheses.is_empty()
+            || state.test_choice.hypothesis >= state.hypotheses.len()
+            || state.current_graph.num_objects() != state.num_objects
+        {
             return Err(GemError::Mismatch(
                 "the state's hypotheses are inconsistent".into(),
             ));
@@ -575,12 +592,12 @@ impl GemLoop {
 
     /// The current hypothesis.
     pub fn current_graph(&self) -> &Graph {
-        &self.state.hypotheses[self.state.current].graph
+        &self.state.current_graph
     }
 
     /// The current network.
     pub fn current_network(&self) -> &EdgeMlp<f32> {
-        &self.state.hypotheses[self.state.current].network
+        &self.state.current_network
     }
 
     /// The test-time choice after the last answer.
@@ -635,30 +652,31 @@ impl GemLoop {
         match self.config.query_mode {
             QueryMode::Search => {
                 if answer == Answer::Accept {
-                    self.state.hypotheses.push(Hypothesis {
-                        graph: pending.query.proposed.clone(),
-                        accepted_at: Some(iteration),
-                        network: pending.network,
-                        refit: None,
-                        // Fine-tuned before this query's label existed.
-                        fitted_on: labels - 1,
-                    });
-                    self.state.current = self.state.hypotheses.len() - 1;
+                    self.state.current_graph = pending.query.proposed.clone();
+                    self.state.current_network = pending.network.clone();
                     self.state.query_centre = query_state.clone();
+                    self.archive_accept(iteration, pending.query.proposed.clone(), pending.network);
                 }
             }
             QueryMode::Random => {
                 if answer != Answer::Skip {
                     let tuned_at = Instant::now();
-                    let graph = self.current_graph().clone();
-                    let mut net = self.current_network().clone();
+                    let mut net = self.state.current_network.clone();
                     let observed = Observed::new(&self.state.evidence, &self.objects);
                     let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
-                    losses = fine_tune(&mut net, &graph, &observed, &self.plan(), &mut rng)?;
-                    let current = &mut self.state.hypotheses[self.state.current];
-                    current.network = net;
-                    current.refit = None;
-                    current.fitted_on = labels;
+                    losses = fine_tune(
+                        &mut net,
+                        &self.state.current_graph,
+                        &observed,
+                        &self.plan(),
+                        &mut rng,
+                    )?;
+                    // The graph never changes: the one archived hypothesis follows the network.
+                    let archived = &mut self.state.hypotheses[0];
+                    archived.network = net.clone();
+                    archived.refit = None;
+                    archived.fitted_on = labels;
+                    self.state.current_network = net;
                     timings.finetune_s += tuned_at.elapsed().as_secs_f64();
                 }
             }
@@ -695,6 +713,53 @@ impl GemLoop {
         self.resolve(answer)
     }
 
+    /// Adds an accepted (graph, network) to the archive of test-time candidates. Under
+    /// [`SelectionConfig::merge_duplicates`] a graph accepted before keeps one entry, whose
+    /// network becomes the new one only if it explains the evidence at least as well.
+    fn archive_accept(&mut self, iteration: usize, graph: Graph, network: EdgeMlp<f32>) {
+        // Fine-tuned before this query's label existed.
+        let fitted_on = self.state.labels() - 1;
+        let existing = self
+            .config
+            .selection
+            .merge_duplicates
+            .then(|| self.state.hypotheses.iter().position(|h| h.graph == graph))
+            .flatten();
+        let Some(index) = existing else {
+            self.state.hypotheses.push(Hypothesis {
+                graph,
+                accepted_at: Some(iteration),
+                last_accepted_at: Some(iteration),
+                accepts: 1,
+                network,
+                refit: None,
+                fitted_on,
+            });
+            return;
+        };
+        let observed = Observed::new(&self.state.evidence, &self.objects);
+        let margin = self.config.selection.refit_margin * self.state.evidence.reward_scale();
+        let target = self.state.evidence.initial_target;
+        let mut ws = Workspace::new();
+        let h = &mut self.state.hypotheses[index];
+        let old_fit = evidence_fit(
+            h.test_network(),
+            &h.graph,
+            &observed,
+            margin,
+            target,
+            &mut ws,
+        );
+        let new_fit = evidence_fit(&network, &h.graph, &observed, margin, target, &mut ws);
+        h.accepts += 1;
+        h.last_accepted_at = Some(iteration);
+        if new_fit.at_least_as_good_as(&old_fit) {
+            h.network = network;
+            h.refit = None;
+            h.fitted_on = fitted_on;
+        }
+    }
+
     fn plan(&self) -> Plan {
         Plan {
             steps: self.config.finetune_steps,
@@ -710,19 +775,19 @@ impl GemLoop {
     fn compute_query(&self) -> Result<PendingQuery, GemError> {
         let start = Instant::now();
         let iteration = self.state.iteration;
-        let current = &self.state.hypotheses[self.state.current];
+        let current_graph = &self.state.current_graph;
         let (proposal, proposed, network, losses, finetune_s) = match self.config.query_mode {
             QueryMode::Search => {
                 let mut rng = self.seeds.substream(PROPOSAL_STREAM, iteration as u64);
                 let proposal_config = self.config.proposal_config(self.objects.len());
-                let proposed = propose(&current.graph, &proposal_config, &mut rng);
+                let proposed = propose(current_graph, &proposal_config, &mut rng);
                 let (proposal, graph) = match proposed {
                     Some(p) => (Some(p.change), p.graph),
                     // Nothing can change (one edge of two objects, graph-only): re-test it.
-                    None => (None, current.graph.clone()),
+                    None => (None, current_graph.clone()),
                 };
                 let tuned_at = Instant::now();
-                let mut net = current.network.clone();
+                let mut net = self.state.current_network.clone();
                 let observed = Observed::new(&self.state.evidence, &self.objects);
                 let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
                 let losses = fine_tune(&mut net, &graph, &observed, &self.plan(), &mut rng)?;
@@ -736,8 +801,8 @@ impl GemLoop {
             }
             QueryMode::Random => (
                 None,
-                current.graph.clone(),
-                current.network.clone(),
+                current_graph.clone(),
+                self.state.current_network.clone(),
                 LossSummary::default(),
                 0.0,
             ),
@@ -754,7 +819,7 @@ impl GemLoop {
                 iteration,
                 state,
                 proposal: proposal.map(|p| p.to_string()),
-                current: current.graph.clone(),
+                current: current_graph.clone(),
                 proposed,
             },
             proposal,
@@ -791,9 +856,13 @@ impl GemLoop {
         if candidates.is_empty() {
             candidates.push(centre.clone());
         }
-        let current = &self.state.hypotheses[self.state.current];
         let new = rewards(network, &self.objects, graph, &candidates);
-        let old = rewards(&current.network, &self.objects, &current.graph, &candidates);
+        let old = rewards(
+            &self.state.current_network,
+            &self.objects,
+            &self.state.current_graph,
+            &candidates,
+        );
         let lambda = self.config.lambda as f32;
         let (best, objective) = new
             .iter()
@@ -819,7 +888,8 @@ impl GemLoop {
     /// A uniformly random feasible layout (a perturbation of the centre if none is found).
     fn random_query<R: Rng + ?Sized>(&self, rng: &mut R) -> State {
         let centre = &self.state.query_centre;
-        watchmove::sampler::uniform(&self.feasibility, centre, rng).unwrap_or_else(|| centre.clone())
+        watchmove::sampler::uniform(&self.feasibility, centre, rng)
+            .unwrap_or_else(|| centre.clone())
     }
 
     fn choose_test_hypothesis(&mut self, index: u64) -> Result<TestChoice, GemError> {

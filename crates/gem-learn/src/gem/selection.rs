@@ -12,7 +12,9 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use super::training::{evidence_fit, fine_tune, Evidence, EvidenceFit, LossSummary, Observed, Plan};
+use super::training::{
+    evidence_fit, fine_tune, Evidence, EvidenceFit, LossSummary, Observed, Plan,
+};
 use super::Hypothesis;
 use crate::graph::Graph;
 use crate::nn::{NnError, Workspace};
@@ -48,6 +50,9 @@ pub struct SelectionConfig {
     /// stale network of the right graph may only need one); the chosen hypothesis' own refit
     /// comes on top.
     pub max_rescue_refits: usize,
+    /// Whether a graph accepted again keeps one archive entry (and the network that explains
+    /// the evidence best) instead of a new entry that wins the "most recent" tie-break.
+    pub merge_duplicates: bool,
 }
 
 impl Default for SelectionConfig {
@@ -60,6 +65,7 @@ impl Default for SelectionConfig {
             refit_margin: 0.5,
             negative_regression_batch: 16,
             max_rescue_refits: 1,
+            merge_duplicates: true,
         }
     }
 }
@@ -70,6 +76,7 @@ impl SelectionConfig {
         SelectionConfig {
             rule: SelectionRule::Paper,
             refit: false,
+            merge_duplicates: false,
             ..SelectionConfig::default()
         }
     }
@@ -115,7 +122,10 @@ pub(crate) fn choose<R: Rng + ?Sized>(
     config: &SelectionConfig,
     rng: &mut R,
 ) -> Result<TestChoice, NnError> {
-    assert!(!hypotheses.is_empty(), "the initial hypothesis is always there");
+    assert!(
+        !hypotheses.is_empty(),
+        "the initial hypothesis is always there"
+    );
     let margin = config.refit_margin * inputs.evidence.reward_scale();
     let negative_target = inputs.evidence.initial_target;
     let mut ws = Workspace::new();
@@ -146,6 +156,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
             .cmp(&hb.graph.num_edges())
             .then(fits[a].violation_rate.total_cmp(&fits[b].violation_rate))
             .then(hb.graph.mapping_count().cmp(&ha.graph.mapping_count()))
+            .then(hb.last_accepted_at.cmp(&ha.last_accepted_at))
             .then(b.cmp(&a))
     });
 
@@ -252,5 +263,146 @@ fn choice_of(
         refits_run,
         refits_kept,
         refit_losses,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gem::training::Target;
+    use crate::mappings::MappingConfig;
+    use crate::nn::{EdgeMlp, EdgeMlpConfig, FineTuneConfig};
+    use rand::SeedableRng;
+    use watchmove::{Color, ObjectSpec, Pose, Shape, State};
+
+    /// A network whose edge output is `sign · x` of the pair's first object (a single ReLU path
+    /// through every layer; the x coordinates used here are positive).
+    fn x_reader(sign: f32) -> EdgeMlp<f32> {
+        let config = EdgeMlpConfig::default();
+        let mut params = vec![0.0f32; config.num_params()];
+        for layer in 0..config.num_linear_layers() {
+            let start = config.weight_range(layer).start;
+            // Weight [0][0] of every layer: unit 0 carries x (feature 0) up to the output.
+            params[start] = if layer + 1 == config.num_linear_layers() {
+                sign
+            } else {
+                1.0
+            };
+        }
+        EdgeMlp::from_params(config, params).expect("network")
+    }
+
+    fn hypothesis(
+        edges: &[(usize, usize)],
+        rotation_on: Option<(usize, usize)>,
+        net: EdgeMlp<f32>,
+        at: Option<usize>,
+    ) -> Hypothesis {
+        let mut graph = Graph::from_edges(3, edges.iter().copied()).expect("graph");
+        if let Some((i, j)) = rotation_on {
+            graph.toggle_mapping(i, j, crate::graph::MappingKind::Rotation);
+        }
+        Hypothesis {
+            graph,
+            accepted_at: at,
+            last_accepted_at: at,
+            accepts: usize::from(at.is_some()),
+            network: net,
+            refit: None,
+            fitted_on: 0,
+        }
+    }
+
+    fn at_x(x: f64) -> State {
+        State::new(vec![
+            Pose::new(x, 10.0, 0.0),
+            Pose::new(x, 14.0, 0.0),
+            Pose::new(x, 18.0, 0.0),
+        ])
+    }
+
+    fn choose_with(rule: SelectionRule, hypotheses: &mut [Hypothesis]) -> TestChoice {
+        let objects = [ObjectSpec::new(Shape::Circle, Color::Blue); 3];
+        // Positives far right, negatives far left: an x-reader with sign + ranks them right.
+        let evidence = Evidence {
+            regression: vec![Target {
+                state: at_x(20.0),
+                target: 1.0,
+            }],
+            positives: vec![at_x(20.0), at_x(22.0)],
+            negatives: vec![at_x(9.0), at_x(10.0)],
+            initial_target: 0.0,
+            final_target: 1.0,
+        };
+        let observed = Observed::new(&evidence, &objects);
+        let inputs = ChoiceInputs {
+            evidence: &evidence,
+            observed: &observed,
+            labels: 0,
+            base_plan: Plan {
+                steps: 0,
+                regression: 16,
+                ranking: 16,
+                negative_regression: 0,
+                negative_target: 0.0,
+                finetune: FineTuneConfig::default(),
+                mapping: MappingConfig::default(),
+            },
+        };
+        let config = SelectionConfig {
+            rule,
+            refit: false,
+            ..SelectionConfig::default()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        choose(hypotheses, &inputs, &config, &mut rng).expect("choice")
+    }
+
+    #[test]
+    fn the_paper_rule_takes_the_sparsest_then_most_flags_then_most_recent() {
+        let mut hypotheses = vec![
+            hypothesis(&[(0, 1), (0, 2), (1, 2)], None, x_reader(1.0), None),
+            hypothesis(&[(0, 1)], None, x_reader(-1.0), Some(0)),
+            hypothesis(&[(1, 2)], Some((1, 2)), x_reader(-1.0), Some(1)),
+            hypothesis(&[(0, 2)], None, x_reader(-1.0), Some(2)),
+            hypothesis(&[(0, 1), (1, 2)], Some((0, 1)), x_reader(1.0), Some(3)),
+        ];
+        let choice = choose_with(SelectionRule::Paper, &mut hypotheses);
+        assert_eq!(
+            choice.hypothesis, 2,
+            "one edge, one flag beats one edge, none"
+        );
+        assert_eq!(
+            choice.fit.violation_rate, 1.0,
+            "the paper's rule does not look"
+        );
+        assert!(!choice.consistent);
+        hypotheses[2]
+            .graph
+            .toggle_mapping(1, 2, crate::graph::MappingKind::Rotation);
+        assert_eq!(
+            choose_with(SelectionRule::Paper, &mut hypotheses).hypothesis,
+            3,
+            "most recent"
+        );
+    }
+
+    #[test]
+    fn the_consistent_rule_skips_hypotheses_that_rank_negatives_first() {
+        let mut hypotheses = vec![
+            hypothesis(&[(0, 1), (0, 2), (1, 2)], None, x_reader(1.0), None),
+            hypothesis(&[(0, 1)], None, x_reader(-1.0), Some(0)),
+            hypothesis(&[(0, 1), (1, 2)], None, x_reader(1.0), Some(1)),
+        ];
+        let choice = choose_with(SelectionRule::Consistent, &mut hypotheses);
+        assert_eq!(choice.hypothesis, 2, "the sparsest consistent one");
+        assert!(choice.consistent && choice.fit.violation_rate == 0.0);
+        assert_eq!(choice.refits_run, 0);
+        // When every sparse one is inconsistent, the full graph remains.
+        hypotheses[2].network = x_reader(-1.0);
+        assert_eq!(
+            choose_with(SelectionRule::Consistent, &mut hypotheses).hypothesis,
+            0
+        );
     }
 }

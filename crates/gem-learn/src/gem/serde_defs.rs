@@ -113,7 +113,10 @@ pub(crate) mod network {
         #[derive(Serialize)]
         struct WrapperRef<'a>(#[serde(serialize_with = "serialize_ref")] &'a EdgeMlp<f32>);
 
-        fn serialize_ref<S: Serializer>(net: &&EdgeMlp<f32>, serializer: S) -> Result<S::Ok, S::Error> {
+        fn serialize_ref<S: Serializer>(
+            net: &&EdgeMlp<f32>,
+            serializer: S,
+        ) -> Result<S::Ok, S::Error> {
             super::serialize(net, serializer)
         }
 

@@ -7,14 +7,12 @@
 //! (`∂z = 1`), `h(s)` (`−1`), `h(s')` (`γ`) and, at a terminal transition, into the learned
 //! terminal value that replaces `h(s')` (`γ`).
 
-use std::collections::HashMap;
-
 use watchmove::state::write_observation;
 use watchmove::{ObjectSpec, State, OBS_PER_OBJECT};
 
 use crate::nn::{clip_grad_norm, Adam, AdamConfig, EdgeBatch, EdgeMlp, Gradients, Workspace};
 
-use super::successors::{state_key, StateKey};
+use super::successors::{state_key, BitsMap, StateKey};
 use super::MairlError;
 
 /// One transition as the discriminator sees it.
@@ -278,7 +276,7 @@ impl Discriminator {
 /// The distinct states of a batch, each pushed once into an edge batch.
 #[derive(Debug, Default)]
 struct DistinctStates {
-    index: HashMap<StateKey, usize>,
+    index: BitsMap<StateKey, usize>,
     observation: Vec<f32>,
 }
 
@@ -364,7 +362,7 @@ mod tests {
         generated: &[Transition<'_>],
         shift: [f64; 3],
     ) -> f64 {
-        let mut shifted = |net: &mut EdgeMlp<f32>, by: f64| {
+        let shifted = |net: &mut EdgeMlp<f32>, by: f64| {
             let bias = net.config().bias_range(net.config().hidden_layers).start;
             net.update_params(|p| p[bias] += by as f32);
         };

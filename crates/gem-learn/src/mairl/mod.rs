@@ -15,7 +15,13 @@
 //! discriminator updates each see the whole demonstration and a batch drawn from the buffer with
 //! replacement. `log π` is that of the round's policy (the `h` that generated the round's
 //! steps), for expert and generated transitions alike, computed over the successors of the
-//! transition's first state.
+//! transition's first state. The loss is the class-balanced mean
+//! `½·BCE(expert) + ½·BCE(generated)`, which with the default generated batch (as many
+//! transitions as the demonstration has) is the plain mean over the batch.
+//!
+//! One default goes beyond the spec, which names no gradient clipping for phase 1: each
+//! network's gradient is clipped to norm 1.0 (see [`MairlConfig::max_grad_norm`] for why;
+//! `None` restores the unclipped optimiser).
 //!
 //! Randomness: the run seed's named streams `mairl.init` (g, then h), `mairl.policy` (the
 //! generator's choices) and `mairl.buffer` (batch draws). Everything runs on one thread, so two

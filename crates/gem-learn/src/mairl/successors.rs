@@ -14,6 +14,7 @@
 
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 use std::rc::Rc;
 use std::time::{Duration, Instant};
 
@@ -24,6 +25,40 @@ use crate::nn::{EdgeMlp, Workspace, EDGE_FEATURES};
 
 /// The exact bits of a state's poses: equal keys mean bit-identical states.
 pub(crate) type StateKey = Box<[u64]>;
+
+/// A hash map keyed by pose bits, with a hasher much cheaper than the default SipHash (the
+/// keys are our own states, so there is no adversary to resist).
+pub(crate) type BitsMap<K, V> = HashMap<K, V, BuildHasherDefault<BitsHasher>>;
+
+/// Multiply–rotate hashing of 64-bit words, finished with a xor-shift–multiply so that the low
+/// bits (hashbrown's bucket index) depend on every input bit: pose bits of round coordinates
+/// end in long runs of zeros.
+#[derive(Debug, Default, Clone, Copy)]
+pub(crate) struct BitsHasher(u64);
+
+impl Hasher for BitsHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(word));
+        }
+    }
+
+    fn write_u64(&mut self, value: u64) {
+        self.0 = (self.0.rotate_left(23) ^ value).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+
+    fn write_usize(&mut self, value: usize) {
+        self.write_u64(value as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        let mut z = self.0 ^ (self.0 >> 31);
+        z = z.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z ^ (z >> 29)
+    }
+}
 
 /// The key of `state`.
 pub(crate) fn state_key(state: &State) -> StateKey {
@@ -82,9 +117,11 @@ impl Node {
     }
 
     fn with_successors(state: State, successors: Vec<State>, pairs: &[(usize, usize)]) -> Node {
-        let mut seen: HashMap<(usize, usize, [u64; 6]), u16> = HashMap::new();
+        let rows = successors.len() * pairs.len();
+        let mut seen: BitsMap<(usize, usize, [u64; 6]), u16> =
+            BitsMap::with_capacity_and_hasher(rows, Default::default());
         let mut unique_edges = Vec::new();
-        let mut rows_of_successor = Vec::with_capacity(successors.len() * pairs.len());
+        let mut rows_of_successor = Vec::with_capacity(rows);
         for (k, next) in successors.iter().enumerate() {
             for &(a, b) in pairs {
                 let (pa, pb) = (&next.poses[a], &next.poses[b]);
@@ -256,8 +293,8 @@ pub(crate) fn log_sum_exp(values: impl Iterator<Item = f64> + Clone) -> f64 {
 #[derive(Debug)]
 pub(crate) struct SuccessorCache {
     capacity: usize,
-    current: HashMap<StateKey, Rc<Node>>,
-    previous: HashMap<StateKey, Rc<Node>>,
+    current: BitsMap<StateKey, Rc<Node>>,
+    previous: BitsMap<StateKey, Rc<Node>>,
     active: Vec<usize>,
     pairs: Vec<(usize, usize)>,
     /// Lookups answered from the cache.
@@ -273,8 +310,8 @@ impl SuccessorCache {
     pub(crate) fn new(capacity: usize, active: &[usize], pairs: &[(usize, usize)]) -> Self {
         SuccessorCache {
             capacity,
-            current: HashMap::new(),
-            previous: HashMap::new(),
+            current: BitsMap::default(),
+            previous: BitsMap::default(),
             active: active.to_vec(),
             pairs: pairs.to_vec(),
             hits: 0,

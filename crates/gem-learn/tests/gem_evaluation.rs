@@ -1,0 +1,195 @@
+//! Test-time goal choice, the score and the oracle line on built-in tasks.
+
+mod gem_support;
+
+use gem_learn::evaluation::{
+    choose_goal, evaluate, objects_with_edges, oracle_line, score, GoalSearchConfig,
+    OracleLineConfig, Refinement,
+};
+use gem_learn::gem::rewards;
+use gem_learn::graph::Graph;
+use gem_learn::oracle::{Answer, Oracle, Query, Semantics, SimulatedOracle};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use watchmove::{Pose, State};
+
+fn small_search(refinement: Refinement) -> GoalSearchConfig {
+    GoalSearchConfig {
+        candidates: 400,
+        refinement,
+        ..GoalSearchConfig::default()
+    }
+}
+
+#[test]
+fn r_eval_is_strict_success_minus_the_displacement_of_the_same_state() {
+    let (scenario, goal, _) = gem_support::task("task1");
+    let layout = &scenario.tests[0];
+    // right_of(0, 1): put object 0 three metres right of object 1.
+    let mut right = layout.clone();
+    right.poses[0] = Pose::new(layout.poses[1].x + 3.0, layout.poses[1].y, 0.0);
+    let moved = right.displacement_from(layout);
+    let s = score(&goal, layout, &right, 0.02);
+    assert!(s.success && s.lenient_success);
+    assert!((s.r_eval - (1.0 - 0.02 * moved)).abs() < 1e-12);
+    assert_eq!(s.displacement, moved);
+
+    // 40° above the axis: lenient right_of only.
+    let mut tilted = layout.clone();
+    let (dx, dy) = (2.0, 2.0 * 40f64.to_radians().tan());
+    tilted.poses[0] = Pose::new(layout.poses[1].x + dx, layout.poses[1].y + dy, 0.0);
+    let t = score(&goal, layout, &tilted, 0.02);
+    assert!(!t.success && t.lenient_success);
+    assert!((t.r_eval + 0.02 * tilted.displacement_from(layout)).abs() < 1e-12);
+
+    let unmoved = score(&goal, layout, layout, 0.02);
+    assert_eq!(
+        unmoved.r_eval, 0.0,
+        "test layouts do not satisfy their goal"
+    );
+}
+
+#[test]
+fn the_simulated_oracle_judges_with_the_goal() {
+    let (scenario, goal, demo) = gem_support::task("task1");
+    let query = |state: &State| Query {
+        iteration: 0,
+        state: state.clone(),
+        proposal: None,
+        current: Graph::full(3),
+        proposed: Graph::full(3),
+    };
+    let mut oracle = SimulatedOracle::new(goal.clone());
+    assert_eq!(oracle.answer(&query(demo.last())), Ok(Answer::Accept));
+    assert_eq!(oracle.answer(&query(demo.initial())), Ok(Answer::Reject));
+    assert_eq!(oracle.asked(), 2);
+
+    let layout = &scenario.tests[0];
+    let mut tilted = layout.clone();
+    tilted.poses[0] = Pose::new(layout.poses[1].x + 2.0, layout.poses[1].y + 1.5, 0.0);
+    let mut lenient = SimulatedOracle::with_semantics(goal, Semantics::Lenient);
+    assert_eq!(oracle.answer(&query(&tilted)), Ok(Answer::Reject));
+    assert_eq!(lenient.answer(&query(&tilted)), Ok(Answer::Accept));
+}
+
+#[test]
+fn the_oracle_line_is_a_goal_state_close_to_the_layout() {
+    let (scenario, goal, _) = gem_support::task("task1");
+    let feasibility = scenario.feasibility();
+    let layout = &scenario.tests[0];
+    let config = OracleLineConfig {
+        candidates: 300,
+        ..OracleLineConfig::default()
+    };
+    let line = oracle_line(
+        &goal,
+        &feasibility,
+        layout,
+        &config,
+        &mut ChaCha8Rng::seed_from_u64(1),
+    )
+    .expect("a goal state exists");
+    assert!(goal.holds(&line.state) && feasibility.is_feasible(&line.state));
+    assert_eq!(
+        line.state.poses[2], layout.poses[2],
+        "only goal objects move"
+    );
+    assert!((line.r_eval - (1.0 - 0.02 * line.displacement)).abs() < 1e-12);
+    // Object 0 at (8, 10) must get right of object 1 at (14, 16): at least ~6 m of travel.
+    assert!(line.displacement > 5.0 && line.r_eval > 0.7, "{line:?}");
+    // The same seed finds the same line.
+    let again = oracle_line(
+        &goal,
+        &feasibility,
+        layout,
+        &config,
+        &mut ChaCha8Rng::seed_from_u64(1),
+    );
+    assert_eq!(again.as_ref(), Some(&line));
+}
+
+#[test]
+fn goal_choice_moves_only_objects_with_edges_and_refinement_never_loses() {
+    let (scenario, _, demo) = gem_support::task("task1");
+    let net = gem_support::stand_in_r0(&scenario, &demo);
+    let feasibility = scenario.feasibility();
+    let layout = &scenario.tests[0];
+    let graph = Graph::from_edges(3, [(0, 1)]).expect("graph");
+    assert_eq!(objects_with_edges(&graph), vec![0, 1]);
+
+    let plain = small_search(Refinement::None);
+    let refined = small_search(Refinement::Resample {
+        rounds: 4,
+        candidates: 100,
+        shrink: 0.5,
+    });
+    let choose = |config: &GoalSearchConfig| {
+        choose_goal(
+            &net,
+            &graph,
+            &scenario.objects,
+            &feasibility,
+            layout,
+            config,
+            &mut ChaCha8Rng::seed_from_u64(5),
+        )
+    };
+    let a = choose(&plain);
+    assert_eq!(a.objective, a.argmax_objective);
+    let b = choose(&refined);
+    assert_eq!(b.argmax_objective, a.argmax_objective, "same first search");
+    assert!(b.objective >= a.objective);
+    assert!(b.candidates > a.candidates);
+    for choice in [&a, &b] {
+        assert_eq!(choice.movable, vec![0, 1]);
+        assert_eq!(choice.state.poses[2], layout.poses[2]);
+        assert!(feasibility.is_feasible(&choice.state));
+        let reward = rewards(
+            &net,
+            &scenario.objects,
+            &graph,
+            std::slice::from_ref(&choice.state),
+        )[0];
+        assert_eq!(reward, choice.reward);
+        let expected = f64::from(reward) - 0.02 * choice.state.displacement_from(layout);
+        assert!((choice.objective - expected).abs() < 1e-9);
+    }
+    assert_eq!(choose(&refined), b, "deterministic for a seed");
+}
+
+#[test]
+fn evaluate_scores_every_layout_and_draw() {
+    let (scenario, goal, demo) = gem_support::task("task5");
+    assert_eq!(scenario.tests.len(), 2, "task 5 has two test layouts");
+    let net = gem_support::stand_in_r0(&scenario, &demo);
+    let graph = Graph::full(3);
+    let config = small_search(Refinement::None);
+    let evaluation = evaluate(
+        &scenario,
+        &goal,
+        &graph,
+        &net,
+        &config,
+        2,
+        &mut ChaCha8Rng::seed_from_u64(3),
+    );
+    assert_eq!(evaluation.trials.len(), 4);
+    let layouts: Vec<(usize, usize)> = evaluation
+        .trials
+        .iter()
+        .map(|t| (t.layout, t.draw))
+        .collect();
+    assert_eq!(layouts, vec![(0, 0), (0, 1), (1, 0), (1, 1)]);
+    let mean = evaluation
+        .trials
+        .iter()
+        .map(|t| t.score.r_eval)
+        .sum::<f64>()
+        / 4.0;
+    assert!((evaluation.r_eval - mean).abs() < 1e-12);
+    for trial in &evaluation.trials {
+        let layout = &scenario.tests[trial.layout];
+        assert_eq!(trial.score, score(&goal, layout, &trial.choice.state, 0.02));
+    }
+    assert!((0.0..=1.0).contains(&evaluation.success_rate));
+}

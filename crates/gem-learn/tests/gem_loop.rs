@@ -1,0 +1,321 @@
+//! The GEM loop on a real built-in task with small budgets: answers change the evidence and
+//! the hypothesis as Algorithm 1 says, runs are deterministic and resume exactly, and the
+//! ablations are switches on the same loop.
+
+mod gem_support;
+
+use gem_learn::gem::{
+    GemConfig, GemError, GemLoop, GemState, IterationRecord, Method, QueryMode, SelectionRule,
+};
+use gem_learn::graph::Graph;
+use gem_learn::oracle::{Answer, Oracle, OracleError, Query, SimulatedOracle};
+use gem_learn::seed::Seeds;
+use gem_support::{small, stand_in_r0, task, timeless};
+
+fn new_loop(name: &str, config: GemConfig, seed: u64) -> (GemLoop, watchmove::Goal) {
+    let (scenario, goal, demo) = task(name);
+    let r0 = stand_in_r0(&scenario, &demo);
+    let gem = GemLoop::new(&scenario, &demo, &r0, small(config), Seeds::new(seed)).expect("loop");
+    (gem, goal)
+}
+
+fn run(gem: &mut GemLoop, oracle: &mut dyn Oracle, queries: usize) -> Vec<IterationRecord> {
+    (0..queries)
+        .map(|_| gem.step(oracle).expect("iteration"))
+        .collect()
+}
+
+/// An oracle that answers from a script, then always `fallback`.
+fn scripted(
+    answers: Vec<Answer>,
+    fallback: Answer,
+) -> impl FnMut(&Query) -> Result<Answer, OracleError> {
+    let mut answers = answers.into_iter();
+    move |_| Ok(answers.next().unwrap_or(fallback))
+}
+
+#[test]
+fn the_start_is_the_spec_setup() {
+    let (scenario, _, demo) = task("task1");
+    let r0 = stand_in_r0(&scenario, &demo);
+    let gem = GemLoop::new(
+        &scenario,
+        &demo,
+        &r0,
+        small(GemConfig::default()),
+        Seeds::new(3),
+    )
+    .expect("loop");
+    let state = gem.state();
+    assert_eq!(state.iteration, 0);
+    assert_eq!(state.evidence.regression.len(), demo.states.len());
+    assert_eq!(
+        state.evidence.positives,
+        demo.states[demo.states.len() - 2..].to_vec(),
+        "S+ starts with the last two demo states"
+    );
+    assert!(state.evidence.negatives.is_empty());
+    assert_eq!(gem.current_graph(), &Graph::full(3));
+    assert_eq!(gem.current_network().params(), r0.params());
+    assert_eq!(&state.query_centre, demo.last());
+    assert!(state.evidence.final_target > state.evidence.initial_target);
+    let (graph, net) = gem.test_reward();
+    assert_eq!(graph, &Graph::full(3));
+    assert_eq!(
+        net.params(),
+        r0.params(),
+        "before any query the test reward is R0"
+    );
+}
+
+#[test]
+fn accept_reject_and_skip_update_the_evidence_as_algorithm_1_says() {
+    let (mut gem, _) = new_loop("task1", GemConfig::default(), 1);
+    let demo_states = gem.state().evidence.regression.len();
+    let mut oracle = scripted(
+        vec![Answer::Reject, Answer::Accept, Answer::Skip],
+        Answer::Reject,
+    );
+
+    let rejected = gem.step(&mut oracle).expect("iteration");
+    assert_eq!(rejected.answer, Answer::Reject);
+    assert_eq!(
+        rejected.accepted,
+        Graph::full(3),
+        "a reject keeps the hypothesis"
+    );
+    assert_eq!(gem.state().evidence.negatives, vec![rejected.query.clone()]);
+    assert_eq!(rejected.negatives, 1);
+    assert!(rejected.proposal.is_some());
+    assert_ne!(
+        rejected.proposed, rejected.previous,
+        "the query tests a change"
+    );
+
+    let centre_before = gem.state().query_centre.clone();
+    let accepted = gem.step(&mut oracle).expect("iteration");
+    assert_eq!(accepted.answer, Answer::Accept);
+    assert_eq!(&accepted.accepted, &accepted.proposed);
+    assert_eq!(gem.current_graph(), &accepted.proposed);
+    assert_eq!(
+        gem.state().query_centre,
+        accepted.query,
+        "s_q becomes the query"
+    );
+    assert_ne!(centre_before, accepted.query);
+    let evidence = &gem.state().evidence;
+    assert_eq!(evidence.regression.len(), demo_states + 1);
+    let added = evidence.regression.last().expect("the accepted query");
+    assert_eq!(added.state, accepted.query);
+    assert_eq!(
+        added.target, evidence.final_target,
+        "accepted queries get r_T"
+    );
+    assert_eq!(evidence.positives.last(), Some(&accepted.query));
+    assert_eq!(accepted.hypotheses, 2);
+
+    let before = gem.state().evidence.clone();
+    let skipped = gem.step(&mut oracle).expect("iteration");
+    assert_eq!(skipped.answer, Answer::Skip);
+    assert_eq!(gem.state().evidence, before, "a skip adds no label");
+    assert_eq!(gem.iteration(), 3, "but it costs a query");
+    assert_eq!(skipped.accepted, accepted.accepted);
+}
+
+#[test]
+fn queries_are_feasible_perturbations_of_the_centre() {
+    let (scenario, _, _) = task("task1");
+    let feasibility = scenario.feasibility();
+    let (mut gem, goal) = new_loop("task1", GemConfig::default(), 2);
+    let mut oracle = SimulatedOracle::new(goal);
+    for _ in 0..3 {
+        let centre = gem.state().query_centre.clone();
+        let record = gem.step(&mut oracle).expect("iteration");
+        assert!(feasibility.is_feasible(&record.query));
+        for (q, c) in record.query.poses.iter().zip(&centre.poses) {
+            assert!((q.x - c.x).abs() <= 6.0 && (q.y - c.y).abs() <= 6.0);
+            assert_eq!(q.angle, c.angle, "angles are kept");
+        }
+        assert!(record.scores.candidates > 50);
+        let lambda = gem.config().lambda as f32;
+        let objective = record.scores.new_reward - lambda * record.scores.old_reward;
+        assert!((objective - record.scores.objective).abs() < 1e-4);
+        assert!(record.losses.steps == 40 && record.losses.last.is_finite());
+    }
+    assert_eq!(oracle.asked(), 3);
+}
+
+#[test]
+fn same_seed_same_records_and_another_seed_differs() {
+    let (mut a, goal) = new_loop("task1", GemConfig::default(), 7);
+    let (mut b, _) = new_loop("task1", GemConfig::default(), 7);
+    let (mut c, _) = new_loop("task1", GemConfig::default(), 8);
+    let records = |gem: &mut GemLoop| -> Vec<IterationRecord> {
+        run(gem, &mut SimulatedOracle::new(goal.clone()), 4)
+            .iter()
+            .map(timeless)
+            .collect()
+    };
+    let (ra, rb, rc) = (records(&mut a), records(&mut b), records(&mut c));
+    assert_eq!(ra, rb);
+    assert_ne!(ra, rc);
+    assert_eq!(a.test_reward().1.params(), b.test_reward().1.params());
+}
+
+#[test]
+fn a_run_restored_from_its_serialised_state_continues_identically() {
+    let (scenario, goal, demo) = task("task1");
+    let r0 = stand_in_r0(&scenario, &demo);
+    let config = small(GemConfig::default());
+    let seeds = Seeds::new(11);
+    let mut whole = GemLoop::new(&scenario, &demo, &r0, config, seeds).expect("loop");
+    let expected: Vec<IterationRecord> =
+        run(&mut whole, &mut SimulatedOracle::new(goal.clone()), 5)
+            .iter()
+            .map(timeless)
+            .collect();
+
+    let mut first = GemLoop::new(&scenario, &demo, &r0, config, seeds).expect("loop");
+    let mut oracle = SimulatedOracle::new(goal.clone());
+    let mut got: Vec<IterationRecord> = run(&mut first, &mut oracle, 2)
+        .iter()
+        .map(timeless)
+        .collect();
+    // Stop with a query computed but not answered, as a web session might.
+    first.prepare().expect("query");
+    let json = serde_json::to_string(first.state()).expect("serialise");
+    let state: GemState = serde_json::from_str(&json).expect("deserialise");
+    let mut resumed = GemLoop::from_state(&scenario, config, state).expect("restore");
+    assert!(resumed.pending().is_some());
+    got.extend(run(&mut resumed, &mut oracle, 3).iter().map(timeless));
+    assert_eq!(got, expected);
+    assert_eq!(
+        resumed.test_reward().1.params(),
+        whole.test_reward().1.params()
+    );
+}
+
+#[test]
+fn a_failing_oracle_leaves_the_query_pending() {
+    let (mut gem, _) = new_loop("task1", GemConfig::default(), 4);
+    let mut failing = |_: &Query| -> Result<Answer, OracleError> { Err(OracleError::Cancelled) };
+    assert!(matches!(
+        gem.step(&mut failing),
+        Err(GemError::Oracle(OracleError::Cancelled))
+    ));
+    assert_eq!(gem.iteration(), 0);
+    let pending = gem.pending().expect("still waiting").query.clone();
+    let record = gem.resolve(Answer::Reject).expect("answer later");
+    assert_eq!(record.query, pending.state);
+    assert!(matches!(
+        gem.resolve(Answer::Reject),
+        Err(GemError::NoPendingQuery)
+    ));
+}
+
+#[test]
+fn full_graph_ablation_never_changes_the_graph() {
+    let (mut gem, _) = new_loop("task1", GemConfig::for_method(Method::GemFullGraph), 5);
+    let mut accept_all = scripted(vec![], Answer::Accept);
+    for record in run(&mut gem, &mut accept_all, 4) {
+        assert!(record.accepted.is_full());
+        assert!(matches!(
+            record.proposal,
+            Some(gem_learn::proposal::Proposal::ToggleMapping { .. })
+        ));
+    }
+}
+
+#[test]
+fn no_mappings_ablation_never_sets_a_flag() {
+    let (mut gem, _) = new_loop("task1", GemConfig::for_method(Method::GemNoMappings), 6);
+    let mut accept_all = scripted(vec![], Answer::Accept);
+    for record in run(&mut gem, &mut accept_all, 4) {
+        assert_eq!(record.accepted.mapping_count(), 0);
+        assert!(record.accepted.num_edges() >= 1);
+    }
+}
+
+#[test]
+fn random_query_ablation_keeps_the_full_graph_and_trains_on_answers() {
+    let (scenario, goal, _) = task("task1");
+    let feasibility = scenario.feasibility();
+    let config = GemConfig::for_method(Method::RandomQuery);
+    assert_eq!(config.query_mode, QueryMode::Random);
+    let (mut gem, _) = new_loop("task1", config, 7);
+    let before = gem.current_network().clone();
+    let records = run(&mut gem, &mut SimulatedOracle::new(goal), 3);
+    for record in &records {
+        assert!(record.proposal.is_none());
+        assert!(record.accepted.is_full() && record.accepted.mapping_count() == 0);
+        assert!(feasibility.is_feasible(&record.query));
+        assert_eq!(
+            record.losses.steps, 40,
+            "the network trains after every answer"
+        );
+    }
+    assert_ne!(gem.current_network().params(), before.params());
+    assert_eq!(gem.state().hypotheses.len(), 1);
+}
+
+#[test]
+fn method_presets_are_switches_on_the_default() {
+    let default = GemConfig::default();
+    assert_eq!(GemConfig::for_method(Method::Gem), default);
+    assert_eq!(GemConfig::for_method(Method::GemNoPrev).lambda, 0.0);
+    let paper = GemConfig::for_method(Method::GemPaper);
+    assert_eq!(paper.selection.rule, SelectionRule::Paper);
+    assert!(!paper.selection.refit);
+    assert_eq!(
+        (
+            default.finetune_steps,
+            default.query_candidates,
+            default.query_radius,
+            default.lambda
+        ),
+        (5000, 1000, 6.0, 0.2)
+    );
+    assert_eq!((default.regression_batch, default.ranking_batch), (16, 16));
+    for method in Method::ALL {
+        assert_eq!(method.name().parse::<Method>(), Ok(method));
+    }
+    assert!("gem-fast".parse::<Method>().is_err());
+    let toml_like = serde_json::to_string(&paper).expect("config serialises");
+    let back: GemConfig = serde_json::from_str(&toml_like).expect("and back");
+    assert_eq!(back, paper);
+}
+
+#[test]
+fn paper_rule_picks_the_sparsest_and_the_default_refits_on_rejections() {
+    let answers = vec![Answer::Accept, Answer::Reject, Answer::Reject];
+    let (mut paper, _) = new_loop("task1", GemConfig::paper(), 9);
+    let paper_records = run(
+        &mut paper,
+        &mut scripted(answers.clone(), Answer::Reject),
+        3,
+    );
+    let sparsest = paper_records
+        .iter()
+        .filter(|r| r.answer == Answer::Accept)
+        .map(|r| r.accepted.num_edges())
+        .min()
+        .expect("one accept");
+    let paper_choice = &paper_records[2].test_choice;
+    assert_eq!(paper_choice.graph.num_edges(), sparsest);
+    assert!(
+        !paper_choice.refitted,
+        "the paper's rule uses the stored network"
+    );
+    let stored = &paper.state().hypotheses[paper_choice.hypothesis].network;
+    assert_eq!(paper.test_reward().1.params(), stored.params());
+
+    let (mut gem, _) = new_loop("task1", GemConfig::default(), 9);
+    let records = run(&mut gem, &mut scripted(answers, Answer::Reject), 3);
+    let choice = &records[2].test_choice;
+    assert!(
+        choice.refits_run >= 1,
+        "rejections reach the test network through a refit"
+    );
+    assert!(choice.refit_losses.is_some());
+    assert!(choice.fit.violation_rate <= 1.0);
+}
