@@ -12,6 +12,8 @@ use std::time::Duration;
 
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use gem_learn::graph::{Graph, Mappings};
+use gem_learn::mappings::{mapped_edge_features, MappingConfig};
 use gem_learn::nn::{EdgeBatch, EdgeMlp, EdgeMlpConfig, FineTuneConfig, FineTuner, Workspace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -113,6 +115,70 @@ fn fine_tune(c: &mut Criterion<ThreadCpuTime>) {
     group.finish();
 }
 
+/// The same 5000 updates as GEM runs them: every update draws its 48 states from real
+/// scenario layouts and maps each with fresh rotation, scale and shift (every edge carries both
+/// flags), so the figure includes building the mapped edge features.
+fn fine_tune_with_mappings(c: &mut Criterion<ThreadCpuTime>) {
+    let mut group = c.benchmark_group("finetune_5000_updates_with_mappings");
+    for (task, objects) in [("task5", 3), ("task6", 4)] {
+        let scenario = watchmove::task::builtin(task)
+            .expect("built-in task")
+            .scenario;
+        let feasibility = scenario.feasibility();
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let states: Vec<watchmove::State> = (0..256)
+            .map(|_| {
+                watchmove::sampler::uniform(&feasibility, &scenario.train, &mut rng)
+                    .expect("feasible layout")
+            })
+            .collect();
+        let both = Mappings {
+            rotation: true,
+            scale: true,
+        };
+        let mut dense = Graph::full(objects);
+        let mut one_edge = Graph::from_edges(objects, [(0, 1)]).expect("edge");
+        for (a, b) in dense.edges().collect::<Vec<_>>() {
+            dense.set_mappings(a, b, both);
+        }
+        one_edge.set_mappings(0, 1, both);
+        for (label, graph) in [("dense", dense), ("one_edge", one_edge)] {
+            let mut net = EdgeMlp::<f32>::new(EdgeMlpConfig::default(), &mut rng).expect("net");
+            let mut tuner = FineTuner::new(FineTuneConfig::default(), &net);
+            let pairs = graph.num_ordered_pairs();
+            let row = pairs * gem_learn::nn::EDGE_FEATURES;
+            let mut batch = EdgeBatch::new(pairs);
+            batch.features = vec![0.0; 3 * STATES_PER_GROUP * row];
+            let targets: Vec<f32> = (0..STATES_PER_GROUP)
+                .map(|_| rng.gen_range(-1.0..1.0))
+                .collect();
+            let config = MappingConfig::default();
+            let id = BenchmarkId::new(format!("{objects}_objects"), label);
+            group.bench_function(id, |b| {
+                b.iter(|| {
+                    for _ in 0..UPDATES {
+                        for out in batch.features.chunks_exact_mut(row) {
+                            let state = &states[rng.gen_range(0..states.len())];
+                            mapped_edge_features(
+                                state,
+                                &scenario.objects,
+                                &graph,
+                                &config,
+                                &mut rng,
+                                out,
+                            );
+                        }
+                        tuner
+                            .step(&mut net, &batch, &targets, STATES_PER_GROUP)
+                            .expect("finite training");
+                    }
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
 fn scoring(c: &mut Criterion<ThreadCpuTime>) {
     let mut group = c.benchmark_group("score_4_objects_dense");
     let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -145,7 +211,7 @@ fn parallel_scoring(c: &mut Criterion) {
 criterion_group! {
     name = cpu_time;
     config = Criterion::default().with_measurement(ThreadCpuTime).sample_size(10);
-    targets = fine_tune, scoring
+    targets = fine_tune, fine_tune_with_mappings, scoring
 }
 criterion_group! {
     name = wall_time;

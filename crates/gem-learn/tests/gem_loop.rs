@@ -309,13 +309,28 @@ fn paper_rule_picks_the_sparsest_and_the_default_refits_on_rejections() {
     let stored = &paper.state().hypotheses[paper_choice.hypothesis].network;
     assert_eq!(paper.test_reward().1.params(), stored.params());
 
-    let (mut gem, _) = new_loop("task1", GemConfig::default(), 9);
-    let records = run(&mut gem, &mut scripted(answers, Answer::Reject), 3);
+    // Refitting after every answer: rejections reach the test network.
+    let mut always = GemConfig::default();
+    always.selection.refit_only_when_inconsistent = false;
+    let (mut gem, _) = new_loop("task1", always, 9);
+    let records = run(&mut gem, &mut scripted(answers.clone(), Answer::Reject), 3);
     let choice = &records[2].test_choice;
     assert!(
         choice.refits_run >= 1,
         "rejections reach the test network through a refit"
     );
     assert!(choice.refit_losses.is_some());
-    assert!(choice.fit.violation_rate <= 1.0);
+
+    // The default refits only a network the evidence contradicts.
+    let (mut gem, _) = new_loop("task1", GemConfig::default(), 9);
+    for record in run(&mut gem, &mut scripted(answers, Answer::Reject), 3) {
+        let choice = &record.test_choice;
+        if choice.refits_run == 0 {
+            assert!(!choice.refitted || choice.fit.violation_rate <= 0.05);
+        }
+        assert!(choice.refits_kept <= choice.refits_run);
+        if choice.consistent {
+            assert!(choice.fit.violation_rate <= 0.05);
+        }
+    }
 }

@@ -50,6 +50,12 @@ pub struct SelectionConfig {
     /// stale network of the right graph may only need one); the chosen hypothesis' own refit
     /// comes on top.
     pub max_rescue_refits: usize,
+    /// Whether a refit is tried only on a network that the evidence contradicts (more than
+    /// `max_violation_rate` of the pairs the wrong way round) and kept only if it reduces the
+    /// violations; otherwise every choice refits and keeps a refit that fits at least as well.
+    /// Measured on task 3: refitting a consistent network after every answer let it drift
+    /// away from what carries to the test layout.
+    pub refit_only_when_inconsistent: bool,
     /// Whether a graph accepted again keeps one archive entry (and the network that explains
     /// the evidence best) instead of a new entry that wins the "most recent" tie-break.
     pub merge_duplicates: bool,
@@ -65,6 +71,7 @@ impl Default for SelectionConfig {
             refit_margin: 0.5,
             negative_regression_batch: 16,
             max_rescue_refits: 1,
+            refit_only_when_inconsistent: true,
             merge_duplicates: true,
         }
     }
@@ -182,7 +189,12 @@ pub(crate) fn choose<R: Rng + ?Sized>(
         refits_run += 1;
         last_losses = Some(losses);
         let new_fit = evidence_fit(&net, &h.graph, inputs.observed, margin, negative_target, ws);
-        if new_fit.at_least_as_good_as(fit) {
+        let better = if config.refit_only_when_inconsistent {
+            new_fit.violation_rate < fit.violation_rate
+        } else {
+            new_fit.at_least_as_good_as(fit)
+        };
+        if better {
             refits_kept += 1;
             h.refit = Some(net);
             *fit = new_fit;
@@ -215,7 +227,11 @@ pub(crate) fn choose<R: Rng + ?Sized>(
             .min_by(|&&a, &&b| fits[a].violation_rate.total_cmp(&fits[b].violation_rate))
             .expect("at least one hypothesis")
     });
-    if can_refit && hypotheses[index].fitted_on < inputs.labels {
+    let contradicted = fits[index].violation_rate > config.max_violation_rate;
+    if can_refit
+        && hypotheses[index].fitted_on < inputs.labels
+        && (contradicted || !config.refit_only_when_inconsistent)
+    {
         refit(&mut hypotheses[index], &mut fits[index], rng, &mut ws)?;
     }
     let is_consistent = consistent(&fits[index]);
