@@ -6,6 +6,7 @@
 mod commands;
 mod error;
 mod files;
+mod phase1;
 mod task_arg;
 
 use clap::{Parser, Subcommand};
@@ -25,6 +26,7 @@ enum Command {
     Show(commands::show::Args),
     Demo(commands::demo::Args),
     Judge(commands::judge::Args),
+    Run(commands::run::Args),
     Trace(commands::trace::Args),
 }
 
@@ -35,6 +37,7 @@ fn main() -> ExitCode {
         Command::Show(args) => commands::show::run(args),
         Command::Demo(args) => commands::demo::run(args),
         Command::Judge(args) => commands::judge::run(args),
+        Command::Run(args) => commands::run::run(args),
         Command::Trace(args) => commands::trace::run(args),
     };
     match result {

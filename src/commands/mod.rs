@@ -2,6 +2,7 @@
 
 pub mod demo;
 pub mod judge;
+pub mod run;
 pub mod show;
 pub mod tasks;
 pub mod trace;

@@ -53,9 +53,10 @@ pub struct SelectionConfig {
     /// Whether a refit is tried only on a network that the evidence contradicts (more than
     /// `max_violation_rate` of the pairs the wrong way round) and kept only if it reduces the
     /// violations; otherwise every choice refits and keeps a refit that fits at least as well.
-    /// Measured on task 3: refitting a consistent network after every answer let it drift
-    /// away from what carries to the test layout.
     pub refit_only_when_inconsistent: bool,
+    /// Whether each refit starts from the network stored at the accept rather than from the
+    /// previous refit: chained refits (hundreds on a 300-query task) drift.
+    pub refit_from_stored: bool,
     /// Whether a graph accepted again keeps one archive entry (and the network that explains
     /// the evidence best) instead of a new entry that wins the "most recent" tie-break.
     pub merge_duplicates: bool,
@@ -71,7 +72,8 @@ impl Default for SelectionConfig {
             refit_margin: 0.5,
             negative_regression_batch: 16,
             max_rescue_refits: 1,
-            refit_only_when_inconsistent: true,
+            refit_only_when_inconsistent: false,
+            refit_from_stored: true,
             merge_duplicates: true,
         }
     }
@@ -184,7 +186,11 @@ pub(crate) fn choose<R: Rng + ?Sized>(
                      rng: &mut R,
                      ws: &mut Workspace<f32>|
      -> Result<(), NnError> {
-        let mut net = h.test_network().clone();
+        let mut net = if config.refit_from_stored {
+            h.network.clone()
+        } else {
+            h.test_network().clone()
+        };
         let losses = fine_tune(&mut net, &h.graph, inputs.observed, &refit_plan, rng)?;
         refits_run += 1;
         last_losses = Some(losses);
