@@ -198,3 +198,95 @@ fn task_files_work_where_names_do() {
     );
     assert_bad_input(&gem(&["tasks", "--bogus"]), "--bogus");
 }
+
+/// A quick `gem run` (small budgets) into `runs`, returning its `--json` summary.
+fn quick_run(runs: &Path, extra: &[&str]) -> Value {
+    let runs = runs.to_string_lossy().into_owned();
+    let mut args = vec![
+        "run",
+        "task9",
+        "--queries",
+        "3",
+        "--mairl-steps",
+        "3000",
+        "--finetune-steps",
+        "50",
+        "--runs-dir",
+        &runs,
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    json_of(&gem(&args))
+}
+
+/// `metrics.csv` without its wall-time column.
+fn metrics_without_wall_time(run_dir: &Path) -> String {
+    std::fs::read_to_string(run_dir.join("metrics.csv"))
+        .expect("metrics.csv")
+        .lines()
+        .map(|line| {
+            line.rsplit_once(',')
+                .map_or(line, |(rest, _)| rest)
+                .to_string()
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn run_writes_a_run_directory_and_is_deterministic() {
+    let (a, b) = (
+        tempfile::tempdir().expect("dir"),
+        tempfile::tempdir().expect("dir"),
+    );
+    let summary = quick_run(a.path(), &[]);
+    assert_eq!(summary["task"], "task9");
+    assert_eq!(summary["queries"], 3);
+    assert_eq!(summary["curve"].as_array().expect("curve").len(), 3);
+    assert!(summary["oracle_r_eval"].as_f64().expect("oracle line") > 0.5);
+    let run_dir = a.path().join("task9/gem/seed0");
+    for file in [
+        "config.toml",
+        "queries.jsonl",
+        "metrics.csv",
+        "state.json",
+        "summary.json",
+        "accepted.safetensors",
+        "pictures/graph.png",
+        "pictures/query_003.png",
+        "pictures/test0_goal.png",
+    ] {
+        assert!(run_dir.join(file).exists(), "{file} missing");
+    }
+    assert!(a.path().join("task9/mairl/seed0/r0.safetensors").exists());
+    // The same seed gives the same metrics, apart from wall time.
+    quick_run(b.path(), &[]);
+    assert_eq!(
+        metrics_without_wall_time(&run_dir),
+        metrics_without_wall_time(&b.path().join("task9/gem/seed0"))
+    );
+    // A second run into the same directory must be asked for.
+    let runs = a.path().to_string_lossy().into_owned();
+    assert_bad_input(
+        &gem(&[
+            "run",
+            "task9",
+            "--queries",
+            "3",
+            "--mairl-steps",
+            "3000",
+            "--finetune-steps",
+            "50",
+            "--runs-dir",
+            &runs,
+        ]),
+        "--resume",
+    );
+    // Resuming a complete run changes nothing.
+    let resumed = quick_run(a.path(), &["--resume"]);
+    assert_eq!(resumed["curve"], summary["curve"]);
+    assert_bad_input(
+        &gem(&["run", "task9", "--method", "magic"]),
+        "unknown method",
+    );
+}

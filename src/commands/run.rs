@@ -8,7 +8,7 @@ use crate::files::{print_json, read_text, write_atomic};
 use crate::phase1;
 use crate::task_arg::TaskArg;
 use anyhow::{Context, Result};
-use gem_learn::evaluation::{self, Evaluation, GoalSearchConfig, OracleLine, OracleLineConfig};
+use gem_learn::evaluation::{self, GoalSearchConfig, OracleLine, OracleLineConfig};
 use gem_learn::gem::{GemConfig, GemLoop, GemState, IterationRecord, Method};
 use gem_learn::mairl::MairlConfig;
 use gem_learn::oracle::{Answer, SimulatedOracle};
@@ -16,7 +16,7 @@ use gem_learn::seed::Seeds;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use serde_json::json;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 use watchmove::render::{render_png, EdgeMark, Frame, Scene};
 use watchmove::{planner, Goal, Scenario, State};
@@ -189,7 +189,7 @@ pub fn run(args: Args) -> Result<()> {
         ));
         write_query_picture(&dir, &scenario, &record)?;
         history.push((record, metrics));
-        write_logs(&dir, &history, &evaluation)?;
+        write_logs(&dir, &history)?;
         // The loop's state last: a run killed before this line redoes this query on resume.
         write_atomic(
             &dir.path("state.json"),
@@ -349,11 +349,7 @@ fn write_query_picture(dir: &RunDir, scenario: &Scenario, record: &IterationReco
     write_atomic(&path, &render_png(&scene, PICTURE_PX)?)
 }
 
-fn write_logs(
-    dir: &RunDir,
-    history: &[(IterationRecord, Metrics)],
-    _last: &Evaluation,
-) -> Result<()> {
+fn write_logs(dir: &RunDir, history: &[(IterationRecord, Metrics)]) -> Result<()> {
     let mut jsonl = String::new();
     let mut csv = String::from(
         "queries,answer,accepted,graph,test_graph,r_eval,success,lenient_success,displacement,wall_s\n",
@@ -470,6 +466,5 @@ fn finish(
         }
         println!("run directory: {}", dir.root.display());
     }
-    let _ = Path::new("");
     Ok(())
 }

@@ -6,8 +6,9 @@
 //! spec's follow-up prototype measured to work: among the accepted hypotheses, the sparsest
 //! whose network ranks the labelled positives above the labelled negatives (at most
 //! [`SelectionConfig::max_violation_rate`] of the pairs the wrong way round), its network
-//! refitted on all the evidence — and the refit is kept only when it explains the evidence at
-//! least as well as the network it started from.
+//! refitted on all the evidence (by default from the network stored at the accept) — and the
+//! refit is kept only when it explains the evidence at least as well as the hypothesis' test
+//! network so far.
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
