@@ -290,3 +290,63 @@ fn run_writes_a_run_directory_and_is_deterministic() {
         "unknown method",
     );
 }
+
+#[test]
+fn a_killed_run_resumes_to_the_same_metrics() {
+    let (killed, whole) = (
+        tempfile::tempdir().expect("dir"),
+        tempfile::tempdir().expect("dir"),
+    );
+    let budget = [
+        "run",
+        "task9",
+        "--queries",
+        "6",
+        "--mairl-steps",
+        "3000",
+        "--finetune-steps",
+        "300",
+    ];
+    let runs = killed.path().to_string_lossy().into_owned();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gem"))
+        .args(budget)
+        .args(["--runs-dir", &runs, "--json"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("gem starts");
+    let log = killed.path().join("task9/gem/seed0/queries.jsonl");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let logged = || {
+        std::fs::read_to_string(&log)
+            .map(|t| t.lines().count())
+            .unwrap_or(0)
+    };
+    while logged() < 2 && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().expect("kill the run");
+    let _ = child.wait();
+    let done_before_kill = logged();
+    assert!(
+        (2..6).contains(&done_before_kill),
+        "killed after {done_before_kill} queries"
+    );
+    let resumed = json_of(&gem(&[
+        &budget[..],
+        &["--runs-dir", &runs, "--json", "--resume"],
+    ]
+    .concat()));
+    let reference = quick_run_with(whole.path(), &budget);
+    assert_eq!(resumed["curve"], reference["curve"]);
+    assert_eq!(resumed["graph"], reference["graph"]);
+    assert_eq!(
+        metrics_without_wall_time(&killed.path().join("task9/gem/seed0")),
+        metrics_without_wall_time(&whole.path().join("task9/gem/seed0"))
+    );
+}
+
+fn quick_run_with(runs: &Path, budget: &[&str]) -> Value {
+    let runs = runs.to_string_lossy().into_owned();
+    json_of(&gem(&[budget, &["--runs-dir", &runs, "--json"]].concat()))
+}
