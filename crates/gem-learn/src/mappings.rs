@@ -30,7 +30,8 @@ const X: usize = 0;
 const Y: usize = 1;
 
 /// How the scale ρ is drawn.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ScaleSampling {
     /// Uniformly from [`SCALE_CHOICES`] (the default, as in the original code).
     Choices,
@@ -44,7 +45,7 @@ pub enum ScaleSampling {
 }
 
 /// Parameters of Φ.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MappingConfig {
     /// Distribution of ρ.
     pub scale_sampling: ScaleSampling,

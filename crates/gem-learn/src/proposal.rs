@@ -8,11 +8,12 @@
 
 use crate::graph::{Edge, Graph, MappingKind};
 use rand::Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Which kinds of change a proposal may make (the ablations restrict it).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ProposalScope {
     /// Graph changes and mapping toggles (GEM).
     #[default]
@@ -60,7 +61,7 @@ pub fn default_q_type(num_objects: usize) -> f64 {
 }
 
 /// One change to a hypothesis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Proposal {
     /// Flip flag `kind` of the current edge `edge`.

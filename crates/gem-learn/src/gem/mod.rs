@@ -49,7 +49,7 @@ use crate::nn::{EdgeMlp, FineTuneConfig, NnError, Workspace};
 use crate::oracle::{Answer, Oracle, OracleError, Query};
 use crate::proposal::{propose, Proposal, ProposalConfig, ProposalScope};
 use crate::seed::Seeds;
-use serde_defs::{network, option_proposal, MappingConfigDef, ProposalScopeDef};
+use serde_defs::network;
 use training::{evidence_fit, fine_tune, observations, Observed, Plan};
 
 /// Stream of the proposals (substream per iteration).
@@ -162,14 +162,12 @@ pub struct GemConfig {
     /// Positives and negatives per update once S− is not empty (16 each).
     pub ranking_batch: usize,
     /// The equivalence mappings Φ.
-    #[serde(with = "MappingConfigDef")]
     pub mapping: MappingConfig,
     /// Probability of a mapping toggle; `None` = the spec's (0.2 for ≤ 3 objects, else 0.5).
     pub q_type: Option<f64>,
     /// Probability of removing rather than adding an edge (0.5).
     pub q_remove: f64,
     /// Which kinds of change proposals make.
-    #[serde(with = "ProposalScopeDef")]
     pub proposal_scope: ProposalScope,
     /// How queries are made.
     pub query_mode: QueryMode,
@@ -366,7 +364,6 @@ pub struct PendingQuery {
     /// What the oracle is shown.
     pub query: Query,
     /// The change it tests (`None` for random queries or when no change was possible).
-    #[serde(with = "option_proposal")]
     pub proposal: Option<Proposal>,
     /// The network fine-tuned under the proposal.
     #[serde(with = "network")]
@@ -385,7 +382,6 @@ pub struct IterationRecord {
     /// Index of the query, from 0.
     pub iteration: usize,
     /// The change tested.
-    #[serde(with = "option_proposal")]
     pub proposal: Option<Proposal>,
     /// The current hypothesis before the answer.
     pub previous: Graph,

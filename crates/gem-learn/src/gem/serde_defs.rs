@@ -1,68 +1,6 @@
-//! Serde forms of configuration and proposal types that other modules define without serde, so
-//! that a run's configuration and state can be written out in full. The field names are the
-//! types' own, so the files read like the Rust structs.
+//! The serde form of a network inside a run's state: its shape and flat parameters.
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-use crate::graph::{Edge, MappingKind};
-use crate::mappings::{MappingConfig, ScaleSampling};
-use crate::proposal::{Proposal, ProposalScope};
-
-#[derive(Serialize, Deserialize)]
-#[serde(remote = "ScaleSampling", rename_all = "snake_case")]
-enum ScaleSamplingDef {
-    Choices,
-    Uniform { low: f64, high: f64 },
-}
-
-#[derive(Serialize, Deserialize)]
-#[serde(remote = "MappingConfig")]
-pub(crate) struct MappingConfigDef {
-    #[serde(with = "ScaleSamplingDef")]
-    scale_sampling: ScaleSampling,
-    min_length: f64,
-    max_length: f64,
-    max_shift: f64,
-    global_shift: bool,
-}
-
-#[derive(Serialize, Deserialize)]
-#[serde(remote = "ProposalScope", rename_all = "snake_case")]
-pub(crate) enum ProposalScopeDef {
-    All,
-    GraphOnly,
-    MappingsOnly,
-}
-
-/// The same JSON as `Proposal`'s own `Serialize`, plus the way back.
-#[derive(Serialize, Deserialize)]
-#[serde(remote = "Proposal", rename_all = "snake_case")]
-enum ProposalDef {
-    ToggleMapping { edge: Edge, kind: MappingKind },
-    RemoveEdge(Edge),
-    AddEdge(Edge),
-}
-
-#[derive(Serialize, Deserialize)]
-struct ProposalWrapper(#[serde(with = "ProposalDef")] Proposal);
-
-/// `#[serde(with = "option_proposal")]` for an `Option<Proposal>`.
-pub(crate) mod option_proposal {
-    use super::*;
-
-    pub(crate) fn serialize<S: Serializer>(
-        value: &Option<Proposal>,
-        serializer: S,
-    ) -> Result<S::Ok, S::Error> {
-        value.map(ProposalWrapper).serialize(serializer)
-    }
-
-    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(
-        deserializer: D,
-    ) -> Result<Option<Proposal>, D::Error> {
-        Ok(Option::<ProposalWrapper>::deserialize(deserializer)?.map(|w| w.0))
-    }
-}
 
 /// `#[serde(with = "network")]` for an `EdgeMlp<f32>`: its shape and flat parameters
 /// (`f32` values round-trip exactly through JSON with `float_roundtrip`).
