@@ -146,7 +146,7 @@ pub struct Scene<'a> {
     pub ghost: Option<&'a State>,
     /// A verdict frame around the picture.
     pub frame: Option<Frame>,
-    /// A one-line caption under the room. Covered: a–z, A–Z, 0–9 and `.,:;-+()[]=/_?!%<>'*#`;
+    /// A one-line caption under the room. Covered: a–z, A–Z, 0–9 and `.,:;-+()[]{}=/_?!%<>'*#`;
     /// other characters are drawn as `?` in PNG and GIF. Too long a line is shrunk, then cut.
     pub caption: Option<String>,
     /// Faint grid lines every 2 m.
