@@ -130,6 +130,22 @@ fn trace_steps_the_world() {
         &gem(&["trace", "task1", "--object", "3", "--actions", "up"]),
         "out of range",
     );
+    // From a given state: a circle against the right wall stops 0.8 (+ a few mm) from it.
+    let dir = tempfile::tempdir().expect("temp dir");
+    let start = write(dir.path(), "start.json", "[[24, 12], [16, 12], [18, 8]]");
+    let v = json_of(&gem(&[
+        "trace",
+        "task1",
+        "--object",
+        "0",
+        "--actions",
+        "right,right,right,right,right,right",
+        "--from",
+        &start,
+        "--json",
+    ]));
+    let x = v["steps"][5][0][0].as_f64().expect("x");
+    assert!((x - 25.195).abs() < 0.02, "{x}");
     assert_bad_input(
         &gem(&["trace", "task1", "--object", "0", "--actions", "up,jump"]),
         "unknown action `jump`",
