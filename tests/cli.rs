@@ -217,8 +217,7 @@ fn task_files_work_where_names_do() {
 
 /// A quick `gem run` (small budgets) into `runs`, returning its `--json` summary.
 fn quick_run(runs: &Path, extra: &[&str]) -> Value {
-    let runs = runs.to_string_lossy().into_owned();
-    let mut args = vec![
+    let budget = [
         "run",
         "task9",
         "--queries",
@@ -227,12 +226,8 @@ fn quick_run(runs: &Path, extra: &[&str]) -> Value {
         "3000",
         "--finetune-steps",
         "50",
-        "--runs-dir",
-        &runs,
-        "--json",
     ];
-    args.extend_from_slice(extra);
-    json_of(&gem(&args))
+    quick_run_with(runs, &[&budget[..], extra].concat())
 }
 
 /// `metrics.csv` without its wall-time column.
