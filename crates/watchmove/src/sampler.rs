@@ -8,6 +8,27 @@ use rand::Rng;
 /// How many draws per requested state a sampler may spend before giving up.
 pub const ATTEMPTS_PER_STATE: usize = 200;
 
+/// Redraws the positions of the `movable` objects of `candidate` around `origin` by
+/// U(−radius, radius) per axis (angles kept) and says whether the result is feasible.
+fn redraw<R: Rng + ?Sized>(
+    feasibility: &Feasibility,
+    origin: &State,
+    movable: &[usize],
+    radius: f64,
+    rng: &mut R,
+    candidate: &mut State,
+) -> bool {
+    for &i in movable {
+        let base = origin.poses[i];
+        candidate.poses[i] = Pose::new(
+            base.x + rng.gen_range(-radius..=radius),
+            base.y + rng.gen_range(-radius..=radius),
+            base.angle,
+        );
+    }
+    feasibility.is_feasible(candidate)
+}
+
 /// Moves each object listed in `movable` by U(−radius, radius) on each axis (angles kept, the
 /// others stay) until the result is feasible. `None` when `ATTEMPTS_PER_STATE` draws all fail.
 pub fn perturb<R: Rng + ?Sized>(
@@ -18,24 +39,14 @@ pub fn perturb<R: Rng + ?Sized>(
     rng: &mut R,
 ) -> Option<State> {
     let mut candidate = origin.clone();
-    for _ in 0..ATTEMPTS_PER_STATE {
-        for &i in movable {
-            let base = origin.poses[i];
-            candidate.poses[i] = Pose::new(
-                base.x + rng.gen_range(-radius..=radius),
-                base.y + rng.gen_range(-radius..=radius),
-                base.angle,
-            );
-        }
-        if feasibility.is_feasible(&candidate) {
-            return Some(candidate);
-        }
-    }
-    None
+    (0..ATTEMPTS_PER_STATE)
+        .any(|_| redraw(feasibility, origin, movable, radius, rng, &mut candidate))
+        .then_some(candidate)
 }
 
-/// `count` feasible perturbations of `origin` (see [`perturb`]); fewer only if the
-/// neighbourhood is almost entirely infeasible.
+/// `count` feasible perturbations of `origin` (see [`perturb`]), drawn from a shared budget of
+/// `count × ATTEMPTS_PER_STATE` draws, so that a neighbourhood that is mostly infeasible (near a
+/// wall or a corner) still yields `count` states; fewer only when the budget runs out.
 pub fn perturb_many<R: Rng + ?Sized>(
     feasibility: &Feasibility,
     origin: &State,
@@ -44,9 +55,17 @@ pub fn perturb_many<R: Rng + ?Sized>(
     count: usize,
     rng: &mut R,
 ) -> Vec<State> {
-    (0..count)
-        .map_while(|_| perturb(feasibility, origin, movable, radius, rng))
-        .collect()
+    let mut states = Vec::with_capacity(count);
+    let mut candidate = origin.clone();
+    for _ in 0..count.saturating_mul(ATTEMPTS_PER_STATE) {
+        if states.len() == count {
+            break;
+        }
+        if redraw(feasibility, origin, movable, radius, rng, &mut candidate) {
+            states.push(candidate.clone());
+        }
+    }
+    states
 }
 
 /// A uniformly random feasible layout: every centre uniform in the bounds, angles taken from
@@ -102,6 +121,19 @@ mod tests {
         }
         let u = uniform(&feas, &origin, &mut rng).expect("room is mostly empty");
         assert!(feas.is_feasible(&u));
+    }
+
+    #[test]
+    fn a_mostly_infeasible_neighbourhood_still_yields_every_state() {
+        // A radius of 60 around a corner of the 16 × 16 bounds keeps under 2 % of the draws
+        // inside: runs of `ATTEMPTS_PER_STATE` failures are then common, yet every state comes.
+        let objects = [ObjectSpec::new(Shape::Circle, Color::Blue); 2];
+        let feas = Feasibility::new(&objects, WorldConfig::DEFAULT);
+        let corner = State::new(vec![Pose::new(24.0, 20.0, 0.0), Pose::new(8.0, 4.0, 0.0)]);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let states = perturb_many(&feas, &corner, &[0], 60.0, 5000, &mut rng);
+        assert_eq!(states.len(), 5000);
+        assert!(states.iter().all(|s| feas.is_feasible(s)));
     }
 
     #[test]
