@@ -215,19 +215,21 @@ fn task_files_work_where_names_do() {
     assert_bad_input(&gem(&["tasks", "--bogus"]), "--bogus");
 }
 
-/// A quick `gem run` (small budgets) into `runs`, returning its `--json` summary.
+/// The arguments of a quick `gem run` (small budgets).
+const QUICK_RUN: [&str; 8] = [
+    "run",
+    "task9",
+    "--queries",
+    "3",
+    "--mairl-steps",
+    "3000",
+    "--finetune-steps",
+    "50",
+];
+
+/// A quick `gem run` into `runs`, returning its `--json` summary.
 fn quick_run(runs: &Path, extra: &[&str]) -> Value {
-    let budget = [
-        "run",
-        "task9",
-        "--queries",
-        "3",
-        "--mairl-steps",
-        "3000",
-        "--finetune-steps",
-        "50",
-    ];
-    quick_run_with(runs, &[&budget[..], extra].concat())
+    quick_run_with(runs, &[&QUICK_RUN[..], extra].concat())
 }
 
 /// `metrics.csv` without its wall-time column.
@@ -279,18 +281,7 @@ fn run_writes_a_run_directory_and_is_deterministic() {
     // A second run into the same directory must be asked for.
     let runs = a.path().to_string_lossy().into_owned();
     assert_bad_input(
-        &gem(&[
-            "run",
-            "task9",
-            "--queries",
-            "3",
-            "--mairl-steps",
-            "3000",
-            "--finetune-steps",
-            "50",
-            "--runs-dir",
-            &runs,
-        ]),
+        &gem(&[&QUICK_RUN[..], &["--runs-dir", &runs]].concat()),
         "--resume",
     );
     // Resuming a complete run changes nothing.
