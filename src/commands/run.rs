@@ -8,7 +8,7 @@ use crate::files::{print_json, read_text, write_atomic};
 use crate::phase1;
 use crate::task_arg::TaskArg;
 use anyhow::{Context, Result};
-use gem_learn::evaluation::{self, GoalSearchConfig, OracleLine, OracleLineConfig};
+use gem_learn::evaluation::{self, GoalSearchConfig, GraphReward, OracleLine, OracleLineConfig};
 use gem_learn::gem::{GemConfig, GemLoop, GemState, IterationRecord, Method};
 use gem_learn::mairl::MairlConfig;
 use gem_learn::oracle::{Answer, SimulatedOracle};
@@ -161,8 +161,7 @@ pub fn run(args: Args) -> Result<()> {
         let evaluation = evaluation::evaluate(
             &scenario,
             &goal,
-            graph,
-            net,
+            &GraphReward { net, graph },
             &config.goal_search,
             1,
             &mut eval_rng,
@@ -400,8 +399,14 @@ fn finish(
     )?;
     let mut rng =
         Seeds::new(config.seed).substream("evaluation", history.len().saturating_sub(1) as u64);
-    let evaluation =
-        evaluation::evaluate(scenario, goal, graph, net, &config.goal_search, 1, &mut rng);
+    let evaluation = evaluation::evaluate(
+        scenario,
+        goal,
+        &GraphReward { net, graph },
+        &config.goal_search,
+        1,
+        &mut rng,
+    );
     for trial in &evaluation.trials {
         let layout: &State = &scenario.tests[trial.layout];
         let scene = Scene::new(&scenario.objects, &scenario.world, &trial.choice.state)

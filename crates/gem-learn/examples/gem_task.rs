@@ -12,7 +12,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use gem_learn::evaluation::{
-    evaluate, oracle_line, GoalSearchConfig, OracleLineConfig, GOAL_STREAM, ORACLE_LINE_STREAM,
+    evaluate, oracle_line, GoalSearchConfig, GraphReward, OracleLineConfig, GOAL_STREAM,
+    ORACLE_LINE_STREAM,
 };
 use gem_learn::gem::{GemConfig, GemLoop, Method};
 use gem_learn::mairl::{train, MairlConfig};
@@ -134,7 +135,14 @@ fn run(args: &Args) -> Result<(), String> {
     let report = |gem: &GemLoop, iteration: u64| {
         let (graph, net) = gem.test_reward();
         let mut rng = seeds.substream(GOAL_STREAM, iteration);
-        evaluate(scenario, &goal, graph, net, &search, args.draws, &mut rng)
+        evaluate(
+            scenario,
+            &goal,
+            &GraphReward { net, graph },
+            &search,
+            args.draws,
+            &mut rng,
+        )
     };
     let initial = report(&gem, 0);
     println!(

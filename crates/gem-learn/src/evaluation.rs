@@ -101,6 +101,34 @@ pub struct GoalChoice {
     pub candidates: usize,
 }
 
+/// What the learner scores goal candidates with at test time: GEM's graph reward, or another
+/// method's (ReQueST's classifier ensemble). The experimenter's side never needs more.
+pub trait TestReward: Sync {
+    /// The objects the goal search may move.
+    fn movable_objects(&self) -> Vec<usize>;
+    /// The reward of each of `states`.
+    fn rewards(&self, objects: &[ObjectSpec], states: &[State]) -> Vec<f32>;
+}
+
+/// GEM's test reward: a network on a graph with its mappings; only objects with an edge move.
+#[derive(Debug, Clone, Copy)]
+pub struct GraphReward<'a> {
+    /// The network.
+    pub net: &'a EdgeMlp<f32>,
+    /// The graph it is read on.
+    pub graph: &'a Graph,
+}
+
+impl TestReward for GraphReward<'_> {
+    fn movable_objects(&self) -> Vec<usize> {
+        objects_with_edges(self.graph)
+    }
+
+    fn rewards(&self, objects: &[ObjectSpec], states: &[State]) -> Vec<f32> {
+        rewards(self.net, objects, self.graph, states)
+    }
+}
+
 /// The objects with at least one edge in `graph`, sorted.
 pub fn objects_with_edges(graph: &Graph) -> Vec<usize> {
     let mut objects: Vec<usize> = graph.edges().flat_map(|(i, j)| [i, j]).collect();
@@ -109,23 +137,22 @@ pub fn objects_with_edges(graph: &Graph) -> Vec<usize> {
     objects
 }
 
-/// The learner's goal state for `layout` under reward `net` on `graph`.
+/// The learner's goal state for `layout` under `reward`.
 pub fn choose_goal<R: Rng + ?Sized>(
-    net: &EdgeMlp<f32>,
-    graph: &Graph,
+    reward: &dyn TestReward,
     objects: &[ObjectSpec],
     feasibility: &Feasibility,
     layout: &State,
     config: &GoalSearchConfig,
     rng: &mut R,
 ) -> GoalChoice {
-    let movable = objects_with_edges(graph);
+    let movable = reward.movable_objects();
     let weight = config.displacement_weight;
     let mut best = Best::new(layout.clone());
     let mut scored = 0;
     let search = |origin: &State, radius: f64, count: usize, best: &mut Best, rng: &mut R| {
         let candidates = perturb_many(feasibility, origin, &movable, radius, count, rng);
-        let values = rewards(net, objects, graph, &candidates);
+        let values = reward.rewards(objects, &candidates);
         best.offer(&candidates, &values, layout, weight);
         candidates.len()
     };
@@ -134,8 +161,8 @@ pub fn choose_goal<R: Rng + ?Sized>(
     }
     if scored == 0 {
         // Nothing may move, or no perturbation is feasible: the layout is the only choice.
-        let reward = rewards(net, objects, graph, std::slice::from_ref(layout));
-        best.offer(std::slice::from_ref(layout), &reward, layout, weight);
+        let values = reward.rewards(objects, std::slice::from_ref(layout));
+        best.offer(std::slice::from_ref(layout), &values, layout, weight);
         scored = 1;
     }
     let argmax_objective = best.objective;
@@ -253,8 +280,7 @@ pub struct Evaluation {
 pub fn evaluate<R: Rng + ?Sized>(
     scenario: &Scenario,
     goal: &Goal,
-    graph: &Graph,
-    net: &EdgeMlp<f32>,
+    reward: &dyn TestReward,
     config: &GoalSearchConfig,
     draws: usize,
     rng: &mut R,
@@ -263,15 +289,7 @@ pub fn evaluate<R: Rng + ?Sized>(
     let mut trials = Vec::new();
     for (layout_index, layout) in scenario.tests.iter().enumerate() {
         for draw in 0..draws.max(1) {
-            let choice = choose_goal(
-                net,
-                graph,
-                &scenario.objects,
-                &feasibility,
-                layout,
-                config,
-                rng,
-            );
+            let choice = choose_goal(reward, &scenario.objects, &feasibility, layout, config, rng);
             let score = score(goal, layout, &choice.state, config.displacement_weight);
             trials.push(Trial {
                 layout: layout_index,

@@ -3,7 +3,7 @@
 mod gem_support;
 
 use gem_learn::evaluation::{
-    choose_goal, evaluate, objects_with_edges, oracle_line, score, GoalSearchConfig,
+    choose_goal, evaluate, objects_with_edges, oracle_line, score, GoalSearchConfig, GraphReward,
     OracleLineConfig, Refinement,
 };
 use gem_learn::gem::rewards;
@@ -125,8 +125,10 @@ fn goal_choice_moves_only_objects_with_edges_and_refinement_never_loses() {
     });
     let choose = |config: &GoalSearchConfig| {
         choose_goal(
-            &net,
-            &graph,
+            &GraphReward {
+                net: &net,
+                graph: &graph,
+            },
             &scenario.objects,
             &feasibility,
             layout,
@@ -167,8 +169,10 @@ fn evaluate_scores_every_layout_and_draw() {
     let evaluation = evaluate(
         &scenario,
         &goal,
-        &graph,
-        &net,
+        &GraphReward {
+            net: &net,
+            graph: &graph,
+        },
         &config,
         2,
         &mut ChaCha8Rng::seed_from_u64(3),
