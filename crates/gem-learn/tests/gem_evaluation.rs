@@ -4,7 +4,7 @@ mod gem_support;
 
 use gem_learn::evaluation::{
     choose_goal, evaluate, objects_with_edges, oracle_line, score, GoalSearchConfig, GraphReward,
-    OracleLineConfig, Refinement,
+    OracleLineConfig, Progress, ProgressReward, Refinement, TestReward,
 };
 use gem_learn::gem::rewards;
 use gem_learn::graph::Graph;
@@ -47,6 +47,50 @@ fn r_eval_is_strict_success_minus_the_displacement_of_the_same_state() {
         unmoved.r_eval, 0.0,
         "test layouts do not satisfy their goal"
     );
+}
+
+#[test]
+fn progress_reads_the_demo_as_zero_to_one_and_caps_at_the_goal() {
+    let progress = Progress {
+        start: -14.0,
+        goal: 21.0,
+        cap: 1.0,
+    };
+    assert_eq!(progress.of(-14.0), 0.0);
+    assert_eq!(progress.of(21.0), 1.0);
+    assert!((progress.of(3.5) - 0.5).abs() < 1e-6);
+    assert_eq!(
+        progress.of(90.0),
+        1.0,
+        "extrapolation above the goal is capped"
+    );
+    assert!(progress.of(-49.0) < -0.99, "below the start is not capped");
+    let flat = Progress {
+        start: 2.0,
+        goal: 2.0,
+        cap: 1.0,
+    };
+    assert_eq!(flat.of(7.5), 7.5, "no scale to read: the raw reward");
+
+    let (scenario, _, demo) = gem_support::task("task1");
+    let net = gem_support::stand_in_r0(&scenario, &demo);
+    let graph = Graph::full(3);
+    let raw = GraphReward {
+        net: &net,
+        graph: &graph,
+    };
+    let read = ProgressReward {
+        reward: raw,
+        progress,
+    };
+    let states = &demo.states[..3];
+    let expected: Vec<f32> = raw
+        .rewards(&scenario.objects, states)
+        .into_iter()
+        .map(|r| progress.of(r))
+        .collect();
+    assert_eq!(read.rewards(&scenario.objects, states), expected);
+    assert_eq!(read.movable_objects(), raw.movable_objects());
 }
 
 #[test]

@@ -132,17 +132,44 @@ fn queries_are_feasible_perturbations_of_the_centre() {
         let centre = gem.state().query_centre.clone();
         let record = gem.step(&mut oracle).expect("iteration");
         assert!(feasibility.is_feasible(&record.query));
+        // A perturbation (±6 per object and axis) of the centre translated as a whole: the
+        // objects' moves differ by at most 12 on each axis.
+        let moves: Vec<(f64, f64)> = record
+            .query
+            .poses
+            .iter()
+            .zip(&centre.poses)
+            .map(|(q, c)| (q.x - c.x, q.y - c.y))
+            .collect();
+        let spread = |axis: &dyn Fn(&(f64, f64)) -> f64| {
+            let values: Vec<f64> = moves.iter().map(axis).collect();
+            values.iter().cloned().fold(f64::MIN, f64::max)
+                - values.iter().cloned().fold(f64::MAX, f64::min)
+        };
+        assert!(spread(&|m| m.0) <= 12.0 && spread(&|m| m.1) <= 12.0);
         for (q, c) in record.query.poses.iter().zip(&centre.poses) {
-            assert!((q.x - c.x).abs() <= 6.0 && (q.y - c.y).abs() <= 6.0);
             assert_eq!(q.angle, c.angle, "angles are kept");
         }
         assert!(record.scores.candidates > 50);
         let lambda = gem.config().lambda as f32;
-        let objective = record.scores.new_reward - lambda * record.scores.old_reward;
+        let progress = gem.progress();
+        let objective =
+            progress.of(record.scores.new_reward) - lambda * progress.of(record.scores.old_reward);
         assert!((objective - record.scores.objective).abs() < 1e-4);
         assert!(record.losses.steps == 40 && record.losses.last.is_finite());
     }
     assert_eq!(oracle.asked(), 3);
+
+    // The paper's loop searches around the centre itself, on raw rewards.
+    let (mut paper, goal) = new_loop("task1", GemConfig::paper(), 2);
+    let mut oracle = SimulatedOracle::new(goal);
+    let centre = paper.state().query_centre.clone();
+    let record = paper.step(&mut oracle).expect("iteration");
+    for (q, c) in record.query.poses.iter().zip(&centre.poses) {
+        assert!((q.x - c.x).abs() <= 6.0 && (q.y - c.y).abs() <= 6.0);
+    }
+    let objective = record.scores.new_reward - 0.2 * record.scores.old_reward;
+    assert!((objective - record.scores.objective).abs() < 1e-4);
 }
 
 #[test]
@@ -266,6 +293,14 @@ fn method_presets_are_switches_on_the_default() {
     let paper = GemConfig::for_method(Method::GemPaper);
     assert_eq!(paper.selection.rule, SelectionRule::Paper);
     assert!(!paper.selection.refit);
+    assert!(!paper.progress_rewards && default.progress_rewards);
+    assert_eq!(
+        (
+            paper.negative_regression_batch,
+            default.negative_regression_batch
+        ),
+        (0, 16)
+    );
     assert_eq!(
         (
             default.finetune_steps,

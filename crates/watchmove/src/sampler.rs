@@ -3,6 +3,7 @@
 
 use crate::feasibility::Feasibility;
 use crate::state::{Pose, State};
+use crate::world::Rect;
 use rand::Rng;
 
 /// How many draws per requested state a sampler may spend before giving up.
@@ -27,6 +28,48 @@ fn redraw<R: Rng + ?Sized>(
         );
     }
     feasibility.is_feasible(candidate)
+}
+
+/// `state` translated as a whole by a shift drawn uniformly from [−max_shift, max_shift]² cut
+/// to the shifts that keep every centre inside `bounds` (no shift on an axis where none fits).
+/// Relations between objects do not change; feasibility is the caller's to check.
+pub fn translate_within<R: Rng + ?Sized>(
+    bounds: &Rect,
+    state: &State,
+    max_shift: f64,
+    rng: &mut R,
+) -> State {
+    let axis = |values: &mut dyn Iterator<Item = f64>, low: f64, high: f64, rng: &mut R| {
+        let (min, max) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+        let from = (low - min).max(-max_shift);
+        let to = (high - max).min(max_shift);
+        if from < to {
+            rng.gen_range(from..=to)
+        } else {
+            0.0
+        }
+    };
+    let dx = axis(
+        &mut state.poses.iter().map(|p| p.x),
+        bounds.x_min,
+        bounds.x_max,
+        rng,
+    );
+    let dy = axis(
+        &mut state.poses.iter().map(|p| p.y),
+        bounds.y_min,
+        bounds.y_max,
+        rng,
+    );
+    State::new(
+        state
+            .poses
+            .iter()
+            .map(|p| Pose::new(p.x + dx, p.y + dy, p.angle))
+            .collect(),
+    )
 }
 
 /// Moves each object listed in `movable` by U(−radius, radius) on each axis (angles kept, the
@@ -96,6 +139,40 @@ mod tests {
     use crate::world::WorldConfig;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn translations_keep_offsets_and_centres_in_bounds() {
+        let bounds = WorldConfig::DEFAULT.bounds;
+        let state = State::new(vec![
+            Pose::new(8.0, 16.0, 0.2),
+            Pose::new(9.5, 4.0, 0.0),
+            Pose::new(12.0, 10.0, -1.0),
+        ]);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut moved_left = false;
+        for _ in 0..200 {
+            let t = translate_within(&bounds, &state, 10.0, &mut rng);
+            let (dx, dy) = (t.poses[0].x - 8.0, t.poses[0].y - 16.0);
+            assert!((0.0..=10.0).contains(&dx), "x_min is reached already: {dx}");
+            assert!(
+                (0.0..=4.0).contains(&dy),
+                "4 up to y_max, none below y_min: {dy}"
+            );
+            moved_left |= dx < 0.0;
+            for (p, q) in t.poses.iter().zip(&state.poses) {
+                assert!(((p.x - q.x) - dx).abs() < 1e-12 && ((p.y - q.y) - dy).abs() < 1e-12);
+                assert_eq!(p.angle, q.angle);
+                assert!(bounds.contains(p.x, p.y));
+            }
+        }
+        assert!(!moved_left);
+        let wide = State::new(vec![Pose::new(8.0, 4.0, 0.0), Pose::new(24.0, 20.0, 0.0)]);
+        assert_eq!(
+            translate_within(&bounds, &wide, 10.0, &mut rng),
+            wide,
+            "no room to move"
+        );
+    }
 
     #[test]
     fn perturbations_are_feasible_and_move_only_the_movable() {

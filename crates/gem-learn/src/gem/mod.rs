@@ -18,6 +18,13 @@
 //! [`selection`](SelectionRule)): the paper's rule under [`Variant::Paper`], the
 //! consistency-and-refit rule by default.
 //!
+//! The default variant departs from the paper's loop where a measured failure called for it
+//! (each a switch of [`GemConfig`], all off under [`Variant::Paper`]): rewards read as the
+//! demonstration's [`Progress`] in the query and goal objectives; rejected queries regressed
+//! toward r_0 in the proposal fine-tune; unlabelled random layouts ranked below the positives
+//! with a margin; query candidates drawn around translated copies of the query centre; and the
+//! consistency-and-refit test-time choice.
+//!
 //! The loop runs one query at a time — [`GemLoop::prepare`] computes the query,
 //! [`GemLoop::resolve`] takes the answer — so that a caller can show a query to a person, log,
 //! evaluate and checkpoint between queries; [`GemLoop::step`] does both with an [`Oracle`].
@@ -38,11 +45,13 @@ use std::time::Instant;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
+use watchmove::sampler::{perturb_many, translate_within};
 use watchmove::{Demonstration, Feasibility, ObjectSpec, Scenario, State};
 
 pub use selection::{SelectionConfig, SelectionRule, TestChoice};
 pub use training::{Evidence, EvidenceFit, LossSummary, Target};
 
+use crate::evaluation::{GraphReward, Progress, ProgressReward, TestReward};
 use crate::graph::Graph;
 use crate::mappings::MappingConfig;
 use crate::nn::{EdgeMlp, FineTuneConfig, NnError, Workspace};
@@ -60,6 +69,8 @@ pub const FINETUNE_STREAM: &str = "gem.finetune";
 pub const QUERY_STREAM: &str = "gem.query";
 /// Stream of the test-time choice's refits (substream per iteration; 0 = before any query).
 pub const SELECT_STREAM: &str = "gem.select";
+/// Stream of the background layouts (substream 0).
+pub const BACKGROUND_STREAM: &str = "gem.background";
 
 /// Which loop: the paper's exactly as written, or the default with the measured remedies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -177,8 +188,32 @@ pub struct GemConfig {
     pub query_radius: f64,
     /// Weight λ of the old reward in the query objective (0.2).
     pub lambda: f64,
+    /// Whether each query candidate is drawn around a copy of the query centre translated as
+    /// a whole (GEM's global-shift equivalence, up to the mapping's `max_shift`, kept in the
+    /// room) rather than around the centre itself (the paper's). Why: every label then lands
+    /// in one corner of the room, and the network extrapolates wildly in the test layouts.
+    pub translate_queries: bool,
     /// How many of the last demo states start S+ (2; the paper's text says 1).
     pub initial_positives: usize,
+    /// Whether the query and goal objectives read rewards as the demonstration's
+    /// [`Progress`] (0 at its start, 1 at its end, capped at 1) rather than raw (the paper's).
+    pub progress_rewards: bool,
+    /// Rejected queries per proposal fine-tune update regressed toward R0 of the demo's first
+    /// state (0 in the paper: there S− enters only the ranking loss, and the network's values
+    /// on states like the rejected ones stay free to spike).
+    pub negative_regression_batch: usize,
+    /// Uniformly random feasible layouts drawn once per run as unlabelled background (0 in
+    /// the paper). Why: with labels only around the demonstration the network's values
+    /// elsewhere are free, and the test-time argmax finds states that score like goals while
+    /// breaking every relation; goals are a tiny fraction of the room (≈ 0.1 % of random
+    /// states), so ranking every positive above random states is nearly always right.
+    pub background_states: usize,
+    /// Of the [`GemConfig::ranking_batch`] pairs per update, how many rank a positive above
+    /// a background state rather than above a rejected query (all of them while S− is empty).
+    pub background_pairs: usize,
+    /// Margin of the ranking hinge, in units of |r_T − r_0| (0.5; the paper's fine-tune has
+    /// none, `finetune.ranking_margin` = 0, which is used when this is 0).
+    pub ranking_margin: f64,
     /// The test-time choice of hypothesis.
     pub selection: SelectionConfig,
 }
@@ -199,7 +234,13 @@ impl Default for GemConfig {
             query_candidates: 1000,
             query_radius: 6.0,
             lambda: 0.2,
+            translate_queries: true,
             initial_positives: 2,
+            progress_rewards: true,
+            negative_regression_batch: 16,
+            background_states: 2000,
+            background_pairs: 8,
+            ranking_margin: 0.5,
             selection: SelectionConfig::default(),
         }
     }
@@ -210,6 +251,11 @@ impl GemConfig {
     pub fn paper() -> Self {
         GemConfig {
             variant: Variant::Paper,
+            progress_rewards: false,
+            negative_regression_batch: 0,
+            translate_queries: false,
+            background_states: 0,
+            ranking_margin: 0.0,
             selection: SelectionConfig::paper(),
             ..GemConfig::default()
         }
@@ -447,6 +493,8 @@ pub struct GemLoop {
     seeds: Seeds,
     objects: Vec<ObjectSpec>,
     feasibility: Feasibility,
+    /// Observations of the background layouts (a function of the seed, so not in the state).
+    background: Vec<f32>,
     state: GemState,
 }
 
@@ -524,11 +572,14 @@ impl GemLoop {
             },
             pending: None,
         };
+        let feasibility = scenario.feasibility();
+        let background = background(&config, &seeds, &feasibility, &objects, demo.last());
         let mut gem = GemLoop {
             config,
             seeds,
-            feasibility: scenario.feasibility(),
+            feasibility,
             objects,
+            background,
             state,
         };
         gem.state.test_choice = gem.choose_test_hypothesis(0)?;
@@ -557,11 +608,16 @@ impl GemLoop {
                 "the state's hypotheses are inconsistent".into(),
             ));
         }
+        let seeds = Seeds::new(state.run_seed);
+        let feasibility = scenario.feasibility();
+        let template = &state.evidence.regression[0].state;
+        let background = background(&config, &seeds, &feasibility, &scenario.objects, template);
         Ok(GemLoop {
             config,
-            seeds: Seeds::new(state.run_seed),
+            seeds,
             objects: scenario.objects.clone(),
-            feasibility: scenario.feasibility(),
+            feasibility,
+            background,
             state,
         })
     }
@@ -605,6 +661,30 @@ impl GemLoop {
     pub fn test_reward(&self) -> (&Graph, &EdgeMlp<f32>) {
         let h = &self.state.hypotheses[self.state.test_choice.hypothesis];
         (&h.graph, h.test_network())
+    }
+
+    /// The reward the test-time goal search maximises: the test hypothesis' network on its
+    /// graph, read as progress when [`GemConfig::progress_rewards`] is on.
+    pub fn goal_reward(&self) -> Box<dyn TestReward + '_> {
+        let (graph, net) = self.test_reward();
+        let reward = GraphReward { net, graph };
+        if self.config.progress_rewards {
+            Box::new(ProgressReward {
+                reward,
+                progress: self.progress(),
+            })
+        } else {
+            Box::new(reward)
+        }
+    }
+
+    /// R0's scale along the demonstration.
+    pub fn progress(&self) -> Progress {
+        Progress {
+            start: self.state.evidence.initial_target,
+            goal: self.state.evidence.final_target,
+            cap: 1.0,
+        }
     }
 
     /// The query waiting for an answer, if any.
@@ -658,7 +738,7 @@ impl GemLoop {
                 if answer != Answer::Skip {
                     let tuned_at = Instant::now();
                     let mut net = self.state.current_network.clone();
-                    let observed = Observed::new(&self.state.evidence, &self.objects);
+                    let observed = self.observed();
                     let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
                     losses = fine_tune(
                         &mut net,
@@ -733,7 +813,7 @@ impl GemLoop {
             });
             return;
         };
-        let observed = Observed::new(&self.state.evidence, &self.objects);
+        let observed = self.observed();
         let margin = self.config.selection.refit_margin * self.state.evidence.reward_scale();
         let target = self.state.evidence.initial_target;
         let mut ws = Workspace::new();
@@ -757,15 +837,26 @@ impl GemLoop {
     }
 
     fn plan(&self) -> Plan {
+        let mut finetune = self.config.finetune;
+        if self.config.ranking_margin > 0.0 {
+            finetune.ranking_margin =
+                self.config.ranking_margin * self.state.evidence.reward_scale();
+        }
         Plan {
             steps: self.config.finetune_steps,
             regression: self.config.regression_batch,
             ranking: self.config.ranking_batch,
-            negative_regression: 0,
+            negative_regression: self.config.negative_regression_batch,
+            background_pairs: self.config.background_pairs,
             negative_target: self.state.evidence.initial_target,
-            finetune: self.config.finetune,
+            finetune,
             mapping: self.config.mapping,
         }
+    }
+
+    /// The evidence as observations, with the background.
+    fn observed(&self) -> Observed {
+        Observed::new(&self.state.evidence, &self.objects).with_background(&self.background)
     }
 
     fn compute_query(&self) -> Result<PendingQuery, GemError> {
@@ -784,7 +875,7 @@ impl GemLoop {
                 };
                 let tuned_at = Instant::now();
                 let mut net = self.state.current_network.clone();
-                let observed = Observed::new(&self.state.evidence, &self.objects);
+                let observed = self.observed();
                 let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
                 let losses = fine_tune(&mut net, &graph, &observed, &self.plan(), &mut rng)?;
                 (
@@ -841,14 +932,33 @@ impl GemLoop {
     ) -> (State, QueryScores) {
         let centre = &self.state.query_centre;
         let movable: Vec<usize> = (0..self.objects.len()).collect();
-        let mut candidates = watchmove::sampler::perturb_many(
-            &self.feasibility,
-            centre,
-            &movable,
-            self.config.query_radius,
-            self.config.query_candidates,
-            rng,
-        );
+        let radius = self.config.query_radius;
+        let mut candidates = if self.config.translate_queries {
+            let bounds = self.feasibility.world().bounds;
+            let shift = self.config.mapping.max_shift;
+            let mut candidates = Vec::with_capacity(self.config.query_candidates);
+            for _ in 0..self.config.query_candidates {
+                let origin = translate_within(&bounds, centre, shift, rng);
+                candidates.extend(perturb_many(
+                    &self.feasibility,
+                    &origin,
+                    &movable,
+                    radius,
+                    1,
+                    rng,
+                ));
+            }
+            candidates
+        } else {
+            perturb_many(
+                &self.feasibility,
+                centre,
+                &movable,
+                radius,
+                self.config.query_candidates,
+                rng,
+            )
+        };
         if candidates.is_empty() {
             candidates.push(centre.clone());
         }
@@ -860,10 +970,18 @@ impl GemLoop {
             &candidates,
         );
         let lambda = self.config.lambda as f32;
+        let progress = self.progress();
+        let read = |r: f32| {
+            if self.config.progress_rewards {
+                progress.of(r)
+            } else {
+                r
+            }
+        };
         let (best, objective) = new
             .iter()
             .zip(&old)
-            .map(|(&n, &o)| n - lambda * o)
+            .map(|(&n, &o)| read(n) - lambda * read(o))
             .enumerate()
             .fold((0, f32::NEG_INFINITY), |(bi, bv), (i, v)| {
                 if v > bv {
@@ -889,7 +1007,7 @@ impl GemLoop {
     }
 
     fn choose_test_hypothesis(&mut self, index: u64) -> Result<TestChoice, GemError> {
-        let observed = Observed::new(&self.state.evidence, &self.objects);
+        let observed = self.observed();
         let inputs = selection::ChoiceInputs {
             evidence: &self.state.evidence,
             observed: &observed,
@@ -904,6 +1022,22 @@ impl GemLoop {
             &mut rng,
         )?)
     }
+}
+
+/// Observations of the run's background layouts: `config.background_states` uniformly random
+/// feasible layouts of the scenario's objects (angles of `template`), from the seed alone.
+fn background(
+    config: &GemConfig,
+    seeds: &Seeds,
+    feasibility: &Feasibility,
+    objects: &[ObjectSpec],
+    template: &State,
+) -> Vec<f32> {
+    let mut rng = seeds.substream(BACKGROUND_STREAM, 0);
+    let states: Vec<State> = (0..config.background_states)
+        .filter_map(|_| watchmove::sampler::uniform(feasibility, template, &mut rng))
+        .collect();
+    observations(&states, objects)
 }
 
 /// Rewards R(s | graph) of `states` under `net` (0 for a graph without edges). Large sets are

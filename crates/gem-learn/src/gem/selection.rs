@@ -367,6 +367,7 @@ mod tests {
                 regression: 16,
                 ranking: 16,
                 negative_regression: 0,
+                background_pairs: 0,
                 negative_target: 0.0,
                 finetune: FineTuneConfig::default(),
                 mapping: MappingConfig::default(),

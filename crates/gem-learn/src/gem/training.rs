@@ -52,6 +52,7 @@ pub(crate) struct Observed {
     targets: Vec<f32>,
     positives: Vec<f32>,
     negatives: Vec<f32>,
+    background: Vec<f32>,
 }
 
 /// Observations of `states`, one after another.
@@ -77,7 +78,15 @@ impl Observed {
             targets: evidence.regression.iter().map(|t| t.target).collect(),
             positives: observations(&evidence.positives, objects),
             negatives: observations(&evidence.negatives, objects),
+            background: Vec::new(),
         }
+    }
+
+    /// Adds unlabelled background states (observations, one after another): ranked below the
+    /// positives in the fine-tune, as almost every state of the room is not a goal.
+    pub(crate) fn with_background(mut self, background: &[f32]) -> Self {
+        self.background = background.to_vec();
+        self
     }
 
     fn count(&self, pool: &[f32]) -> usize {
@@ -103,6 +112,9 @@ pub(crate) struct Plan {
     pub ranking: usize,
     /// Negatives per update regressed toward `negative_target` (0 in the paper's fine-tune).
     pub negative_regression: usize,
+    /// Of the ranking pairs, how many take their negative from the background (all of them
+    /// while S− is empty; none without a background).
+    pub background_pairs: usize,
     pub negative_target: f32,
     pub finetune: FineTuneConfig,
     pub mapping: MappingConfig,
@@ -134,10 +146,16 @@ pub(crate) fn fine_tune<R: Rng + ?Sized>(
     let num_regression = data.count(&data.regression);
     let num_positives = data.count(&data.positives);
     let num_negatives = data.count(&data.negatives);
+    let num_background = data.count(&data.background);
     if pairs == 0 || plan.steps == 0 || num_regression == 0 {
         return Ok(LossSummary::default());
     }
-    let ranking = if num_negatives > 0 && num_positives > 0 {
+    let background_pairs = match (num_background > 0, num_negatives > 0) {
+        (false, _) => 0,
+        (true, true) => plan.background_pairs.min(plan.ranking),
+        (true, false) => plan.ranking,
+    };
+    let ranking = if (num_negatives > 0 || background_pairs > 0) && num_positives > 0 {
         plan.ranking
     } else {
         0
@@ -182,8 +200,11 @@ pub(crate) fn fine_tune<R: Rng + ?Sized>(
         for _ in 0..ranking {
             write(&data.positives, num_positives, rng);
         }
-        for _ in 0..ranking {
+        for _ in 0..ranking - background_pairs.min(ranking) {
             write(&data.negatives, num_negatives, rng);
+        }
+        for _ in 0..background_pairs.min(ranking) {
+            write(&data.background, num_background, rng);
         }
         losses.push(tuner.step(net, &batch, &targets, ranking)?.loss);
     }
