@@ -51,7 +51,9 @@ use watchmove::{Demonstration, Feasibility, ObjectSpec, Scenario, State};
 pub use selection::{SelectionConfig, SelectionRule, TestChoice};
 pub use training::{Evidence, EvidenceFit, LossSummary, Target};
 
-use crate::evaluation::{GraphReward, Progress, ProgressReward, TestReward};
+use crate::evaluation::{
+    choose_goal, GoalSearchConfig, GraphReward, Progress, ProgressReward, TestReward,
+};
 use crate::graph::Graph;
 use crate::mappings::MappingConfig;
 use crate::nn::{EdgeMlp, FineTuneConfig, NnError, Workspace};
@@ -69,6 +71,8 @@ pub const FINETUNE_STREAM: &str = "gem.finetune";
 pub const QUERY_STREAM: &str = "gem.query";
 /// Stream of the test-time choice's refits (substream per iteration; 0 = before any query).
 pub const SELECT_STREAM: &str = "gem.select";
+/// Stream of the verification queries' layouts and goal searches (substream per iteration).
+pub const VERIFY_STREAM: &str = "gem.verify";
 /// Stream of the background layouts (substream 0).
 pub const BACKGROUND_STREAM: &str = "gem.background";
 
@@ -214,6 +218,15 @@ pub struct GemConfig {
     /// Margin of the ranking hinge, in units of |r_T − r_0| (0.5; the paper's fine-tune has
     /// none, `finetune.ranking_margin` = 0, which is used when this is 0).
     pub ranking_margin: f64,
+    /// Every how many queries one verifies the test-time reward instead of testing a proposal
+    /// (0 = never, the paper's). Why: the goal search exploits wherever the reward is too
+    /// generous — it picks the cheapest state the reward calls a goal, usually at the blurred
+    /// edge of a relation — and no proposal query looks there. A verification query runs that
+    /// very search in a random layout and asks the oracle about its pick: a reject lands in S−
+    /// exactly where the test would fail, an accept in S+ where the reward is right.
+    pub verify_every: usize,
+    /// The goal search of verification queries (the test's).
+    pub verification_search: GoalSearchConfig,
     /// The test-time choice of hypothesis.
     pub selection: SelectionConfig,
 }
@@ -241,6 +254,8 @@ impl Default for GemConfig {
             background_states: 2000,
             background_pairs: 8,
             ranking_margin: 0.5,
+            verify_every: 3,
+            verification_search: GoalSearchConfig::default(),
             selection: SelectionConfig::default(),
         }
     }
@@ -256,6 +271,7 @@ impl GemConfig {
             translate_queries: false,
             background_states: 0,
             ranking_margin: 0.0,
+            verify_every: 0,
             selection: SelectionConfig::paper(),
             ..GemConfig::default()
         }
@@ -409,8 +425,12 @@ pub struct Timings {
 pub struct PendingQuery {
     /// What the oracle is shown.
     pub query: Query,
-    /// The change it tests (`None` for random queries or when no change was possible).
+    /// The change it tests (`None` for random and verification queries, or when no change
+    /// was possible).
     pub proposal: Option<Proposal>,
+    /// Whether it verifies the test-time reward rather than testing a proposal.
+    #[serde(default)]
+    pub verification: bool,
     /// The network fine-tuned under the proposal.
     #[serde(with = "network")]
     pub network: EdgeMlp<f32>,
@@ -429,6 +449,9 @@ pub struct IterationRecord {
     pub iteration: usize,
     /// The change tested.
     pub proposal: Option<Proposal>,
+    /// Whether the query verified the test-time reward (its goal search in a random layout).
+    #[serde(default)]
+    pub verification: bool,
     /// The current hypothesis before the answer.
     pub previous: Graph,
     /// The hypothesis the query tested.
@@ -727,7 +750,7 @@ impl GemLoop {
         let labels = self.state.labels();
         match self.config.query_mode {
             QueryMode::Search => {
-                if answer == Answer::Accept {
+                if answer == Answer::Accept && !pending.verification {
                     self.state.current_graph = pending.query.proposed.clone();
                     self.state.current_network = pending.network.clone();
                     self.state.query_centre = query_state.clone();
@@ -767,6 +790,7 @@ impl GemLoop {
         Ok(IterationRecord {
             iteration,
             proposal: pending.proposal,
+            verification: pending.verification,
             previous,
             proposed: pending.query.proposed,
             query: query_state,
@@ -862,6 +886,13 @@ impl GemLoop {
     fn compute_query(&self) -> Result<PendingQuery, GemError> {
         let start = Instant::now();
         let iteration = self.state.iteration;
+        let verify = self.config.verify_every;
+        if self.config.query_mode == QueryMode::Search
+            && verify > 0
+            && iteration % verify == verify - 1
+        {
+            return Ok(self.verification_query(start));
+        }
         let current_graph = &self.state.current_graph;
         let (proposal, proposed, network, losses, finetune_s) = match self.config.query_mode {
             QueryMode::Search => {
@@ -910,6 +941,7 @@ impl GemLoop {
                 proposed,
             },
             proposal,
+            verification: false,
             network,
             scores,
             losses,
@@ -997,6 +1029,48 @@ impl GemLoop {
             candidates: candidates.len(),
         };
         (candidates.swap_remove(best), scores)
+    }
+
+    /// The test-time goal search in a uniformly random layout: its pick is the query.
+    fn verification_query(&self, start: Instant) -> PendingQuery {
+        let iteration = self.state.iteration;
+        let mut rng = self.seeds.substream(VERIFY_STREAM, iteration as u64);
+        let layout = self.random_query(&mut rng);
+        let reward = self.goal_reward();
+        let choice = choose_goal(
+            reward.as_ref(),
+            &self.objects,
+            &self.feasibility,
+            &layout,
+            &self.config.verification_search,
+            &mut rng,
+        );
+        let graph = self.test_reward().0.clone();
+        let current = &self.state.current_graph;
+        PendingQuery {
+            query: Query {
+                iteration,
+                state: choice.state,
+                proposal: Some(format!("verify the test reward on {graph}")),
+                current: current.clone(),
+                proposed: current.clone(),
+            },
+            proposal: None,
+            verification: true,
+            network: self.state.current_network.clone(),
+            scores: QueryScores {
+                new_reward: choice.reward,
+                old_reward: choice.reward,
+                objective: choice.objective as f32,
+                candidates: choice.candidates,
+            },
+            losses: LossSummary::default(),
+            timings: Timings {
+                query_s: start.elapsed().as_secs_f64(),
+                total_s: start.elapsed().as_secs_f64(),
+                ..Timings::default()
+            },
+        }
     }
 
     /// A uniformly random feasible layout (a perturbation of the centre if none is found).
