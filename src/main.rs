@@ -5,8 +5,11 @@
 
 mod commands;
 mod error;
+mod experiment;
 mod files;
+mod learner;
 mod phase1;
+mod serve;
 mod task_arg;
 
 use clap::{Parser, Subcommand};
@@ -27,7 +30,11 @@ enum Command {
     Demo(commands::demo::Args),
     Judge(commands::judge::Args),
     Run(commands::run::Args),
+    Experiment(commands::experiment::Args),
+    Plot(commands::plot::Args),
     Trace(commands::trace::Args),
+    Bench(commands::bench::Args),
+    Serve(commands::serve::Args),
 }
 
 fn main() -> ExitCode {
@@ -38,7 +45,11 @@ fn main() -> ExitCode {
         Command::Demo(args) => commands::demo::run(args),
         Command::Judge(args) => commands::judge::run(args),
         Command::Run(args) => commands::run::run(args),
+        Command::Experiment(args) => commands::experiment::run(args),
+        Command::Plot(args) => commands::plot::run(args),
         Command::Trace(args) => commands::trace::run(args),
+        Command::Bench(args) => commands::bench::run(args),
+        Command::Serve(args) => commands::serve::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

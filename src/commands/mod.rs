@@ -1,8 +1,12 @@
 //! One module per `gem` subcommand.
 
+pub mod bench;
 pub mod demo;
+pub mod experiment;
 pub mod judge;
+pub mod plot;
 pub mod run;
+pub mod serve;
 pub mod show;
 pub mod tasks;
 pub mod trace;

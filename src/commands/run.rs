@@ -1,22 +1,30 @@
 //! `gem run`: one full run — phase 1 (M-AIRL, cached per task × seed), then the method's query
 //! loop with the simulated oracle, evaluated after every query, written to a run directory
 //! `RUNS/<task>/<method>/seed<S>/` that `--resume` continues from its last completed query.
+//!
+//! Every method goes through the same code: [`Learner`] is the only place that knows which
+//! method runs. `--manifest FILE --index K` runs line K of an experiment's manifest; such a run
+//! resumes what is there and does nothing when the run is already complete, so a scheduler may
+//! start it again after any failure.
 
 use super::state_json;
 use crate::error::bad_input;
+use crate::experiment::manifest::{self, RunSpec};
 use crate::files::{print_json, read_text, write_atomic};
+use crate::learner::{Learner, MethodConfig, MethodName, Step};
 use crate::phase1;
-use crate::task_arg::TaskArg;
 use anyhow::{Context, Result};
-use gem_learn::evaluation::{self, GoalSearchConfig, GraphReward, OracleLine, OracleLineConfig};
-use gem_learn::gem::{GemConfig, GemLoop, GemState, IterationRecord, Method};
+use gem_learn::evaluation::{self, GoalSearchConfig, OracleLine, OracleLineConfig};
+use gem_learn::gem::GemConfig;
+use gem_learn::graph::Graph;
 use gem_learn::mairl::MairlConfig;
 use gem_learn::oracle::{Answer, SimulatedOracle};
+use gem_learn::request::RequestConfig;
 use gem_learn::seed::Seeds;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use serde_json::json;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use watchmove::render::{render_png, EdgeMark, Frame, Scene};
 use watchmove::{planner, Goal, Scenario, State};
@@ -24,16 +32,28 @@ use watchmove::{planner, Goal, Scenario, State};
 /// Width of the run's pictures, in pixels.
 const PICTURE_PX: u32 = 480;
 
+/// Queries of a task whose file names no budget.
+pub const DEFAULT_BUDGET: usize = 30;
+
 /// Run a method on a task with the simulated oracle, evaluating after every query.
 #[derive(clap::Args, Debug)]
 #[command(
     after_help = "Examples:\n  gem run task5\n  gem run task1 --method gem-paper --seed 2 --json\n  \
-                        gem run task5 --resume   # continue an interrupted run"
+                        gem run task5 --resume   # continue an interrupted run\n  \
+                        gem run --manifest runs/manifest.jsonl --index $SLURM_ARRAY_TASK_ID"
 )]
 pub struct Args {
-    #[command(flatten)]
-    task: TaskArg,
-    /// The method: gem, gem-paper, gem-no-prev, gem-full-graph, gem-no-mappings, random-query.
+    /// A built-in task: `task1` … `task9`, or `1` … `9`.
+    #[arg(
+        value_name = "TASK",
+        required_unless_present_any = ["task_file", "manifest"]
+    )]
+    task: Option<String>,
+    /// A task file (TOML, see docs/task-format.md) instead of a built-in task.
+    #[arg(long, value_name = "PATH", conflicts_with = "task")]
+    task_file: Option<PathBuf>,
+    /// The method: mairl, gem, gem-paper, gem-no-prev, gem-full-graph, gem-no-mappings,
+    /// random-query, request.
     #[arg(long, default_value = "gem")]
     method: String,
     /// The run seed (it determines everything).
@@ -51,9 +71,25 @@ pub struct Args {
     /// Generator steps of phase 1 (default 500 000; smaller for quick looks).
     #[arg(long)]
     mairl_steps: Option<usize>,
-    /// Adam updates per proposal fine-tune (default 5000; smaller for quick looks).
+    /// Adam updates per proposal fine-tune (GEM, default 5000) or of ReQueST's pre-training
+    /// (default 1000); smaller for quick looks.
     #[arg(long)]
     finetune_steps: Option<usize>,
+    /// Run line K (from 0) of a manifest written by `gem experiment --plan`; the line says
+    /// everything else. A complete run is left as it is, an interrupted one resumed.
+    #[arg(
+        long,
+        value_name = "FILE",
+        requires = "index",
+        conflicts_with_all = [
+            "task", "task_file", "method", "seed", "queries", "runs_dir", "resume",
+            "mairl_steps", "finetune_steps"
+        ]
+    )]
+    manifest: Option<PathBuf>,
+    /// The line of `--manifest` to run (e.g. `$SLURM_ARRAY_TASK_ID`).
+    #[arg(long, value_name = "K", requires = "manifest")]
+    index: Option<usize>,
     /// Print one JSON summary on stdout (no progress bar).
     #[arg(long)]
     json: bool,
@@ -61,33 +97,56 @@ pub struct Args {
 
 /// The resolved configuration, written to `config.toml`.
 #[derive(Debug, Serialize, serde::Deserialize, PartialEq)]
-struct RunConfig {
-    program_version: String,
-    task: String,
-    method: String,
-    seed: u64,
-    queries: usize,
-    mairl: MairlConfig,
-    gem: GemConfig,
-    goal_search: GoalSearchConfig,
+pub struct RunConfig {
+    /// The version of `gem` that made the run.
+    pub program_version: String,
+    /// The task's name.
+    pub task: String,
+    /// The method's name.
+    pub method: String,
+    /// The run seed.
+    pub seed: u64,
+    /// The budget of queries.
+    pub queries: usize,
+    /// Phase 1.
+    pub mairl: MairlConfig,
+    /// The GEM loop's settings (GEM methods only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gem: Option<GemConfig>,
+    /// ReQueST's settings (`request` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub request: Option<RequestConfig>,
+    /// The test-time goal search.
+    pub goal_search: GoalSearchConfig,
 }
 
 /// One evaluation point, a line of `metrics.csv` and part of a line of `queries.jsonl`.
 #[derive(Debug, Clone, Serialize, serde::Deserialize)]
-struct Metrics {
-    queries: usize,
-    answer: Answer,
-    accepted: usize,
-    graph: String,
-    test_graph: String,
-    r_eval: f64,
-    success: bool,
-    lenient_success: bool,
-    displacement: f64,
-    wall_s: f64,
+pub struct Metrics {
+    /// Queries so far, this one included.
+    pub queries: usize,
+    /// The oracle's answer; `None` for a method that asks nothing.
+    pub answer: Option<Answer>,
+    /// Accepts so far.
+    pub accepted: usize,
+    /// The method's current hypothesis.
+    pub graph: String,
+    /// The graph (and mappings) used at test time; `None` for a method without one.
+    pub test_graph: Option<Graph>,
+    /// R_eval of this point's goal choice.
+    pub r_eval: f64,
+    /// Whether the goal holds there (strict).
+    pub success: bool,
+    /// Whether the goal holds there (lenient).
+    pub lenient_success: bool,
+    /// Displacement of the chosen state from the layout.
+    pub displacement: f64,
+    /// Wall time of the run so far, seconds (resumed runs add up their sessions).
+    pub wall_s: f64,
 }
 
-struct RunDir {
+/// A run's directory.
+pub struct RunDir {
     root: PathBuf,
 }
 
@@ -97,81 +156,214 @@ impl RunDir {
     }
 }
 
-/// Runs `gem run`.
-pub fn run(args: Args) -> Result<()> {
-    let task = args.task.load()?;
+/// A run spec resolved against its task: everything needed to start, check or collect it.
+pub struct ResolvedRun {
+    /// The task's scenario (what the learner sees).
+    pub scenario: Scenario,
+    /// The task's goal (the oracle's and the scorer's side only).
+    pub goal: Goal,
+    /// The method.
+    pub method: MethodName,
+    /// Its settings.
+    pub method_config: MethodConfig,
+    /// What `config.toml` holds.
+    pub config: RunConfig,
+    /// `config.toml`'s exact text.
+    pub config_text: String,
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Root of the run directories (the phase-1 cache lives there too).
+    pub runs_dir: PathBuf,
+}
+
+/// How far a run directory is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunStatus {
+    /// Nothing there yet.
+    Fresh,
+    /// Started with this configuration; `done` queries logged.
+    Partial {
+        /// Queries logged so far.
+        done: usize,
+    },
+    /// Finished with this configuration.
+    Complete,
+    /// The directory holds a run of another configuration.
+    Conflict,
+}
+
+/// Resolves `spec`: loads the task, fixes the budget and every setting.
+pub fn resolve(spec: &RunSpec) -> Result<ResolvedRun> {
+    let task = spec.task_arg()?.load()?;
     let (scenario, goal) = task.into_parts();
-    let method: Method = args.method.parse().map_err(bad_input)?;
-    let budget = args.queries.or(scenario.budget).unwrap_or(30);
+    let budget = spec.queries.or(scenario.budget).unwrap_or(DEFAULT_BUDGET);
     let mut mairl = MairlConfig::default();
-    if let Some(steps) = args.mairl_steps {
+    if let Some(steps) = spec.mairl_steps {
         mairl.generator_steps = steps;
     }
-    let mut gem = GemConfig::for_method(method);
-    if let Some(steps) = args.finetune_steps {
-        gem.finetune_steps = steps;
-    }
+    let method_config = spec.method.config(spec.finetune_steps);
     let config = RunConfig {
         program_version: env!("CARGO_PKG_VERSION").to_string(),
         task: scenario.name.clone(),
-        method: method.name().to_string(),
-        seed: args.seed,
+        method: spec.method.name().to_string(),
+        seed: spec.seed,
         queries: budget,
         mairl,
-        gem,
+        gem: method_config.gem(),
+        request: method_config.request(),
         goal_search: GoalSearchConfig::default(),
     };
-    let dir = RunDir {
-        root: args
-            .runs_dir
-            .join(&scenario.name)
-            .join(method.name())
-            .join(format!("seed{}", args.seed)),
-    };
     let config_text = toml::to_string(&config).context("cannot write the configuration")?;
-    let resuming = prepare_directory(&dir, &config_text, args.resume)?;
+    let dir = spec
+        .runs_dir
+        .join(&scenario.name)
+        .join(spec.method.name())
+        .join(format!("seed{}", spec.seed));
+    Ok(ResolvedRun {
+        scenario,
+        goal,
+        method: spec.method,
+        method_config,
+        config,
+        config_text,
+        dir,
+        runs_dir: spec.runs_dir.clone(),
+    })
+}
 
-    let demo = planner::demonstration(&scenario, args.seed)
-        .with_context(|| format!("cannot plan the demonstration of `{}`", scenario.name))?;
-    let r0 = phase1::reward(
-        &args.runs_dir,
-        &scenario,
-        &demo,
-        args.seed,
-        &config.mairl,
-        args.json,
-    )?;
-    let seeds = Seeds::new(args.seed);
-    let mut gem_loop = match resuming {
-        Some(state) => GemLoop::from_state(&scenario, config.gem, state)?,
-        None => GemLoop::new(&scenario, &demo, &r0, config.gem, seeds)?,
+impl ResolvedRun {
+    /// How far its directory is.
+    pub fn status(&self) -> Result<RunStatus> {
+        let config_path = self.dir.join("config.toml");
+        if !config_path.exists() {
+            return Ok(RunStatus::Fresh);
+        }
+        if read_text(&config_path)? != self.config_text {
+            return Ok(RunStatus::Conflict);
+        }
+        let summary_path = self.dir.join("summary.json");
+        if summary_path.exists() {
+            let summary: serde_json::Value = serde_json::from_str(&read_text(&summary_path)?)
+                .with_context(|| format!("{} is damaged", summary_path.display()))?;
+            if summary["queries"].as_u64() == Some(self.config.queries as u64) {
+                return Ok(RunStatus::Complete);
+            }
+        }
+        Ok(RunStatus::Partial {
+            done: logged_queries(&self.dir),
+        })
+    }
+}
+
+/// Queries logged in a run directory so far (0 when it has no log).
+pub fn logged_queries(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .map(|text| text.lines().count().saturating_sub(1))
+        .unwrap_or(0)
+}
+
+/// Runs `gem run`.
+pub fn run(args: Args) -> Result<()> {
+    if let (Some(path), Some(index)) = (&args.manifest, args.index) {
+        let spec = manifest::entry(path, index)?;
+        let resolved = resolve(&spec)?;
+        if resolved.status()? == RunStatus::Complete {
+            return report_complete(&resolved, args.json);
+        }
+        return execute(resolved, true, args.json);
+    }
+    let spec = RunSpec {
+        task: args.task,
+        task_file: args.task_file,
+        method: args.method.parse().map_err(bad_input)?,
+        seed: args.seed,
+        queries: args.queries,
+        runs_dir: args.runs_dir,
+        mairl_steps: args.mairl_steps,
+        finetune_steps: args.finetune_steps,
     };
-    let mut history = read_history(&dir, gem_loop.iteration())?;
-    let oracle_lines = oracle_lines(&dir, &scenario, &goal, args.seed)?;
+    execute(resolve(&spec)?, args.resume, args.json)
+}
+
+/// A complete run's summary again, without redoing anything.
+fn report_complete(run: &ResolvedRun, json: bool) -> Result<()> {
+    let path = run.dir.join("summary.json");
+    let summary: serde_json::Value = serde_json::from_str(&read_text(&path)?)
+        .with_context(|| format!("{} is damaged", path.display()))?;
+    if json {
+        print_json(&summary);
+    } else {
+        println!("{} is already complete", run.dir.display());
+    }
+    Ok(())
+}
+
+/// Runs (or resumes) one resolved run to the end of its budget.
+fn execute(run: ResolvedRun, resume: bool, json: bool) -> Result<()> {
+    let ResolvedRun {
+        scenario,
+        goal,
+        method,
+        method_config,
+        config,
+        config_text,
+        dir,
+        runs_dir,
+    } = run;
+    let dir = RunDir { root: dir };
+    let budget = config.queries;
+    let resuming = prepare_directory(&dir, &config_text, resume)?;
+
+    let demo = planner::demonstration(&scenario, config.seed)
+        .with_context(|| format!("cannot plan the demonstration of `{}`", scenario.name))?;
+    let r0 = if method.uses_r0() {
+        Some(phase1::reward(
+            &runs_dir,
+            &scenario,
+            &demo,
+            config.seed,
+            &config.mairl,
+            json,
+        )?)
+    } else {
+        None
+    };
+    let mut learner = match resuming {
+        Some(checkpoint) => Learner::restore(&method_config, &scenario, r0.as_ref(), &checkpoint)
+            .with_context(|| format!("cannot resume {}", dir.root.display()))?,
+        None => Learner::new(
+            &method_config,
+            &scenario,
+            &demo,
+            r0.as_ref(),
+            Seeds::new(config.seed),
+        )?,
+    };
+    let mut history = read_history(&dir, learner.iteration())?;
+    let oracle_lines = oracle_lines(&dir, &scenario, &goal, config.seed)?;
     let oracle_r_eval = mean(oracle_lines.iter().map(|l| l.r_eval));
     let mut oracle = SimulatedOracle::new(goal.clone());
 
-    let bar = progress_bar(args.json, budget, gem_loop.iteration());
+    let bar = progress_bar(json, budget, learner.iteration());
     let started = Instant::now();
     let previous_wall = history.last().map_or(0.0, |(_, m)| m.wall_s);
-    while gem_loop.iteration() < budget {
-        let record = gem_loop.step(&mut oracle)?;
-        let (graph, net) = gem_loop.test_reward();
-        let mut eval_rng = Seeds::new(args.seed).substream("evaluation", record.iteration as u64);
+    while learner.iteration() < budget {
+        let step = learner.step(&mut oracle)?;
+        let mut eval_rng = Seeds::new(config.seed).substream("evaluation", step.iteration as u64);
         let evaluation = evaluation::evaluate(
             &scenario,
             &goal,
-            &GraphReward { net, graph },
+            learner.test_reward().as_ref(),
             &config.goal_search,
             1,
             &mut eval_rng,
         );
         let metrics = Metrics {
-            queries: record.iteration + 1,
-            answer: record.answer,
-            accepted: accepted_count(&history) + usize::from(record.answer == Answer::Accept),
-            graph: record.accepted.to_string(),
-            test_graph: graph.to_string(),
+            queries: step.iteration + 1,
+            answer: step.answer,
+            accepted: accepted_count(&history) + usize::from(step.answer == Some(Answer::Accept)),
+            graph: step.current.to_string(),
+            test_graph: learner.inferred_graph().cloned(),
             r_eval: evaluation.r_eval,
             success: evaluation.success_rate == 1.0,
             lenient_success: evaluation.lenient_success_rate == 1.0,
@@ -186,32 +378,29 @@ pub fn run(args: Args) -> Result<()> {
             metrics.graph,
             metrics.r_eval
         ));
-        write_query_picture(&dir, &scenario, &record)?;
-        history.push((record, metrics));
+        write_query_picture(&dir, &scenario, &step)?;
+        history.push((step.record, metrics));
         write_logs(&dir, &history)?;
         // The loop's state last: a run killed before this line redoes this query on resume.
-        write_atomic(
-            &dir.path("state.json"),
-            serde_json::to_string(gem_loop.state())?.as_bytes(),
-        )?;
+        write_atomic(&dir.path("state.json"), learner.checkpoint()?.as_bytes())?;
     }
     bar.finish_and_clear();
     finish(
         &dir,
         &scenario,
         &demo,
-        &gem_loop,
+        &learner,
         &goal,
         &config,
         &history,
         oracle_r_eval,
-        args.json,
+        json,
     )
 }
 
 /// Checks the run directory: a fresh run needs it empty of a run; `--resume` needs the same
-/// configuration. Returns the loop state to resume from.
-fn prepare_directory(dir: &RunDir, config_text: &str, resume: bool) -> Result<Option<GemState>> {
+/// configuration. Returns the learner's checkpoint to resume from.
+fn prepare_directory(dir: &RunDir, config_text: &str, resume: bool) -> Result<Option<String>> {
     let config_path = dir.path("config.toml");
     let exists = config_path.exists();
     if exists && !resume {
@@ -235,13 +424,12 @@ fn prepare_directory(dir: &RunDir, config_text: &str, resume: bool) -> Result<Op
     if !(resume && state_path.exists()) {
         return Ok(None);
     }
-    let state: GemState = serde_json::from_str(&read_text(&state_path)?)
-        .with_context(|| format!("{} is not a run state", state_path.display()))?;
-    Ok(Some(state))
+    Ok(Some(read_text(&state_path)?))
 }
 
-/// The queries already logged, cut to the loop's completed iterations.
-fn read_history(dir: &RunDir, completed: usize) -> Result<Vec<(IterationRecord, Metrics)>> {
+/// The queries already logged (the method's record and the metrics), cut to the learner's
+/// completed iterations.
+fn read_history(dir: &RunDir, completed: usize) -> Result<Vec<(serde_json::Value, Metrics)>> {
     let path = dir.path("queries.jsonl");
     if completed == 0 || !path.exists() {
         return Ok(Vec::new());
@@ -250,16 +438,15 @@ fn read_history(dir: &RunDir, completed: usize) -> Result<Vec<(IterationRecord, 
         .lines()
         .take(completed)
         .map(|line| {
-            let value: serde_json::Value = serde_json::from_str(line)?;
-            let record = serde_json::from_value(value["record"].clone())?;
-            let metrics = serde_json::from_value(value["metrics"].clone())?;
-            Ok((record, metrics))
+            let mut value: serde_json::Value = serde_json::from_str(line)?;
+            let metrics = serde_json::from_value(value["metrics"].take())?;
+            Ok((value["record"].take(), metrics))
         })
         .collect::<Result<_, serde_json::Error>>()
         .with_context(|| format!("{} is damaged", path.display()))
 }
 
-fn accepted_count(history: &[(IterationRecord, Metrics)]) -> usize {
+fn accepted_count(history: &[(serde_json::Value, Metrics)]) -> usize {
     history.last().map_or(0, |(_, m)| m.accepted)
 }
 
@@ -321,34 +508,31 @@ fn progress_bar(hidden: bool, budget: usize, done: usize) -> ProgressBar {
     bar
 }
 
-fn edge_marks(graph: &gem_learn::graph::Graph) -> Vec<EdgeMark> {
+pub(crate) fn edge_marks(graph: &gem_learn::graph::Graph) -> Vec<EdgeMark> {
     graph
         .edges_with_mappings()
         .map(|((a, b), m)| EdgeMark::new(a, b, m.rotation, m.scale))
         .collect()
 }
 
-fn write_query_picture(dir: &RunDir, scenario: &Scenario, record: &IterationRecord) -> Result<()> {
-    let frame = match record.answer {
+fn write_query_picture(dir: &RunDir, scenario: &Scenario, step: &Step) -> Result<()> {
+    let (Some(query), Some(answer)) = (&step.query, step.answer) else {
+        return Ok(());
+    };
+    let frame = match answer {
         Answer::Accept => Frame::Accepted,
         Answer::Reject => Frame::Rejected,
         Answer::Skip => Frame::Pending,
     };
-    let caption = format!(
-        "query {}: {} {}",
-        record.iteration + 1,
-        record.answer.name(),
-        record.proposed
-    );
-    let scene = Scene::new(&scenario.objects, &scenario.world, &record.query)
-        .with_edges(edge_marks(&record.proposed))
+    let scene = Scene::new(&scenario.objects, &scenario.world, query)
+        .with_edges(edge_marks(&step.tested))
         .with_frame(frame)
-        .with_caption(caption);
-    let path = dir.path(&format!("pictures/query_{:03}.png", record.iteration + 1));
+        .with_caption(format!("query {}: {}", step.iteration + 1, step.caption));
+    let path = dir.path(&format!("pictures/query_{:03}.png", step.iteration + 1));
     write_atomic(&path, &render_png(&scene, PICTURE_PX)?)
 }
 
-fn write_logs(dir: &RunDir, history: &[(IterationRecord, Metrics)]) -> Result<()> {
+fn write_logs(dir: &RunDir, history: &[(serde_json::Value, Metrics)]) -> Result<()> {
     let mut jsonl = String::new();
     let mut csv = String::from(
         "queries,answer,accepted,graph,test_graph,r_eval,success,lenient_success,displacement,wall_s\n",
@@ -361,10 +545,12 @@ fn write_logs(dir: &RunDir, history: &[(IterationRecord, Metrics)]) -> Result<()
         csv.push_str(&format!(
             "{},{},{},\"{}\",\"{}\",{},{},{},{},{:.3}\n",
             m.queries,
-            m.answer.name(),
+            m.answer.map_or("none", Answer::name),
             m.accepted,
             m.graph,
-            m.test_graph,
+            m.test_graph
+                .as_ref()
+                .map_or_else(|| "none".to_string(), Graph::to_string),
             m.r_eval,
             m.success,
             m.lenient_success,
@@ -381,18 +567,29 @@ fn finish(
     dir: &RunDir,
     scenario: &Scenario,
     demo: &watchmove::Demonstration,
-    gem_loop: &GemLoop,
+    learner: &Learner,
     goal: &Goal,
     config: &RunConfig,
-    history: &[(IterationRecord, Metrics)],
+    history: &[(serde_json::Value, Metrics)],
     oracle_r_eval: f64,
     json: bool,
 ) -> Result<()> {
-    let (graph, net) = gem_loop.test_reward();
-    write_atomic(&dir.path("accepted.safetensors"), &net.to_safetensors()?)?;
+    for (name, bytes) in learner.checkpoints()? {
+        write_atomic(&dir.path(&name), &bytes)?;
+    }
+    let graph = learner.inferred_graph();
+    let no_edges = Graph::empty(scenario.objects.len());
+    let drawn = graph.unwrap_or(&no_edges);
+    let caption = match graph {
+        Some(graph) => format!("{} inferred graph {}", scenario.name, graph),
+        None => format!(
+            "{} {}: no graph (every pair is read)",
+            scenario.name, config.method
+        ),
+    };
     let graph_scene = Scene::new(&scenario.objects, &scenario.world, demo.last())
-        .with_edges(edge_marks(graph))
-        .with_caption(format!("{} inferred graph {}", scenario.name, graph));
+        .with_edges(edge_marks(drawn))
+        .with_caption(caption);
     write_atomic(
         &dir.path("pictures/graph.png"),
         &render_png(&graph_scene, PICTURE_PX)?,
@@ -402,7 +599,7 @@ fn finish(
     let evaluation = evaluation::evaluate(
         scenario,
         goal,
-        &GraphReward { net, graph },
+        learner.test_reward().as_ref(),
         &config.goal_search,
         1,
         &mut rng,
@@ -411,7 +608,7 @@ fn finish(
         let layout: &State = &scenario.tests[trial.layout];
         let scene = Scene::new(&scenario.objects, &scenario.world, &trial.choice.state)
             .with_ghost(layout)
-            .with_edges(edge_marks(graph))
+            .with_edges(edge_marks(drawn))
             .with_frame(if trial.score.success {
                 Frame::Accepted
             } else {
@@ -425,18 +622,20 @@ fn finish(
         write_atomic(&path, &render_png(&scene, PICTURE_PX)?)?;
     }
     let last = history.last().map(|(_, m)| m.clone());
-    let mappings: serde_json::Map<String, serde_json::Value> = graph
-        .edges_with_mappings()
-        .filter(|(_, m)| !m.is_empty())
-        .map(|((a, b), m)| (format!("{a}-{b}"), json!(m.names())))
-        .collect();
+    let mappings = graph.map(|graph| {
+        graph
+            .edges_with_mappings()
+            .filter(|(_, m)| !m.is_empty())
+            .map(|((a, b), m)| (format!("{a}-{b}"), json!(m.names())))
+            .collect::<serde_json::Map<String, serde_json::Value>>()
+    });
     let summary = json!({
         "task": config.task,
         "method": config.method,
         "seed": config.seed,
         "queries": history.len(),
         "accepted": accepted_count(history),
-        "graph": graph.edges().map(|(a, b)| [a, b]).collect::<Vec<_>>(),
+        "graph": graph.map(|g| g.edges().map(|(a, b)| [a, b]).collect::<Vec<_>>()),
         "mappings": mappings,
         "r_eval": last.as_ref().map(|m| m.r_eval),
         "success": last.as_ref().map(|m| m.success),
@@ -461,7 +660,7 @@ fn finish(
             config.seed,
             history.len(),
             accepted_count(history),
-            graph
+            graph.map_or_else(|| "none".to_string(), Graph::to_string)
         );
         if let Some(m) = last {
             println!(

@@ -12,4 +12,5 @@ pub mod mappings;
 pub mod nn;
 pub mod oracle;
 pub mod proposal;
+pub mod request;
 pub mod seed;

@@ -124,21 +124,51 @@ pub fn transform_pair(
     draw: &MappingDraw,
     config: &MappingConfig,
 ) -> ([f64; 2], [f64; 2]) {
-    let mut offset = [mover[0] - partner[0], mover[1] - partner[1]];
-    if mappings.rotation {
-        let (sin, cos) = draw.angle.sin_cos();
+    let rotation = mappings.rotation.then(|| draw.angle.sin_cos());
+    let offset = mapped_offset(
+        [mover[0] - partner[0], mover[1] - partner[1]],
+        rotation,
+        mappings.scale,
+        draw,
+        config,
+    );
+    shifted_pair(partner, offset, draw)
+}
+
+/// The partner-to-mover vector after rotation by the angle whose `(sin, cos)` is given (none:
+/// no rotation) and, if `scale`, scaling with the length clamp.
+///
+/// Odd in `offset` as long as no component of the result is zero: every operation commutes
+/// with negation exactly (IEEE rounding is symmetric, and `hypot` reads only magnitudes), so
+/// the reversed pair's result is this one negated, bit for bit — which lets [`write_pair_rows`]
+/// compute it once per edge. (A zero component may be +0 both ways, e.g. `a − a`.)
+#[inline]
+fn mapped_offset(
+    mut offset: [f64; 2],
+    rotation: Option<(f64, f64)>,
+    scale: bool,
+    draw: &MappingDraw,
+    config: &MappingConfig,
+) -> [f64; 2] {
+    if let Some((sin, cos)) = rotation {
         offset = [
             cos * offset[0] - sin * offset[1],
             sin * offset[0] + cos * offset[1],
         ];
     }
-    if mappings.scale {
+    if scale {
         let length = offset[0].hypot(offset[1]);
         if length > 0.0 {
             let scaled = (length * draw.scale).clamp(config.min_length, config.max_length);
             offset = [offset[0] * scaled / length, offset[1] * scaled / length];
         }
     }
+    offset
+}
+
+/// The mover at `partner + offset` and the partner, both moved by the draw's shift.
+#[inline]
+fn shifted_pair(partner: [f64; 2], offset: [f64; 2], draw: &MappingDraw) -> ([f64; 2], [f64; 2]) {
     let [dx, dy] = draw.shift;
     (
         [partner[0] + offset[0] + dx, partner[1] + offset[1] + dy],
@@ -215,6 +245,10 @@ pub fn mapped_observation_edge_features(
 
 /// Copies the two observation rows of every ordered pair into `out` and, given a draw, replaces
 /// their positions by the pair's transform.
+///
+/// Per state the angle's sine and cosine are computed once, and per edge the mapped offset
+/// once: the reversed pair's is its exact negation (see [`mapped_offset`]). The result is that of
+/// [`transform_pair`] on every ordered pair.
 fn write_pair_rows(
     observation: &[f32],
     graph: &Graph,
@@ -228,25 +262,48 @@ fn write_pair_rows(
     );
     let row_of = |object: usize| &observation[object * OBS_PER_OBJECT..][..OBS_PER_OBJECT];
     let position = |row: &[f32]| [f64::from(row[X]), f64::from(row[Y])];
+    let mut sin_cos = None;
     let mut rows = out.chunks_exact_mut(EDGE_FEATURES);
     for ((i, j), mappings) in graph.edges_with_mappings() {
-        for (mover, partner) in [(i, j), (j, i)] {
-            let (mover_row, partner_row) = (row_of(mover), row_of(partner));
+        let (row_i, row_j) = (row_of(i), row_of(j));
+        let mut pair_rows = [(row_i, row_j), (row_j, row_i)].map(|(mover_row, partner_row)| {
             let features = rows.next().expect("one row per ordered pair");
             let (mover_out, partner_out) = features.split_at_mut(OBS_PER_OBJECT);
             mover_out.copy_from_slice(mover_row);
             partner_out.copy_from_slice(partner_row);
-            if let Some((draw, config)) = mapping {
-                let (mover_at, partner_at) = transform_pair(
-                    position(mover_row),
-                    position(partner_row),
-                    mappings,
-                    draw,
-                    config,
-                );
-                [mover_out[X], mover_out[Y]] = mover_at.map(|v| v as f32);
-                [partner_out[X], partner_out[Y]] = partner_at.map(|v| v as f32);
-            }
+            (mover_out, partner_out)
+        });
+        let Some((draw, config)) = mapping else {
+            continue;
+        };
+        let rotation = mappings
+            .rotation
+            .then(|| *sin_cos.get_or_insert_with(|| draw.angle.sin_cos()));
+        let (p_i, p_j) = (position(row_i), position(row_j));
+        let offset = mapped_offset(
+            [p_i[0] - p_j[0], p_i[1] - p_j[1]],
+            rotation,
+            mappings.scale,
+            draw,
+            config,
+        );
+        let reversed = if offset[0] != 0.0 && offset[1] != 0.0 {
+            [-offset[0], -offset[1]]
+        } else {
+            mapped_offset(
+                [p_j[0] - p_i[0], p_j[1] - p_i[1]],
+                rotation,
+                mappings.scale,
+                draw,
+                config,
+            )
+        };
+        for ((mover_out, partner_out), (partner, offset)) in
+            pair_rows.iter_mut().zip([(p_j, offset), (p_i, reversed)])
+        {
+            let (mover_at, partner_at) = shifted_pair(partner, offset, draw);
+            [mover_out[X], mover_out[Y]] = mover_at.map(|v| v as f32);
+            [partner_out[X], partner_out[Y]] = partner_at.map(|v| v as f32);
         }
     }
 }
@@ -264,4 +321,73 @@ fn with_observation<T>(state: &State, objects: &[ObjectSpec], f: impl FnOnce(&[f
         write_observation(state, objects, &mut buffer);
         f(&buffer)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// The straightforward writer: every ordered pair through [`transform_pair`] on its own.
+    fn reference_rows(observation: &[f32], graph: &Graph, draw: &MappingDraw) -> Vec<f32> {
+        let config = MappingConfig::default();
+        let row_of = |object: usize| &observation[object * OBS_PER_OBJECT..][..OBS_PER_OBJECT];
+        let position = |row: &[f32]| [f64::from(row[X]), f64::from(row[Y])];
+        let mut out = Vec::new();
+        for ((i, j), mappings) in graph.edges_with_mappings() {
+            for (mover, partner) in [(i, j), (j, i)] {
+                let (mover_row, partner_row) = (row_of(mover), row_of(partner));
+                let (mover_at, partner_at) = transform_pair(
+                    position(mover_row),
+                    position(partner_row),
+                    mappings,
+                    draw,
+                    &config,
+                );
+                let start = out.len();
+                out.extend_from_slice(mover_row);
+                out.extend_from_slice(partner_row);
+                let row = &mut out[start..];
+                [row[X], row[Y]] = mover_at.map(|v| v as f32);
+                let partner_x = OBS_PER_OBJECT + X;
+                [row[partner_x], row[partner_x + 1]] = partner_at.map(|v| v as f32);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn shared_work_per_edge_gives_the_per_pair_bits() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let objects = 4;
+        let mut graph = Graph::full(objects);
+        let kinds = [(false, false), (true, false), (false, true), (true, true)];
+        for (k, (a, b)) in graph.edges().collect::<Vec<_>>().into_iter().enumerate() {
+            let (rotation, scale) = kinds[k % kinds.len()];
+            graph.set_mappings(a, b, Mappings { rotation, scale });
+        }
+        let config = MappingConfig::default();
+        for case in 0..500 {
+            let mut observation: Vec<f32> = (0..objects * OBS_PER_OBJECT)
+                .map(|_| rng.gen_range(-15.0f32..15.0))
+                .collect();
+            // Shared coordinates and coinciding objects make zero offsets.
+            if case % 3 == 0 {
+                observation[OBS_PER_OBJECT + X] = observation[X];
+            }
+            if case % 5 == 0 {
+                observation[2 * OBS_PER_OBJECT + X] = observation[X];
+                observation[2 * OBS_PER_OBJECT + Y] = observation[Y];
+            }
+            let mut draw = MappingDraw::sample(&config, &mut rng);
+            if case % 7 == 0 {
+                draw.shift = [0.0, 0.0];
+            }
+            let mut out = vec![0.0f32; edge_features_len(&graph)];
+            mapped_observation_edge_features(&observation, &graph, &draw, &config, &mut out);
+            let expected = reference_rows(&observation, &graph, &draw);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out), bits(&expected), "case {case}");
+        }
+    }
 }

@@ -1,0 +1,55 @@
+//! The paper's experiment: every task × method × seed as separate runs, their results merged
+//! into one CSV, a markdown table and a figure.
+
+pub mod canvas;
+pub mod figure;
+pub mod manifest;
+pub mod plan;
+pub mod results;
+pub mod runner;
+
+use crate::files::write_atomic;
+use anyhow::Result;
+use results::Row;
+use std::path::{Path, PathBuf};
+
+/// The files an experiment's results are written to.
+pub struct Outputs {
+    /// `results.csv`.
+    pub csv: PathBuf,
+    /// `results.md`.
+    pub table: PathBuf,
+    /// `figure.png`.
+    pub png: PathBuf,
+    /// `figure.svg`.
+    pub svg: PathBuf,
+}
+
+/// Writes `results.csv`, then the table and the figure, into `dir`.
+pub fn write_outputs(dir: &Path, rows: &[Row]) -> Result<Outputs> {
+    let csv = dir.join("results.csv");
+    write_atomic(&csv, results::to_csv(rows).as_bytes())?;
+    let (table, png, svg) = write_summaries(dir, rows)?;
+    Ok(Outputs {
+        csv,
+        table,
+        png,
+        svg,
+    })
+}
+
+/// Writes `results.md` and `figure.png` / `figure.svg` into `dir` from the rows of
+/// `results.csv`; returns their paths.
+pub fn write_summaries(dir: &Path, rows: &[Row]) -> Result<(PathBuf, PathBuf, PathBuf)> {
+    let table_path = dir.join("results.md");
+    let text = format!(
+        "# Results\n\nR_eval at the final query: mean ± standard error over seeds; in brackets, \
+         the seeds whose final goal choice satisfies the goal (strict relations). `oracle` is the \
+         best achievable R_eval (mean over the runs of the task). Made by `gem experiment` (or \
+         `gem plot`) from `results.csv`.\n\n{}\n![R_eval against queries](figure.png)\n",
+        results::markdown_table(rows)
+    );
+    write_atomic(&table_path, text.as_bytes())?;
+    let (svg, png) = figure::write(dir, &results::curves(rows))?;
+    Ok((table_path, png, svg))
+}

@@ -1,0 +1,215 @@
+//! Which runs an experiment is made of: task and method lists from the command line, expanded
+//! into fully resolved run specs, ordered so that phase 1 is trained once per task × seed.
+
+use super::manifest::RunSpec;
+use crate::commands::run::DEFAULT_BUDGET;
+use crate::error::bad_input;
+use crate::learner::MethodName;
+use anyhow::Result;
+use std::path::Path;
+use watchmove::task;
+
+/// Built-in task names from a list such as `1-8`, `1,8`, `task3`, `2-4,9` or `all`.
+pub fn parse_tasks(spec: &str) -> Result<Vec<String>> {
+    let names = task::builtin_names();
+    let number_of = |item: &str| -> Result<usize> {
+        let digits = item.strip_prefix("task").unwrap_or(item);
+        digits
+            .parse::<usize>()
+            .ok()
+            .filter(|n| (1..=names.len()).contains(n))
+            .ok_or_else(|| {
+                bad_input(format!(
+                    "--tasks: `{item}` is not a built-in task (1 to {})",
+                    names.len()
+                ))
+            })
+    };
+    let mut numbers = Vec::new();
+    for item in spec.split(',').map(str::trim) {
+        if item == "all" {
+            numbers.extend(1..=names.len());
+        } else if let Some((first, last)) = item.split_once('-') {
+            let (first, last) = (number_of(first)?, number_of(last)?);
+            if first > last {
+                return Err(bad_input(format!("--tasks: `{item}` is an empty range")));
+            }
+            numbers.extend(first..=last);
+        } else {
+            numbers.push(number_of(item)?);
+        }
+    }
+    let mut out: Vec<String> = Vec::new();
+    for n in numbers {
+        let name = names[n - 1].to_string();
+        if !out.contains(&name) {
+            out.push(name);
+        }
+    }
+    Ok(out)
+}
+
+/// Methods from a list such as `all` or `gem,request`, in the order given.
+pub fn parse_methods(spec: &str) -> Result<Vec<MethodName>> {
+    let mut out = Vec::new();
+    for item in spec.split(',').map(str::trim) {
+        let methods = if item == "all" {
+            MethodName::ALL.to_vec()
+        } else {
+            vec![item
+                .parse::<MethodName>()
+                .map_err(|e| bad_input(format!("--methods: {e}")))?]
+        };
+        for method in methods {
+            if !out.contains(&method) {
+                out.push(method);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Everything an experiment varies and fixes.
+pub struct Sweep<'a> {
+    /// Built-in task names.
+    pub tasks: &'a [String],
+    /// Methods.
+    pub methods: &'a [MethodName],
+    /// Seeds 0 … seeds − 1.
+    pub seeds: u64,
+    /// Budget override for every task.
+    pub queries: Option<usize>,
+    /// Root of the run directories.
+    pub runs_dir: &'a Path,
+    /// Phase-1 generator steps override.
+    pub mairl_steps: Option<usize>,
+    /// Fine-tune / pre-training steps override.
+    pub finetune_steps: Option<usize>,
+}
+
+/// The manifest of a sweep: its runs, and how many of the first ones train phase 1.
+pub struct Plan {
+    /// Every run, fully resolved.
+    pub runs: Vec<RunSpec>,
+    /// Runs `0 .. leaders` train R0, one per task × seed (when some method uses R0); every
+    /// later run finds R0 cached once they are done.
+    pub leaders: usize,
+}
+
+/// Every task × method × seed of the sweep, the budget resolved from the task. The first run
+/// of each task × seed that uses R0 (`mairl` when it is in the sweep: it costs least beyond
+/// phase 1) comes first in the manifest, so that a scheduler can run those before the rest.
+pub fn plan(sweep: &Sweep) -> Result<Plan> {
+    let mut leaders = Vec::new();
+    let mut rest = Vec::new();
+    let leader_method = sweep
+        .methods
+        .iter()
+        .copied()
+        .filter(|m| m.uses_r0())
+        .min_by_key(|m| usize::from(*m != MethodName::Mairl));
+    for task_name in sweep.tasks {
+        let budget = task::builtin(task_name)?.scenario.budget;
+        for seed in 0..sweep.seeds {
+            for &method in sweep.methods {
+                let spec = RunSpec {
+                    task: Some(task_name.clone()),
+                    task_file: None,
+                    method,
+                    seed,
+                    queries: Some(sweep.queries.or(budget).unwrap_or(DEFAULT_BUDGET)),
+                    runs_dir: sweep.runs_dir.to_path_buf(),
+                    mairl_steps: sweep.mairl_steps,
+                    finetune_steps: sweep.finetune_steps,
+                };
+                if Some(method) == leader_method {
+                    leaders.push(spec);
+                } else {
+                    rest.push(spec);
+                }
+            }
+        }
+    }
+    let count = leaders.len();
+    leaders.extend(rest);
+    Ok(Plan {
+        runs: leaders,
+        leaders: count,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gem_learn::gem::Method;
+
+    #[test]
+    fn task_lists_take_ranges_numbers_and_names() {
+        assert_eq!(
+            parse_tasks("1-3").expect("range"),
+            ["task1", "task2", "task3"]
+        );
+        assert_eq!(parse_tasks("1,8").expect("list"), ["task1", "task8"]);
+        assert_eq!(parse_tasks("task2,2,9").expect("names"), ["task2", "task9"]);
+        assert_eq!(parse_tasks("all").expect("all").len(), 9);
+        for bad in ["0", "10", "3-1", "x", ""] {
+            assert!(parse_tasks(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn method_lists_take_names_and_all() {
+        assert_eq!(
+            parse_methods("gem,request").expect("list"),
+            [MethodName::Gem(Method::Gem), MethodName::Request]
+        );
+        assert_eq!(parse_methods("all").expect("all"), MethodName::ALL);
+        let err = parse_methods("gem,magic").expect_err("unknown");
+        assert!(err.to_string().contains("unknown method"), "{err}");
+    }
+
+    #[test]
+    fn the_plan_puts_one_phase_1_run_per_task_and_seed_first() {
+        let tasks = parse_tasks("1,9").expect("tasks");
+        let methods = parse_methods("request,gem,mairl").expect("methods");
+        let plan = plan(&Sweep {
+            tasks: &tasks,
+            methods: &methods,
+            seeds: 2,
+            queries: None,
+            runs_dir: Path::new("runs"),
+            mairl_steps: Some(10),
+            finetune_steps: None,
+        })
+        .expect("plan");
+        assert_eq!(plan.runs.len(), 2 * 3 * 2);
+        assert_eq!(plan.leaders, 4);
+        assert!(plan.runs[..4].iter().all(|r| r.method == MethodName::Mairl));
+        let budget = task::builtin("task9").expect("task").scenario.budget;
+        let task9 = plan
+            .runs
+            .iter()
+            .find(|r| r.task.as_deref() == Some("task9"))
+            .expect("task9");
+        assert_eq!(
+            task9.queries,
+            budget.or(Some(DEFAULT_BUDGET)),
+            "the budget is resolved"
+        );
+        assert_eq!(task9.mairl_steps, Some(10));
+        // Without an R0 method nothing leads.
+        let only_request = [MethodName::Request];
+        let plan = super::plan(&Sweep {
+            tasks: &tasks,
+            methods: &only_request,
+            seeds: 1,
+            queries: Some(3),
+            runs_dir: Path::new("runs"),
+            mairl_steps: None,
+            finetune_steps: None,
+        })
+        .expect("plan");
+        assert_eq!((plan.runs.len(), plan.leaders), (2, 0));
+        assert!(plan.runs.iter().all(|r| r.queries == Some(3)));
+    }
+}

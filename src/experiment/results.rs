@@ -1,0 +1,517 @@
+//! The results of many runs: one row per evaluation point, gathered from finished run
+//! directories into `results.csv`, and their summaries — curves of mean ± standard error over
+//! seeds, and the markdown table of the final query.
+
+use crate::commands::run::{Metrics, RunConfig};
+use crate::error::bad_input;
+use crate::files::read_text;
+use crate::learner::MethodName;
+use anyhow::{Context, Result};
+use gem_learn::graph::Graph;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The header of `results.csv`.
+pub const CSV_HEADER: &str = "task,method,seed,queries,r_eval,success,lenient_success,\
+displacement,graph,mappings,wall_s,oracle_r_eval";
+
+/// One evaluation point of one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// The task's name.
+    pub task: String,
+    /// The method's name.
+    pub method: String,
+    /// The run seed.
+    pub seed: u64,
+    /// Queries so far.
+    pub queries: usize,
+    /// R_eval of the point's goal choice.
+    pub r_eval: f64,
+    /// Whether the goal held there (strict).
+    pub success: bool,
+    /// Whether the goal held there (lenient).
+    pub lenient_success: bool,
+    /// Displacement of the chosen state.
+    pub displacement: f64,
+    /// Edges of the graph used at test time, `0-1 1-2` (empty for a method without a graph).
+    pub graph: String,
+    /// Its mapping flags, `0-1:rotation+scale` (empty when none).
+    pub mappings: String,
+    /// Wall time of the run so far, seconds.
+    pub wall_s: f64,
+    /// The run's oracle line (the best achievable R_eval; NaN when none was found).
+    pub oracle_r_eval: f64,
+}
+
+/// `graph` and `mappings` columns of a test graph.
+fn graph_columns(graph: Option<&Graph>) -> (String, String) {
+    let Some(graph) = graph else {
+        return (String::new(), String::new());
+    };
+    let edges: Vec<String> = graph.edges().map(|(a, b)| format!("{a}-{b}")).collect();
+    let mappings: Vec<String> = graph
+        .edges_with_mappings()
+        .filter(|(_, m)| !m.is_empty())
+        .map(|((a, b), m)| format!("{a}-{b}:{}", m.names().join("+")))
+        .collect();
+    (edges.join(" "), mappings.join(" "))
+}
+
+/// The rows of every finished run under `runs_dir` (`<task>/<method>/seed<S>/` holding a
+/// `config.toml` and a `summary.json` of the full budget); unfinished runs are left out.
+/// Returns the rows and the directories left out.
+pub fn collect(runs_dir: &Path) -> Result<(Vec<Row>, Vec<PathBuf>)> {
+    let mut rows = Vec::new();
+    let mut unfinished = Vec::new();
+    for dir in run_dirs(runs_dir)? {
+        match rows_of_run(&dir)? {
+            Some(run_rows) => rows.extend(run_rows),
+            None => unfinished.push(dir),
+        }
+    }
+    sort(&mut rows);
+    Ok((rows, unfinished))
+}
+
+/// Directories `runs_dir/*/*/seed*` that hold a `config.toml`.
+fn run_dirs(runs_dir: &Path) -> Result<Vec<PathBuf>> {
+    let list = |dir: &Path| -> Result<Vec<PathBuf>> {
+        let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
+            .with_context(|| format!("cannot list {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir())
+            .collect();
+        out.sort();
+        Ok(out)
+    };
+    if !runs_dir.is_dir() {
+        return Err(bad_input(format!(
+            "{} is not a directory of runs",
+            runs_dir.display()
+        )));
+    }
+    let mut dirs = Vec::new();
+    for task in list(runs_dir)? {
+        for method in list(&task)? {
+            for seed in list(&method)? {
+                let is_seed = seed
+                    .file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with("seed"));
+                if is_seed && seed.join("config.toml").exists() {
+                    dirs.push(seed);
+                }
+            }
+        }
+    }
+    Ok(dirs)
+}
+
+/// The rows of one run directory, `None` when the run is not finished.
+fn rows_of_run(dir: &Path) -> Result<Option<Vec<Row>>> {
+    let config_path = dir.join("config.toml");
+    let config: RunConfig = toml::from_str(&read_text(&config_path)?)
+        .with_context(|| format!("{} is not a run configuration", config_path.display()))?;
+    let summary_path = dir.join("summary.json");
+    if !summary_path.exists() {
+        return Ok(None);
+    }
+    let summary: serde_json::Value = serde_json::from_str(&read_text(&summary_path)?)
+        .with_context(|| format!("{} is damaged", summary_path.display()))?;
+    if summary["queries"].as_u64() != Some(config.queries as u64) {
+        return Ok(None);
+    }
+    let oracle_r_eval = summary["oracle_r_eval"].as_f64().unwrap_or(f64::NAN);
+    let log_path = dir.join("queries.jsonl");
+    let rows = read_text(&log_path)?
+        .lines()
+        .map(|line| {
+            let mut value: serde_json::Value = serde_json::from_str(line)?;
+            let m: Metrics = serde_json::from_value(value["metrics"].take())?;
+            let (graph, mappings) = graph_columns(m.test_graph.as_ref());
+            Ok(Row {
+                task: config.task.clone(),
+                method: config.method.clone(),
+                seed: config.seed,
+                queries: m.queries,
+                r_eval: m.r_eval,
+                success: m.success,
+                lenient_success: m.lenient_success,
+                displacement: m.displacement,
+                graph,
+                mappings,
+                wall_s: m.wall_s,
+                oracle_r_eval,
+            })
+        })
+        .collect::<Result<Vec<Row>, serde_json::Error>>()
+        .with_context(|| format!("{} is damaged", log_path.display()))?;
+    Ok(Some(rows))
+}
+
+/// Task names in their natural order (`task2` before `task10`), then by name.
+fn task_key(task: &str) -> (u64, String) {
+    let digits: String = task.chars().filter(char::is_ascii_digit).collect();
+    (digits.parse().unwrap_or(u64::MAX), task.to_string())
+}
+
+/// Methods in the spec's order, other names after them.
+fn method_key(method: &str) -> (usize, String) {
+    let position = MethodName::ALL
+        .iter()
+        .position(|m| m.name() == method)
+        .unwrap_or(usize::MAX);
+    (position, method.to_string())
+}
+
+fn sort(rows: &mut [Row]) {
+    rows.sort_by(|a, b| {
+        (task_key(&a.task), method_key(&a.method), a.seed, a.queries).cmp(&(
+            task_key(&b.task),
+            method_key(&b.method),
+            b.seed,
+            b.queries,
+        ))
+    });
+}
+
+/// `results.csv`'s text. No field can hold a comma (task and method names are `[a-z0-9_-]+`,
+/// graphs are written with spaces), so nothing is quoted.
+pub fn to_csv(rows: &[Row]) -> String {
+    let mut out = String::from(CSV_HEADER);
+    out.push('\n');
+    for r in rows {
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{:.3},{}\n",
+            r.task,
+            r.method,
+            r.seed,
+            r.queries,
+            r.r_eval,
+            r.success,
+            r.lenient_success,
+            r.displacement,
+            r.graph,
+            r.mappings,
+            r.wall_s,
+            r.oracle_r_eval
+        ));
+    }
+    out
+}
+
+/// The rows of a `results.csv` text; `origin` names it in errors.
+pub fn from_csv(text: &str, origin: &str) -> Result<Vec<Row>> {
+    let mut lines = text.lines();
+    if lines.next().map(str::trim) != Some(CSV_HEADER) {
+        return Err(bad_input(format!(
+            "{origin}: not a results.csv (its first line must be `{CSV_HEADER}`)"
+        )));
+    }
+    let mut rows: Vec<Row> = lines
+        .enumerate()
+        .filter(|(_, line)| !line.trim().is_empty())
+        .map(|(i, line)| {
+            parse_row(line)
+                .ok_or_else(|| bad_input(format!("{origin} line {}: not a row of results", i + 2)))
+        })
+        .collect::<Result<_>>()?;
+    sort(&mut rows);
+    Ok(rows)
+}
+
+fn parse_row(line: &str) -> Option<Row> {
+    let f: Vec<&str> = line.split(',').collect();
+    if f.len() != 12 {
+        return None;
+    }
+    Some(Row {
+        task: f[0].to_string(),
+        method: f[1].to_string(),
+        seed: f[2].parse().ok()?,
+        queries: f[3].parse().ok()?,
+        r_eval: f[4].parse().ok()?,
+        success: f[5].parse().ok()?,
+        lenient_success: f[6].parse().ok()?,
+        displacement: f[7].parse().ok()?,
+        graph: f[8].to_string(),
+        mappings: f[9].to_string(),
+        wall_s: f[10].parse().ok()?,
+        oracle_r_eval: f[11].parse().ok()?,
+    })
+}
+
+/// Mean and standard error (sample standard deviation / √n; 0 for one value).
+pub fn mean_se(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, 0.0);
+    }
+    let variance = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (variance / n).sqrt())
+}
+
+/// One point of a curve: mean ± s.e. over the seeds that reached it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurvePoint {
+    /// Queries.
+    pub queries: usize,
+    /// Mean R_eval.
+    pub mean: f64,
+    /// Its standard error.
+    pub se: f64,
+    /// Seeds averaged.
+    pub seeds: usize,
+}
+
+/// The curves and oracle line of one task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskCurves {
+    /// The task.
+    pub task: String,
+    /// One curve per method, in the spec's order.
+    pub methods: Vec<(String, Vec<CurvePoint>)>,
+    /// Mean over its runs of the oracle line (NaN when none).
+    pub oracle: f64,
+}
+
+/// Rows by task, then by method, both in their natural order.
+type Grouped<'a> = BTreeMap<(u64, String), BTreeMap<(usize, String), Vec<&'a Row>>>;
+
+fn grouped<'a>(rows: impl IntoIterator<Item = &'a Row>) -> Grouped<'a> {
+    let mut out = Grouped::new();
+    for row in rows {
+        out.entry(task_key(&row.task))
+            .or_default()
+            .entry(method_key(&row.method))
+            .or_default()
+            .push(row);
+    }
+    out
+}
+
+/// Per task and method, R_eval against queries (mean ± s.e. over seeds).
+pub fn curves(rows: &[Row]) -> Vec<TaskCurves> {
+    grouped(rows)
+        .into_iter()
+        .map(|((_, task), methods)| {
+            let mut oracles = BTreeMap::new();
+            let methods = methods
+                .into_iter()
+                .map(|((_, method), rows)| {
+                    let mut by_queries: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
+                    for row in rows {
+                        by_queries.entry(row.queries).or_default().push(row.r_eval);
+                        // One oracle value per run (method × seed), whatever its row count.
+                        oracles.insert((method.clone(), row.seed), row.oracle_r_eval);
+                    }
+                    let points = by_queries
+                        .into_iter()
+                        .map(|(queries, values)| {
+                            let (mean, se) = mean_se(&values);
+                            CurvePoint {
+                                queries,
+                                mean,
+                                se,
+                                seeds: values.len(),
+                            }
+                        })
+                        .collect();
+                    (method, points)
+                })
+                .collect();
+            let finite: Vec<f64> = oracles.into_values().filter(|v| v.is_finite()).collect();
+            TaskCurves {
+                task,
+                methods,
+                oracle: mean_se(&finite).0,
+            }
+        })
+        .collect()
+}
+
+/// One cell of the table: a task × method at its final query.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FinalCell {
+    /// Mean final R_eval.
+    pub mean: f64,
+    /// Its standard error.
+    pub se: f64,
+    /// Seeds whose final goal choice held the goal.
+    pub successes: usize,
+    /// Seeds.
+    pub seeds: usize,
+}
+
+/// The final (largest-queries) row of every run, per task and method.
+fn final_cells(rows: &[Row]) -> BTreeMap<(u64, String), BTreeMap<(usize, String), FinalCell>> {
+    let mut last: BTreeMap<(String, String, u64), &Row> = BTreeMap::new();
+    for row in rows {
+        let key = (row.task.clone(), row.method.clone(), row.seed);
+        if last.get(&key).is_none_or(|r| r.queries <= row.queries) {
+            last.insert(key, row);
+        }
+    }
+    grouped(last.into_values())
+        .into_iter()
+        .map(|(task, methods)| {
+            let cells = methods
+                .into_iter()
+                .map(|(method, rows)| {
+                    let values: Vec<f64> = rows.iter().map(|r| r.r_eval).collect();
+                    let (mean, se) = mean_se(&values);
+                    let cell = FinalCell {
+                        mean,
+                        se,
+                        successes: rows.iter().filter(|r| r.success).count(),
+                        seeds: rows.len(),
+                    };
+                    (method, cell)
+                })
+                .collect();
+            (task, cells)
+        })
+        .collect()
+}
+
+/// The markdown table: per task (rows) and method (columns), the final R_eval mean ± s.e.
+/// over seeds and the seeds that succeeded, with the oracle line beside; a last row counts the
+/// successes over all tasks.
+pub fn markdown_table(rows: &[Row]) -> String {
+    let cells = final_cells(rows);
+    let oracles: BTreeMap<String, f64> = curves(rows)
+        .into_iter()
+        .map(|c| (c.task, c.oracle))
+        .collect();
+    let mut methods: Vec<(usize, String)> =
+        cells.values().flat_map(|m| m.keys().cloned()).collect();
+    methods.sort();
+    methods.dedup();
+    let mut out = String::from("| task | oracle |");
+    for (_, method) in &methods {
+        out.push_str(&format!(" {method} |"));
+    }
+    out.push_str("\n|---|---|");
+    out.push_str(&"---|".repeat(methods.len()));
+    out.push('\n');
+    let mut totals = vec![(0usize, 0usize); methods.len()];
+    for ((_, task), by_method) in &cells {
+        let oracle = oracles.get(task).copied().unwrap_or(f64::NAN);
+        out.push_str(&format!("| {task} | {} |", number(oracle)));
+        for (k, method) in methods.iter().enumerate() {
+            match by_method.get(method) {
+                Some(c) => {
+                    totals[k].0 += c.successes;
+                    totals[k].1 += c.seeds;
+                    out.push_str(&format!(
+                        " {} ± {} ({}/{}) |",
+                        number(c.mean),
+                        number(c.se),
+                        c.successes,
+                        c.seeds
+                    ));
+                }
+                None => out.push_str(" – |"),
+            }
+        }
+        out.push('\n');
+    }
+    out.push_str("| successes | |");
+    for (successes, seeds) in totals {
+        out.push_str(&format!(" {successes}/{seeds} |"));
+    }
+    out.push('\n');
+    out
+}
+
+fn number(value: f64) -> String {
+    if value.is_finite() {
+        format!("{value:.2}")
+    } else {
+        "–".to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(task: &str, method: &str, seed: u64, queries: usize, r_eval: f64) -> Row {
+        Row {
+            task: task.into(),
+            method: method.into(),
+            seed,
+            queries,
+            r_eval,
+            success: r_eval > 0.5,
+            lenient_success: r_eval > 0.5,
+            displacement: 1.0,
+            graph: "0-1 1-2".into(),
+            mappings: "0-1:rotation+scale".into(),
+            wall_s: 1.5,
+            oracle_r_eval: 0.9,
+        }
+    }
+
+    #[test]
+    fn csv_round_trips_and_sorts_tasks_naturally() {
+        let rows = vec![
+            row("task10", "gem", 0, 1, 0.25),
+            row("task2", "request", 1, 2, -0.5),
+            row("task2", "mairl", 0, 1, 0.75),
+        ];
+        let text = to_csv(&rows);
+        let back = from_csv(&text, "test").expect("parse");
+        let order: Vec<(&str, &str)> = back
+            .iter()
+            .map(|r| (r.task.as_str(), r.method.as_str()))
+            .collect();
+        assert_eq!(
+            order,
+            [("task2", "mairl"), ("task2", "request"), ("task10", "gem")]
+        );
+        assert_eq!(back[2], rows[0]);
+        assert!(from_csv("a,b\n", "x").is_err());
+        let bad = format!("{CSV_HEADER}\ntask1,gem,zero,1,0,true,true,0,,,0,0\n");
+        let err = from_csv(&bad, "x").expect_err("bad row");
+        assert!(err.to_string().contains("line 2"), "{err}");
+    }
+
+    #[test]
+    fn mean_and_standard_error_over_seeds() {
+        let (mean, se) = mean_se(&[1.0, 2.0, 3.0]);
+        assert!((mean - 2.0).abs() < 1e-12);
+        assert!((se - (1.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert_eq!(mean_se(&[4.0]), (4.0, 0.0));
+    }
+
+    #[test]
+    fn the_table_reports_the_final_query_per_task_and_method() {
+        let rows = vec![
+            row("task1", "gem", 0, 1, 0.0),
+            row("task1", "gem", 0, 2, 0.9),
+            row("task1", "gem", 1, 2, 0.7),
+            row("task1", "mairl", 0, 2, -0.1),
+        ];
+        let table = markdown_table(&rows);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(lines[0], "| task | oracle | mairl | gem |");
+        assert_eq!(
+            lines[2],
+            "| task1 | 0.90 | -0.10 ± 0.00 (0/1) | 0.80 ± 0.10 (2/2) |"
+        );
+        assert_eq!(lines[3], "| successes | | 0/1 | 2/2 |");
+        let curves = curves(&rows);
+        let gem = &curves[0].methods[1];
+        assert_eq!(gem.0, "gem");
+        assert_eq!(gem.1.len(), 2);
+        assert_eq!((gem.1[0].seeds, gem.1[1].seeds), (1, 2));
+        assert!((gem.1[1].mean - 0.8).abs() < 1e-12);
+        assert!((curves[0].oracle - 0.9).abs() < 1e-12);
+    }
+}

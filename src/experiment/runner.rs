@@ -1,0 +1,256 @@
+//! Runs the lines of a manifest on this machine, `jobs` at a time, each as its own process:
+//! `gem run --manifest FILE --index K`, exactly what a Slurm array task runs.
+//!
+//! Processes rather than threads: a run that crashes or runs out of memory takes only itself
+//! down, its stderr goes to its own `run.log`, and the local and the cluster sweep are one code
+//! path. A run whose directory is complete is skipped; one that was interrupted resumes (the
+//! child is always started in resume mode). Runs of a task × seed that need R0 while it is not
+//! cached yet wait for the one run that trains it, so phase 1 is never trained twice at once.
+
+use super::manifest::RunSpec;
+use crate::commands::run::{logged_queries, resolve, ResolvedRun, RunStatus};
+use crate::files::read_text;
+use crate::phase1::{self, Phase1Record};
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// How often the runner looks at its children and refreshes the display.
+const POLL: Duration = Duration::from_millis(100);
+
+/// What a sweep did.
+#[derive(Debug, Default)]
+pub struct Outcome {
+    /// Runs found complete and skipped.
+    pub skipped: usize,
+    /// Runs run to completion now.
+    pub finished: usize,
+    /// Runs that failed: a line each (the run and why).
+    pub failed: Vec<String>,
+}
+
+/// One line of the manifest as the runner tracks it.
+struct Job {
+    index: usize,
+    label: String,
+    run: ResolvedRun,
+}
+
+impl Job {
+    /// The task × seed whose R0 this run shares.
+    fn phase1_group(&self) -> (PathBuf, String, u64) {
+        (
+            self.run.runs_dir.clone(),
+            self.run.config.task.clone(),
+            self.run.config.seed,
+        )
+    }
+
+    /// Whether R0 is cached for this run's task, seed and phase-1 settings.
+    fn r0_cached(&self) -> bool {
+        let dir = phase1::cache_dir(
+            &self.run.runs_dir,
+            &self.run.config.task,
+            self.run.config.seed,
+        );
+        let record = read_text(&dir.join("mairl.json"))
+            .ok()
+            .and_then(|text| serde_json::from_str::<Phase1Record>(&text).ok());
+        record.is_some_and(|r| r.config == self.run.config.mairl)
+            && dir.join("r0.safetensors").exists()
+    }
+}
+
+struct Running {
+    job: Job,
+    child: Child,
+    started: Instant,
+    trains_r0: bool,
+}
+
+/// Runs every line of the manifest at `manifest` (already read as `runs`), `jobs` at a time,
+/// showing progress on stderr unless `quiet`.
+pub fn run_all(manifest: &Path, runs: &[RunSpec], jobs: usize, quiet: bool) -> Result<Outcome> {
+    let exe = std::env::current_exe().context("cannot find the gem binary to start runs")?;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // Each child scores candidates on rayon; together they should not oversubscribe the cores.
+    let threads_per_run = (threads / jobs.max(1)).max(1);
+    let mut outcome = Outcome::default();
+    let mut waiting = Vec::new();
+    for (index, spec) in runs.iter().enumerate() {
+        let run = resolve(spec).with_context(|| format!("manifest line {index}"))?;
+        let label = format!(
+            "{} {} seed{}",
+            run.config.task, run.config.method, run.config.seed
+        );
+        match run.status()? {
+            RunStatus::Complete => outcome.skipped += 1,
+            RunStatus::Conflict => outcome.failed.push(format!(
+                "{label}: {} holds a run of another configuration (remove it, or use another \
+                 --runs-dir)",
+                run.dir.display()
+            )),
+            RunStatus::Fresh | RunStatus::Partial { .. } => waiting.push(Job { index, label, run }),
+        }
+    }
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(runs.len() as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("runs {pos}/{len} {bar:30} {elapsed_precise}  {msg}")
+            .expect("static template"),
+    );
+    let settled = |o: &Outcome| (o.skipped + o.finished + o.failed.len()) as u64;
+    bar.set_position(settled(&outcome));
+    if outcome.skipped > 0 {
+        bar.suspend(|| eprintln!("{} runs already complete, skipped", outcome.skipped));
+    }
+    let mut running: Vec<Running> = Vec::new();
+    let mut training: HashSet<(PathBuf, String, u64)> = HashSet::new();
+    while !(waiting.is_empty() && running.is_empty()) {
+        // Reap finished children.
+        let mut still = Vec::new();
+        for mut r in running.drain(..) {
+            match r.child.try_wait() {
+                Ok(None) => still.push(r),
+                Ok(Some(status)) => {
+                    if r.trains_r0 {
+                        training.remove(&r.job.phase1_group());
+                    }
+                    let line = report(&r, status.success());
+                    if status.success() {
+                        outcome.finished += 1;
+                    } else {
+                        outcome.failed.push(line.clone());
+                    }
+                    // Failures always show; the finished runs' lines are part of the display.
+                    if !(quiet && status.success()) {
+                        bar.suspend(|| eprintln!("{line}"));
+                    }
+                }
+                Err(e) => {
+                    if r.trains_r0 {
+                        training.remove(&r.job.phase1_group());
+                    }
+                    outcome
+                        .failed
+                        .push(format!("{}: cannot watch the run: {e}", r.job.label));
+                }
+            }
+        }
+        running = still;
+        // Start what may start.
+        while running.len() < jobs.max(1) {
+            let Some(position) = waiting.iter().position(|job| {
+                !job.run.method.uses_r0()
+                    || job.r0_cached()
+                    || !training.contains(&job.phase1_group())
+            }) else {
+                break;
+            };
+            let job = waiting.remove(position);
+            let trains_r0 = job.run.method.uses_r0() && !job.r0_cached();
+            match start(&exe, manifest, &job, threads_per_run) {
+                Ok(child) => {
+                    if trains_r0 {
+                        training.insert(job.phase1_group());
+                    }
+                    running.push(Running {
+                        job,
+                        child,
+                        started: Instant::now(),
+                        trains_r0,
+                    });
+                }
+                Err(e) => outcome
+                    .failed
+                    .push(format!("{}: cannot start: {e:#}", job.label)),
+            }
+        }
+        bar.set_position(settled(&outcome));
+        bar.set_message(status_line(&running, waiting.len(), outcome.failed.len()));
+        if !running.is_empty() {
+            std::thread::sleep(POLL);
+        }
+    }
+    bar.finish_and_clear();
+    Ok(outcome)
+}
+
+/// Starts line `job.index` of the manifest as a child process logging to its `run.log`.
+fn start(exe: &Path, manifest: &Path, job: &Job, threads: usize) -> Result<Child> {
+    std::fs::create_dir_all(&job.run.dir)
+        .with_context(|| format!("cannot create {}", job.run.dir.display()))?;
+    let log_path = job.run.dir.join("run.log");
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
+        .with_context(|| format!("cannot open {}", log_path.display()))?;
+    Command::new(exe)
+        .arg("run")
+        .arg("--manifest")
+        .arg(manifest)
+        .arg("--index")
+        .arg(job.index.to_string())
+        .arg("--json")
+        .env("RAYON_NUM_THREADS", threads.to_string())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .context("cannot start gem run")
+}
+
+/// The line printed when a run ends.
+fn report(r: &Running, success: bool) -> String {
+    let seconds = r.started.elapsed().as_secs_f64();
+    if success {
+        let r_eval = read_text(&r.job.run.dir.join("summary.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|s| s["r_eval"].as_f64());
+        let r_eval = r_eval.map_or_else(|| "–".to_string(), |v| format!("{v:+.3}"));
+        format!("done    {}: R_eval {r_eval} ({seconds:.1} s)", r.job.label)
+    } else {
+        let log = r.job.run.dir.join("run.log");
+        let last = read_text(&log)
+            .ok()
+            .and_then(|t| {
+                t.lines()
+                    .rev()
+                    .find(|l| !l.trim().is_empty())
+                    .map(String::from)
+            })
+            .unwrap_or_else(|| "no message".to_string());
+        format!("FAILED  {}: {last} (see {})", r.job.label, log.display())
+    }
+}
+
+/// `2 running (task1 gem seed0 3/50, …), 10 waiting, 1 failed`.
+fn status_line(running: &[Running], waiting: usize, failed: usize) -> String {
+    let runs: Vec<String> = running
+        .iter()
+        .map(|r| {
+            format!(
+                "{} {}/{}",
+                r.job.label,
+                logged_queries(&r.job.run.dir),
+                r.job.run.config.queries
+            )
+        })
+        .collect();
+    let mut line = format!("{} running ({})", running.len(), runs.join(", "));
+    if waiting > 0 {
+        line.push_str(&format!(", {waiting} waiting"));
+    }
+    if failed > 0 {
+        line.push_str(&format!(", {failed} failed"));
+    }
+    line
+}

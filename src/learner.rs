@@ -1,0 +1,414 @@
+//! Every method of the benchmark behind one type: the one place where the binary dispatches on
+//! the method.
+//!
+//! The GEM ablations are not separate learners: they are [`GemConfig`] switches on the one GEM
+//! loop ([`GemConfig::for_method`]). ReQueST is its own loop ([`RequestLoop`]), and `mairl` is
+//! R0 itself, never updated — it asks no query, but is evaluated at every point of the budget
+//! like the others, so that every method has a curve of the same length.
+
+use anyhow::{Context, Result};
+use gem_learn::evaluation::{GraphReward, TestReward};
+use gem_learn::gem::{GemConfig, GemLoop, GemState, Method};
+use gem_learn::graph::Graph;
+use gem_learn::nn::EdgeMlp;
+use gem_learn::oracle::{Answer, Oracle, Query};
+use gem_learn::request::{RequestConfig, RequestLoop, RequestState};
+use gem_learn::seed::Seeds;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+use watchmove::{Demonstration, Scenario, State};
+
+/// A method of the benchmark, by its command-line name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum MethodName {
+    /// R0 on the full graph, not updated by queries.
+    Mairl,
+    /// A variant of the GEM loop.
+    Gem(Method),
+    /// The ReQueST baseline.
+    Request,
+}
+
+impl MethodName {
+    /// Every method, in the spec's order (what `--methods all` means).
+    pub const ALL: [MethodName; 8] = [
+        MethodName::Mairl,
+        MethodName::Gem(Method::Gem),
+        MethodName::Gem(Method::GemPaper),
+        MethodName::Gem(Method::GemNoPrev),
+        MethodName::Gem(Method::GemFullGraph),
+        MethodName::Gem(Method::GemNoMappings),
+        MethodName::Gem(Method::RandomQuery),
+        MethodName::Request,
+    ];
+
+    /// The name on the command line, in run directories and in results.
+    pub fn name(self) -> &'static str {
+        match self {
+            MethodName::Mairl => "mairl",
+            MethodName::Gem(method) => method.name(),
+            MethodName::Request => "request",
+        }
+    }
+
+    /// Whether the method starts from phase 1's R0 (ReQueST pre-trains on the demo instead).
+    pub fn uses_r0(self) -> bool {
+        self != MethodName::Request
+    }
+
+    /// The method's settings with the defaults, `finetune_steps` overriding GEM's proposal
+    /// fine-tune or ReQueST's pre-training (the quick-look knob; M-AIRL has its own).
+    pub fn config(self, finetune_steps: Option<usize>) -> MethodConfig {
+        match self {
+            MethodName::Mairl => MethodConfig::Mairl,
+            MethodName::Gem(method) => {
+                let mut gem = GemConfig::for_method(method);
+                if let Some(steps) = finetune_steps {
+                    gem.finetune_steps = steps;
+                }
+                MethodConfig::Gem(gem)
+            }
+            MethodName::Request => {
+                let mut request = RequestConfig::default();
+                if let Some(steps) = finetune_steps {
+                    request.pretrain_steps = steps;
+                }
+                MethodConfig::Request(request)
+            }
+        }
+    }
+}
+
+impl fmt::Display for MethodName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for MethodName {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        MethodName::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = MethodName::ALL.iter().map(|m| m.name()).collect();
+                format!(
+                    "unknown method {s:?} (expected one of: {})",
+                    names.join(", ")
+                )
+            })
+    }
+}
+
+impl Serialize for MethodName {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for MethodName {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// The resolved settings of a method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MethodConfig {
+    /// `mairl` has none beyond phase 1's.
+    Mairl,
+    /// A GEM loop's.
+    Gem(GemConfig),
+    /// ReQueST's.
+    Request(RequestConfig),
+}
+
+impl MethodConfig {
+    /// The GEM settings, if this is a GEM method.
+    pub fn gem(&self) -> Option<GemConfig> {
+        match self {
+            MethodConfig::Gem(config) => Some(*config),
+            _ => None,
+        }
+    }
+
+    /// The ReQueST settings, if this is ReQueST.
+    pub fn request(&self) -> Option<RequestConfig> {
+        match self {
+            MethodConfig::Request(config) => Some(*config),
+            _ => None,
+        }
+    }
+}
+
+/// The `mairl` baseline: R0 on the full graph; it only counts the budget down.
+pub struct FixedReward {
+    r0: EdgeMlp<f32>,
+    graph: Graph,
+    iteration: usize,
+}
+
+/// What `state.json` holds for `mairl`.
+#[derive(Serialize, Deserialize)]
+struct FixedState {
+    iteration: usize,
+}
+
+/// One method's learner in a run.
+pub enum Learner {
+    /// `mairl`.
+    Fixed(FixedReward),
+    /// GEM and its ablations.
+    Gem(Box<GemLoop>),
+    /// ReQueST.
+    Request(Box<RequestLoop>),
+}
+
+/// What one step of the budget did, for the run's logs and pictures.
+pub struct Step {
+    /// Index of the step, from 0.
+    pub iteration: usize,
+    /// The oracle's answer; `None` when the method asked nothing.
+    pub answer: Option<Answer>,
+    /// The query shown, if any.
+    pub query: Option<State>,
+    /// The hypothesis the query tested (the graph drawn on its picture).
+    pub tested: Graph,
+    /// The method's current hypothesis after the answer.
+    pub current: Graph,
+    /// The query in words, for its picture: `"accept remove 0-1"`.
+    pub caption: String,
+    /// The method's own record of the step, for `queries.jsonl`.
+    pub record: serde_json::Value,
+}
+
+impl Learner {
+    /// A new run of the method from the demonstration and R0 (`None` only for a method that
+    /// does not use it).
+    pub fn new(
+        config: &MethodConfig,
+        scenario: &Scenario,
+        demo: &Demonstration,
+        r0: Option<&EdgeMlp<f32>>,
+        seeds: Seeds,
+    ) -> Result<Self> {
+        Ok(match config {
+            MethodConfig::Mairl => Learner::Fixed(FixedReward {
+                r0: needed(r0)?.clone(),
+                graph: Graph::full(scenario.objects.len()),
+                iteration: 0,
+            }),
+            MethodConfig::Gem(gem) => Learner::Gem(Box::new(GemLoop::new(
+                scenario,
+                demo,
+                needed(r0)?,
+                *gem,
+                seeds,
+            )?)),
+            MethodConfig::Request(request) => {
+                Learner::Request(Box::new(RequestLoop::new(scenario, demo, *request, seeds)?))
+            }
+        })
+    }
+
+    /// The run continued from a [`checkpoint`](Self::checkpoint), exactly.
+    pub fn restore(
+        config: &MethodConfig,
+        scenario: &Scenario,
+        r0: Option<&EdgeMlp<f32>>,
+        checkpoint: &str,
+    ) -> Result<Self> {
+        let bad = "the checkpoint is not a state of this method";
+        Ok(match config {
+            MethodConfig::Mairl => {
+                let state: FixedState = serde_json::from_str(checkpoint).context(bad)?;
+                Learner::Fixed(FixedReward {
+                    r0: needed(r0)?.clone(),
+                    graph: Graph::full(scenario.objects.len()),
+                    iteration: state.iteration,
+                })
+            }
+            MethodConfig::Gem(gem) => {
+                let state: GemState = serde_json::from_str(checkpoint).context(bad)?;
+                Learner::Gem(Box::new(GemLoop::from_state(scenario, *gem, state)?))
+            }
+            MethodConfig::Request(request) => {
+                let state: RequestState = serde_json::from_str(checkpoint).context(bad)?;
+                Learner::Request(Box::new(RequestLoop::from_state(
+                    scenario, *request, state,
+                )?))
+            }
+        })
+    }
+
+    /// The whole state as text; a query computed and not answered yet is part of it.
+    pub fn checkpoint(&self) -> Result<String> {
+        Ok(match self {
+            Learner::Fixed(fixed) => serde_json::to_string(&FixedState {
+                iteration: fixed.iteration,
+            })?,
+            Learner::Gem(gem) => serde_json::to_string(gem.state())?,
+            Learner::Request(request) => serde_json::to_string(request.state())?,
+        })
+    }
+
+    /// Steps of the budget done (queries answered, skips included).
+    pub fn iteration(&self) -> usize {
+        match self {
+            Learner::Fixed(fixed) => fixed.iteration,
+            Learner::Gem(gem) => gem.iteration(),
+            Learner::Request(request) => request.iteration(),
+        }
+    }
+
+    /// The query waiting for an answer, computing it first if none is waiting; `None` for a
+    /// method that asks nothing.
+    pub fn prepare(&mut self) -> Result<Option<&Query>> {
+        Ok(match self {
+            Learner::Fixed(_) => None,
+            Learner::Gem(gem) => Some(&gem.prepare()?.query),
+            Learner::Request(request) => Some(&request.prepare()?.query),
+        })
+    }
+
+    /// Applies the answer to the waiting query (a method that asks nothing only counts the
+    /// step).
+    pub fn resolve(&mut self, answer: Answer) -> Result<Step> {
+        Ok(match self {
+            Learner::Fixed(fixed) => {
+                let iteration = fixed.iteration;
+                fixed.iteration += 1;
+                Step {
+                    iteration,
+                    answer: None,
+                    query: None,
+                    tested: fixed.graph.clone(),
+                    current: fixed.graph.clone(),
+                    caption: String::new(),
+                    record: serde_json::json!({ "iteration": iteration }),
+                }
+            }
+            Learner::Gem(gem) => {
+                let record = gem.resolve(answer)?;
+                let change = record
+                    .proposal
+                    .map_or_else(|| "re-test".to_string(), |p| p.to_string());
+                Step {
+                    iteration: record.iteration,
+                    answer: Some(record.answer),
+                    query: Some(record.query.clone()),
+                    caption: format!("{} {change} {}", record.answer, record.proposed),
+                    tested: record.proposed.clone(),
+                    current: record.accepted.clone(),
+                    record: serde_json::to_value(&record)?,
+                }
+            }
+            Learner::Request(request) => {
+                let record = request.resolve(answer)?;
+                Step {
+                    iteration: record.iteration,
+                    answer: Some(record.answer),
+                    query: Some(record.query.clone()),
+                    caption: format!("{} ({})", record.answer, record.objective),
+                    tested: request.graph().clone(),
+                    current: request.graph().clone(),
+                    record: serde_json::to_value(&record)?,
+                }
+            }
+        })
+    }
+
+    /// One step of the budget: prepare the query, ask `oracle`, resolve.
+    pub fn step(&mut self, oracle: &mut dyn Oracle) -> Result<Step> {
+        let answer = match self.prepare()? {
+            Some(query) => oracle.answer(query)?,
+            // Nothing is asked; the answer is ignored.
+            None => Answer::Skip,
+        };
+        self.resolve(answer)
+    }
+
+    /// The reward the method chooses test goals with.
+    pub fn test_reward(&self) -> Box<dyn TestReward + '_> {
+        match self {
+            Learner::Fixed(fixed) => Box::new(GraphReward {
+                net: &fixed.r0,
+                graph: &fixed.graph,
+            }),
+            Learner::Gem(gem) => {
+                let (graph, net) = gem.test_reward();
+                Box::new(GraphReward { net, graph })
+            }
+            Learner::Request(request) => Box::new(request.test_reward()),
+        }
+    }
+
+    /// The graph (with its mappings) the method uses at test time; `None` for a method that
+    /// infers no graph (ReQueST's classifiers read every pair).
+    pub fn inferred_graph(&self) -> Option<&Graph> {
+        match self {
+            Learner::Fixed(fixed) => Some(&fixed.graph),
+            Learner::Gem(gem) => Some(gem.test_reward().0),
+            Learner::Request(_) => None,
+        }
+    }
+
+    /// The networks used at test time as safetensors files: `(file name, bytes)`.
+    pub fn checkpoints(&self) -> Result<Vec<(String, Vec<u8>)>> {
+        Ok(match self {
+            Learner::Fixed(fixed) => {
+                vec![("accepted.safetensors".into(), fixed.r0.to_safetensors()?)]
+            }
+            Learner::Gem(gem) => vec![(
+                "accepted.safetensors".into(),
+                gem.test_reward().1.to_safetensors()?,
+            )],
+            Learner::Request(request) => request
+                .members()
+                .iter()
+                .enumerate()
+                .map(|(k, m)| {
+                    Ok((
+                        format!("request_member{k}.safetensors"),
+                        m.to_safetensors()?,
+                    ))
+                })
+                .collect::<Result<_>>()?,
+        })
+    }
+}
+
+/// R0, which the caller must have trained for a method that uses it.
+fn needed(r0: Option<&EdgeMlp<f32>>) -> Result<&EdgeMlp<f32>> {
+    r0.context("this method starts from R0, and none was given")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_method_name_round_trips() {
+        for method in MethodName::ALL {
+            assert_eq!(method.name().parse::<MethodName>(), Ok(method));
+        }
+        assert_eq!(MethodName::ALL.len(), Method::ALL.len() + 2);
+        let err = "magic".parse::<MethodName>().expect_err("unknown");
+        assert!(err.contains("mairl") && err.contains("request"), "{err}");
+    }
+
+    #[test]
+    fn quick_fine_tune_overrides_reach_the_method_that_has_one() {
+        let gem = MethodName::Gem(Method::GemNoPrev).config(Some(7));
+        assert_eq!(
+            gem.gem().map(|c| (c.finetune_steps, c.lambda)),
+            Some((7, 0.0))
+        );
+        let request = MethodName::Request.config(Some(9));
+        assert_eq!(request.request().map(|c| c.pretrain_steps), Some(9));
+        assert_eq!(MethodName::Mairl.config(Some(9)), MethodConfig::Mairl);
+    }
+}

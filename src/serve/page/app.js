@@ -1,0 +1,154 @@
+// The page of `gem serve`: polls /api/state, shows the waiting query, posts the answer.
+// No framework and no build step: the binary serves this file as it is.
+"use strict";
+
+const POLL_MS = 400;
+const KEYS = { y: "accept", n: "reject", s: "skip" };
+
+const $ = (id) => document.getElementById(id);
+const buttons = ["accept", "reject", "skip"].map($);
+
+// The query on screen and whether its answer may be sent: only once its picture has loaded
+// (nobody judges a picture they have not seen) and only once (a double click sends nothing).
+let shownId = null;
+let answerable = false;
+let finished = false;
+
+function setAnswerable(on) {
+  answerable = on;
+  for (const b of buttons) b.disabled = !on;
+}
+
+function notice(text) {
+  $("notice").textContent = text || "";
+}
+
+function showProgress(s) {
+  const answered = s.iteration;
+  const current = s.status === "waiting" ? s.query_id + 1 : Math.min(answered + 1, s.queries_total);
+  $("progress-fill").style.width = `${(100 * answered) / s.queries_total}%`;
+  $("progress-text").textContent =
+    s.status === "done"
+      ? `all ${s.queries_total} queries answered · ${s.accepted} accepted`
+      : `query ${current} of ${s.queries_total} · ${s.accepted} accepted so far`;
+}
+
+function render(s) {
+  showProgress(s);
+  $("stage").dataset.status = s.status;
+  if (s.status === "waiting") {
+    if (s.query_id !== shownId) {
+      shownId = s.query_id;
+      setAnswerable(false);
+      const img = $("query");
+      img.onload = () => {
+        img.hidden = false;
+        if (shownId === s.query_id) setAnswerable(true);
+      };
+      img.src = `/api/query/${s.query_id}.svg`;
+    }
+    $("question").textContent = `Query ${s.query_id + 1}: does this state reach the same goal?`;
+  } else {
+    setAnswerable(false);
+    $("thinking-message").textContent = s.message || "";
+  }
+  if (s.status === "done" && !finished) {
+    finished = true;
+    showResult(s.result);
+  }
+}
+
+function showResult(result) {
+  $("stage").hidden = true;
+  $("question-block").hidden = true;
+  $("result").hidden = false;
+  const graph = $("graph");
+  for (let i = 0; i < result.tests; i++) {
+    const img = document.createElement("img");
+    img.src = `/api/result/test${i}.svg`;
+    img.alt = `the learned goal in test layout ${i}`;
+    graph.before(img);
+  }
+  if (result.graph) {
+    graph.src = "/api/result/graph.svg";
+    $("graph-text").textContent = `inferred graph ${result.graph}; edge colours:`;
+  } else {
+    graph.hidden = true;
+    $("legend").hidden = true;
+  }
+}
+
+async function poll() {
+  try {
+    const response = await fetch("/api/state", { cache: "no-store" });
+    if (!response.ok) throw new Error(`the server answered ${response.status}`);
+    render(await response.json());
+    if (finished) return;
+  } catch (err) {
+    notice(`cannot reach the server (${err.message}); retrying…`);
+    setAnswerable(false);
+    shownId = null;
+  }
+  setTimeout(poll, POLL_MS);
+}
+
+async function answer(kind) {
+  if (!answerable) return;
+  setAnswerable(false);
+  notice("");
+  $("stage").dataset.status = "thinking";
+  $("thinking-message").textContent = "sending your answer";
+  try {
+    const response = await fetch("/api/answer", {
+      method: "POST",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ query_id: shownId, answer: kind }),
+    });
+    if (!response.ok) {
+      const body = await response.json().catch(() => ({}));
+      notice(body.error || `the server answered ${response.status}`);
+      if (response.status >= 500) {
+        // Nothing was taken: let the person try again.
+        setAnswerable(true);
+      }
+    }
+  } catch (err) {
+    notice(`the answer was not sent (${err.message}); try again`);
+    setAnswerable(true);
+  }
+}
+
+buttons.forEach((b) => b.addEventListener("click", () => answer(b.id)));
+document.addEventListener("keydown", (e) => {
+  if (e.ctrlKey || e.metaKey || e.altKey) return;
+  const kind = KEYS[e.key.toLowerCase()];
+  if (kind) {
+    e.preventDefault();
+    answer(kind);
+  }
+});
+
+async function loadInfo() {
+  try {
+    const info = await (await fetch("/api/info")).json();
+    $("session").textContent =
+      `${info.task} · method ${info.method} · seed ${info.seed} · annotator ${info.annotator}`;
+    if (info.description) {
+      $("description").textContent = info.description;
+      $("description").hidden = false;
+    }
+    const legend = $("legend");
+    for (const [name, colour] of info.legend) {
+      const item = document.createElement("li");
+      const swatch = document.createElement("span");
+      swatch.style.background = colour;
+      item.append(swatch, name);
+      legend.append(item);
+    }
+  } catch (err) {
+    notice(`cannot reach the server (${err.message})`);
+  }
+}
+
+loadInfo();
+poll();

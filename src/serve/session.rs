@@ -1,0 +1,320 @@
+//! The state the web handlers and the learner thread share: what the page shows now, the
+//! answers log, and the channel that hands an answer to the learner.
+//!
+//! Every transition happens under one mutex, so that two submissions of the same query (a double
+//! click, two tabs) cannot both be taken: the first one logs the answer and moves the session to
+//! "thinking", the second finds no query with its id waiting and is refused.
+
+use super::answers::{AnswerLog, AnswerRecord};
+use super::clock::rfc3339;
+use super::learner::ShownQuery;
+use crate::commands::state_json;
+use anyhow::Result;
+use gem_learn::oracle::Answer;
+use serde_json::{json, Value};
+use std::sync::mpsc::Sender;
+use std::time::SystemTime;
+use watchmove::demo::pose_from_slice;
+use watchmove::State;
+
+/// The end of a session: what the learner concluded.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// The inferred graph in words (`{0-1 rot}`), if the method has a graph.
+    pub graph: Option<String>,
+    /// The graph drawn on the demonstration's last state.
+    pub graph_svg: Option<String>,
+    /// The learned goal in each test layout.
+    pub test_svgs: Vec<String>,
+}
+
+/// A query on screen, waiting for its answer.
+struct Waiting {
+    query: ShownQuery,
+    ready_at: SystemTime,
+    shown_at: Option<SystemTime>,
+}
+
+enum Phase {
+    Thinking { message: String },
+    Waiting(Waiting),
+    Done(Outcome),
+}
+
+/// Why a submitted answer was refused; nothing changed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Refusal {
+    /// The query was answered before (a double click, a second tab, a replayed request).
+    AlreadyAnswered(usize),
+    /// The id is not the query waiting now (none is waiting, or it is not asked yet).
+    Stale {
+        /// The id submitted.
+        submitted: usize,
+        /// The query waiting, if any.
+        waiting: Option<usize>,
+    },
+    /// The answer could not be written to the log.
+    Storage(String),
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Refusal::AlreadyAnswered(id) => write!(f, "query {id} was already answered"),
+            Refusal::Stale {
+                submitted,
+                waiting: Some(waiting),
+            } => write!(
+                f,
+                "query {submitted} is not the one waiting for an answer (query {waiting} is)"
+            ),
+            Refusal::Stale {
+                submitted,
+                waiting: None,
+            } => write!(
+                f,
+                "query {submitted} is not waiting for an answer (no query is waiting now)"
+            ),
+            Refusal::Storage(message) => write!(f, "the answer could not be saved: {message}"),
+        }
+    }
+}
+
+/// The session of one person on one run.
+pub struct Session {
+    phase: Phase,
+    log: AnswerLog,
+    answers: Sender<Answer>,
+    annotator: String,
+    queries_total: usize,
+}
+
+impl Session {
+    /// A session over `log` that hands answers to `answers`; it starts thinking.
+    pub fn new(
+        log: AnswerLog,
+        answers: Sender<Answer>,
+        annotator: String,
+        queries_total: usize,
+    ) -> Self {
+        Session {
+            phase: Phase::Thinking {
+                message: "starting".into(),
+            },
+            log,
+            answers,
+            annotator,
+            queries_total,
+        }
+    }
+
+    /// The answers logged so far.
+    pub fn logged(&self) -> &[AnswerRecord] {
+        self.log.records()
+    }
+
+    /// The learner is computing; `message` says what, for the page.
+    pub fn think(&mut self, message: impl Into<String>) {
+        self.phase = Phase::Thinking {
+            message: message.into(),
+        };
+    }
+
+    /// `query` is ready and waits for the person.
+    pub fn ask(&mut self, query: ShownQuery) {
+        self.phase = Phase::Waiting(Waiting {
+            query,
+            ready_at: SystemTime::now(),
+            shown_at: None,
+        });
+    }
+
+    /// The session is over.
+    pub fn finish(&mut self, outcome: Outcome) {
+        self.phase = Phase::Done(outcome);
+    }
+
+    /// The outcome, once the session is over.
+    pub fn outcome(&self) -> Option<&Outcome> {
+        match &self.phase {
+            Phase::Done(outcome) => Some(outcome),
+            _ => None,
+        }
+    }
+
+    /// The person was shown query `query_id` now (the first time counts).
+    pub fn mark_shown(&mut self, query_id: usize) {
+        if let Phase::Waiting(w) = &mut self.phase {
+            if w.query.iteration == query_id && w.shown_at.is_none() {
+                w.shown_at = Some(SystemTime::now());
+            }
+        }
+    }
+
+    /// The state of query `query_id` and its answer, for an answered or the waiting query.
+    pub fn query_state(&self, query_id: usize) -> Option<(State, Option<Answer>)> {
+        if let Some(record) = self.log.records().get(query_id) {
+            return state_from_value(&record.state).map(|s| (s, Some(record.answer)));
+        }
+        match &self.phase {
+            Phase::Waiting(w) if w.query.iteration == query_id => {
+                Some((w.query.state.clone(), None))
+            }
+            _ => None,
+        }
+    }
+
+    /// Takes the person's `answer` to query `query_id`: logs it durably, hands it to the
+    /// learner and starts thinking. Anything else than the waiting query is refused, with no
+    /// change at all.
+    pub fn submit(&mut self, query_id: usize, answer: Answer) -> Result<(), Refusal> {
+        let waiting = match &self.phase {
+            Phase::Waiting(w) if w.query.iteration == query_id => w,
+            Phase::Waiting(w) => {
+                return Err(self.refusal(query_id, Some(w.query.iteration)));
+            }
+            _ => return Err(self.refusal(query_id, None)),
+        };
+        let answered_at = SystemTime::now();
+        let record = AnswerRecord {
+            query_id,
+            iteration: waiting.query.iteration,
+            state: state_json(&waiting.query.state),
+            proposal: waiting.query.proposal.clone(),
+            shown_at: rfc3339(waiting.shown_at.unwrap_or(waiting.ready_at)),
+            answered_at: rfc3339(answered_at),
+            answer,
+            annotator: self.annotator.clone(),
+        };
+        self.log
+            .append(record)
+            .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
+        // The answer is on disk: if the learner is gone, a restart replays it from the log.
+        let _ = self.answers.send(answer);
+        self.phase = Phase::Thinking {
+            message: format!(
+                "learning from answer {} and computing the next query",
+                query_id + 1
+            ),
+        };
+        Ok(())
+    }
+
+    fn refusal(&self, submitted: usize, waiting: Option<usize>) -> Refusal {
+        if submitted < self.log.records().len() {
+            Refusal::AlreadyAnswered(submitted)
+        } else {
+            Refusal::Stale { submitted, waiting }
+        }
+    }
+
+    /// `GET /api/state`: the fields the issue names, plus a message and the outcome.
+    pub fn status(&self) -> Value {
+        let accepted = self
+            .log
+            .records()
+            .iter()
+            .filter(|r| r.answer == Answer::Accept)
+            .count();
+        let (status, query_id, state, message) = match &self.phase {
+            Phase::Thinking { message } => ("thinking", None, Value::Null, message.clone()),
+            Phase::Waiting(w) => (
+                "waiting",
+                Some(w.query.iteration),
+                state_json(&w.query.state),
+                format!(
+                    "query {} of {}: is this a goal state?",
+                    w.query.iteration + 1,
+                    self.queries_total
+                ),
+            ),
+            Phase::Done(_) => ("done", None, Value::Null, "all queries answered".into()),
+        };
+        let mut value = json!({
+            "status": status,
+            "query_id": query_id,
+            "iteration": self.log.records().len(),
+            "queries_total": self.queries_total,
+            "accepted": accepted,
+            "state": state,
+            "message": message,
+            "annotator": self.annotator,
+        });
+        if let Phase::Done(outcome) = &self.phase {
+            value["result"] = json!({
+                "graph": outcome.graph,
+                "tests": outcome.test_svgs.len(),
+            });
+        }
+        value
+    }
+}
+
+/// A state from its JSON form `[[x, y, angle], ...]`.
+pub fn state_from_value(value: &Value) -> Option<State> {
+    let poses = value
+        .as_array()?
+        .iter()
+        .map(|pose| {
+            let numbers: Option<Vec<f64>> = pose.as_array()?.iter().map(Value::as_f64).collect();
+            pose_from_slice(&numbers?)
+        })
+        .collect::<Option<Vec<_>>>()?;
+    Some(State::new(poses))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::mpsc;
+    use watchmove::Pose;
+
+    fn query(iteration: usize) -> ShownQuery {
+        ShownQuery {
+            iteration,
+            state: State::new(vec![Pose::new(1.0, 2.0, 0.5), Pose::new(3.0, 4.0, 0.0)]),
+            proposal: json!({"change": "remove 0-1"}),
+        }
+    }
+
+    #[test]
+    fn only_the_waiting_query_is_answered_once() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let log = AnswerLog::open(&dir.path().join("answers.jsonl")).expect("log");
+        let (tx, rx) = mpsc::channel();
+        let mut session = Session::new(log, tx, "ann".into(), 3);
+        assert_eq!(
+            session.submit(0, Answer::Accept),
+            Err(Refusal::Stale {
+                submitted: 0,
+                waiting: None
+            })
+        );
+        session.ask(query(0));
+        assert_eq!(session.status()["status"], "waiting");
+        assert_eq!(session.status()["query_id"], 0);
+        assert_eq!(
+            session.submit(1, Answer::Accept),
+            Err(Refusal::Stale {
+                submitted: 1,
+                waiting: Some(0)
+            })
+        );
+        session.mark_shown(0);
+        assert_eq!(session.submit(0, Answer::Accept), Ok(()));
+        assert_eq!(rx.try_recv(), Ok(Answer::Accept));
+        assert_eq!(
+            session.submit(0, Answer::Reject),
+            Err(Refusal::AlreadyAnswered(0))
+        );
+        assert!(rx.try_recv().is_err(), "a refused answer reaches no one");
+        let status = session.status();
+        assert_eq!(status["status"], "thinking");
+        assert_eq!(status["iteration"], 1);
+        assert_eq!(status["accepted"], 1);
+        let (state, answer) = session.query_state(0).expect("answered query");
+        assert_eq!(state, query(0).state);
+        assert_eq!(answer, Some(Answer::Accept));
+        assert_eq!(session.logged()[0].annotator, "ann");
+    }
+}

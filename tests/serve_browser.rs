@@ -1,0 +1,283 @@
+//! `gem serve` end to end in a real headless Chromium, driven over WebDriver by a client of a
+//! few lines: load the page, answer queries by clicking and by key, check the page's end and
+//! the answers log.
+//!
+//! Needs Debian's `chromium` and `chromium-driver` (`.ci/run` installs them). Without them the
+//! test prints why and passes, except under CI (`CI=true`), where it fails. Paths can be set
+//! with `GEM_CHROMIUM` and `GEM_CHROMEDRIVER`. With `GEM_SERVE_SCREENSHOT=FILE.png` it also
+//! saves a screenshot of the page showing the first query (docs/images/serve_page.png).
+
+mod serve_support;
+
+use serde_json::{json, Value};
+use serve_support::{oracle_answer, request, Server, PATIENCE};
+use std::net::{SocketAddr, TcpListener};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The W3C WebDriver key of an element reference.
+const ELEMENT_KEY: &str = "element-6066-11e4-a52e-4f735466cecf";
+
+/// A program from an environment variable, else the first of `names` found on the `PATH`.
+fn find_program(variable: &str, names: &[&str]) -> Option<PathBuf> {
+    if let Some(path) = std::env::var_os(variable) {
+        return Some(PathBuf::from(path));
+    }
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .flat_map(|dir| names.iter().map(move |name| dir.join(name)))
+        .find(|candidate| candidate.is_file())
+}
+
+/// A chromedriver process and one browser session in it; both end when dropped.
+struct Browser {
+    driver: Child,
+    addr: SocketAddr,
+    session: String,
+}
+
+impl Browser {
+    fn start(chromium: &Path, chromedriver: &Path) -> Browser {
+        let port = TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+            .port();
+        let driver = Command::new(chromedriver)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("chromedriver starts");
+        let addr: SocketAddr = ([127, 0, 0, 1], port).into();
+        let deadline = Instant::now() + PATIENCE;
+        while std::net::TcpStream::connect(addr).is_err() {
+            assert!(Instant::now() < deadline, "chromedriver does not listen");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let mut browser = Browser {
+            driver,
+            addr,
+            session: String::new(),
+        };
+        let capabilities = json!({"capabilities": {"alwaysMatch": {
+            "browserName": "chrome",
+            "goog:chromeOptions": {
+                "binary": chromium,
+                "args": ["--headless=new", "--no-sandbox", "--disable-gpu",
+                         "--disable-dev-shm-usage", "--window-size=1280,1000"],
+            },
+        }}});
+        let created = browser.call("POST", "/session", Some(capabilities));
+        browser.session = created["sessionId"]
+            .as_str()
+            .unwrap_or_else(|| panic!("no browser session: {created}"))
+            .to_string();
+        browser
+    }
+
+    /// One WebDriver command; returns its `value`.
+    fn call(&self, method: &str, path: &str, body: Option<Value>) -> Value {
+        let body = body.map(|b| b.to_string());
+        let (status, text) = request(self.addr, method, path, body.as_deref());
+        let value: Value = serde_json::from_str(&text).expect("WebDriver answers JSON");
+        assert_eq!(status, 200, "{method} {path}: {value}");
+        value["value"].clone()
+    }
+
+    /// A command on this session.
+    fn session_call(&self, method: &str, path: &str, body: Option<Value>) -> Value {
+        self.call(method, &format!("/session/{}{path}", self.session), body)
+    }
+
+    fn open(&self, url: &str) {
+        self.session_call("POST", "/url", Some(json!({ "url": url })));
+    }
+
+    fn element(&self, css: &str) -> String {
+        let found = self.session_call(
+            "POST",
+            "/element",
+            Some(json!({"using": "css selector", "value": css})),
+        );
+        found[ELEMENT_KEY]
+            .as_str()
+            .expect("an element reference")
+            .to_string()
+    }
+
+    fn click(&self, css: &str) {
+        let id = self.element(css);
+        self.session_call("POST", &format!("/element/{id}/click"), Some(json!({})));
+    }
+
+    /// Types one key on the page, as a person would.
+    fn press(&self, key: &str) {
+        let actions = json!({"actions": [{"type": "key", "id": "keyboard", "actions": [
+            {"type": "keyDown", "value": key}, {"type": "keyUp", "value": key}]}]});
+        self.session_call("POST", "/actions", Some(actions));
+    }
+
+    /// The value of a JavaScript expression on the page.
+    fn eval(&self, expression: &str) -> Value {
+        let script = format!("return {expression};");
+        self.session_call(
+            "POST",
+            "/execute/sync",
+            Some(json!({"script": script, "args": []})),
+        )
+    }
+
+    /// Polls `expression` until it is `true`.
+    fn wait_for(&self, what: &str, expression: &str) {
+        let deadline = Instant::now() + PATIENCE;
+        while self.eval(expression) != Value::Bool(true) {
+            assert!(Instant::now() < deadline, "the page never showed {what}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// Waits until query `query_id` is on screen with its buttons enabled.
+    fn wait_for_query(&self, query_id: u64) {
+        self.wait_for(
+            &format!("query {query_id}"),
+            &format!(
+                "document.getElementById('query').getAttribute('src') === '/api/query/{query_id}.svg' \
+                 && !document.getElementById('accept').disabled"
+            ),
+        );
+    }
+
+    fn screenshot(&self, path: &Path) {
+        let encoded = self.session_call("GET", "/screenshot", None);
+        let png = decode_base64(encoded.as_str().expect("base64 text"));
+        std::fs::write(path, png).expect("write the screenshot");
+    }
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        if !self.session.is_empty() {
+            let path = format!("/session/{}", self.session);
+            let _ = request(self.addr, "DELETE", &path, None);
+        }
+        let _ = self.driver.kill();
+        let _ = self.driver.wait();
+    }
+}
+
+/// Standard base64 (WebDriver's screenshots), without validation beyond the alphabet.
+fn decode_base64(text: &str) -> Vec<u8> {
+    let value = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        b'/' => 63,
+        _ => panic!("not base64: {c}"),
+    };
+    let digits: Vec<u8> = text
+        .bytes()
+        .filter(|c| !c.is_ascii_whitespace() && *c != b'=')
+        .map(value)
+        .collect();
+    let mut out = Vec::with_capacity(digits.len() * 3 / 4);
+    for group in digits.chunks(4) {
+        let bits = group
+            .iter()
+            .enumerate()
+            .fold(0u32, |acc, (i, &d)| acc | u32::from(d) << (18 - 6 * i));
+        out.extend(bits.to_be_bytes()[1..group.len()].iter());
+    }
+    out
+}
+
+#[test]
+fn a_person_answers_in_a_real_browser() {
+    let chromium = find_program(
+        "GEM_CHROMIUM",
+        &["chromium", "chromium-browser", "google-chrome"],
+    );
+    let chromedriver = find_program("GEM_CHROMEDRIVER", &["chromedriver"]);
+    let (Some(chromium), Some(chromedriver)) = (chromium, chromedriver) else {
+        let message = "chromium or chromedriver not found: install Debian's `chromium` and \
+                       `chromium-driver` (or set GEM_CHROMIUM / GEM_CHROMEDRIVER)";
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "{message}");
+        println!("skipping the browser test: {message}");
+        return;
+    };
+    let runs = tempfile::tempdir().expect("temp dir");
+    let server = Server::start(runs.path(), "browser");
+    let browser = Browser::start(&chromium, &chromedriver);
+    browser.open(&server.url());
+
+    // Query 1: a double click on the oracle's button; the page sends one answer.
+    browser.wait_for_query(0);
+    browser.wait_for(
+        "the demonstration",
+        "document.querySelector('#demo img[src$=\"animation.gif\"]').naturalWidth > 0",
+    );
+    let progress = browser.eval("document.getElementById('progress-text').textContent");
+    assert_eq!(progress, "query 1 of 3 · 0 accepted so far");
+    if let Some(path) = std::env::var_os("GEM_SERVE_SCREENSHOT") {
+        browser.screenshot(Path::new(&path));
+    }
+    let first = oracle_answer(&server.state());
+    browser.click(&format!("#{first}"));
+    let _ = browser.eval(&format!("document.getElementById('{first}').click()"));
+
+    // Query 2: the oracle's key.
+    browser.wait_for_query(1);
+    assert_eq!(server.answers().len(), 1, "the double click answered twice");
+    let second = oracle_answer(&server.state());
+    browser.press(if second == "accept" { "y" } else { "n" });
+
+    // Query 3: skipped by the button.
+    browser.wait_for_query(2);
+    browser.click("#skip");
+
+    browser.wait_for(
+        "the learned goal",
+        "!document.getElementById('result').hidden \
+         && document.querySelector('#tests img') !== null \
+         && document.querySelector('#tests img').naturalWidth > 0 \
+         && document.getElementById('graph').naturalWidth > 0",
+    );
+    let progress = browser.eval("document.getElementById('progress-text').textContent");
+    let accepted = [first, second].iter().filter(|a| **a == "accept").count();
+    assert_eq!(
+        progress,
+        format!("all 3 queries answered · {accepted} accepted")
+    );
+    let graph_text = browser.eval("document.getElementById('graph-text').textContent");
+    assert!(
+        graph_text
+            .as_str()
+            .expect("text")
+            .starts_with("inferred graph {"),
+        "{graph_text}"
+    );
+    assert_eq!(
+        browser.eval("document.getElementById('legend').children.length"),
+        4
+    );
+
+    let log = server.answers();
+    let answers: Vec<&str> = log
+        .iter()
+        .map(|line| line["answer"].as_str().expect("answer"))
+        .collect();
+    assert_eq!(answers, [first, second, "skip"]);
+    assert!(log.iter().all(|line| line["annotator"] == "browser"));
+    // The page fetched each picture before the answer: shown_at is when it was shown.
+    assert!(log
+        .iter()
+        .all(|line| line["shown_at"].as_str() <= line["answered_at"].as_str()));
+}
+
+#[test]
+fn base64_decodes() {
+    assert_eq!(decode_base64("aGVsbG8="), b"hello");
+    assert_eq!(decode_base64("aGVsbG8hIQ=="), b"hello!!");
+    assert_eq!(decode_base64("YWJj"), b"abc");
+}
