@@ -123,6 +123,31 @@ fn a_session_answered_by_a_script() {
     assert_eq!(summary["annotator"], "script");
     assert!(summary["r_eval"].is_number());
     assert!(server.run_dir.ends_with("task9/gem/human-script/seed0"));
+
+    // Answered as the simulated oracle would, the session learns exactly what `gem run` does.
+    let runs_arg = runs.path().to_string_lossy().into_owned();
+    let output = Command::new(env!("CARGO_BIN_EXE_gem"))
+        .args(["run", "task9", "--runs-dir", &runs_arg, "--json"])
+        .args(serve_support::QUICK)
+        .output()
+        .expect("gem run runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let run: Value = serde_json::from_slice(&output.stdout).expect("gem run's summary");
+    let r_evals = |curve: &Value| -> Vec<Value> {
+        curve
+            .as_array()
+            .expect("a curve")
+            .iter()
+            .map(|p| p["r_eval"].clone())
+            .collect()
+    };
+    assert_eq!(r_evals(&summary["curve"]), r_evals(&run["curve"]));
+    let curve_file = std::fs::read_to_string(server.run_dir.join("curve.jsonl")).expect("curve");
+    assert_eq!(curve_file.lines().count(), 3);
 }
 
 #[test]
@@ -179,6 +204,7 @@ fn a_restarted_server_resumes_exactly() {
     }
     reference.wait_until("the end", |s| s["status"] == "done");
     let expected = reference.answers();
+    let expected_curve = std::fs::read_to_string(reference.run_dir.join("curve.jsonl"));
     reference.kill();
 
     // Killed while query 1 waits: the restart shows that very query again.
@@ -212,6 +238,11 @@ fn a_restarted_server_resumes_exactly() {
             assert_eq!(got[field], want[field], "{field}");
         }
     }
+    let curve = std::fs::read_to_string(run_dir.join("curve.jsonl"));
+    assert_eq!(
+        curve.expect("curve"),
+        expected_curve.expect("reference curve")
+    );
 }
 
 #[test]

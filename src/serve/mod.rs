@@ -14,10 +14,12 @@
 mod answers;
 mod api;
 mod clock;
+mod curve;
 mod learner;
 mod pictures;
 mod session;
 
+use crate::commands::run::DEFAULT_BUDGET;
 use crate::error::bad_input;
 use crate::files::{read_text, write_atomic};
 use crate::learner::{MethodConfig, MethodName};
@@ -25,6 +27,7 @@ use crate::phase1;
 use answers::{AnswerLog, AnswerRecord};
 use anyhow::{anyhow, bail, Context, Result};
 use api::Shared;
+use curve::Curve;
 use gem_learn::evaluation::GoalSearchConfig;
 use gem_learn::gem::GemConfig;
 use gem_learn::mairl::MairlConfig;
@@ -44,13 +47,14 @@ use watchmove::{planner, Demonstration, Goal, Scenario};
 pub struct Options {
     /// The task's objects, room, layouts and demonstration.
     pub scenario: Scenario,
-    /// The task's goal: used only to score the learned goal at the end (never by the learner).
+    /// The task's goal: only to score the learned goal for the experimenter (the learner and the
+    /// page never see it).
     pub goal: Goal,
     /// The method (one that asks queries).
     pub method: MethodName,
     /// The run seed.
     pub seed: u64,
-    /// Number of queries; `None` = the task's budget (30 if it has none).
+    /// Number of queries; `None` = the task's budget ([`DEFAULT_BUDGET`] if it has none).
     pub queries: Option<usize>,
     /// Where to listen.
     pub addr: SocketAddr,
@@ -86,7 +90,7 @@ const MAX_ANNOTATOR_LEN: usize = 40;
 
 /// The run directory of a session: beside the simulated-oracle runs of the same method, never
 /// inside one, so that removing a simulated run cannot remove a person's answers.
-pub fn run_directory(
+fn run_directory(
     runs_dir: &Path,
     task: &str,
     method: MethodName,
@@ -105,7 +109,10 @@ pub fn run(options: Options) -> Result<()> {
     check_annotator(&options.annotator)?;
     HumanLearner::check_method(options.method).map_err(bad_input)?;
     let scenario = options.scenario;
-    let budget = options.queries.or(scenario.budget).unwrap_or(30);
+    let budget = options
+        .queries
+        .or(scenario.budget)
+        .unwrap_or(DEFAULT_BUDGET);
     if budget == 0 {
         return Err(bad_input("--queries must be at least 1"));
     }
@@ -170,8 +177,12 @@ pub fn run(options: Options) -> Result<()> {
         scenario: scenario.clone(),
     });
 
-    let listener = std::net::TcpListener::bind(options.addr)
-        .map_err(|e| anyhow!("cannot listen on {}: {e}", options.addr))?;
+    let listener = std::net::TcpListener::bind(options.addr).map_err(|e| {
+        anyhow!(
+            "cannot listen on {}: {e} (try another --port)",
+            options.addr
+        )
+    })?;
     listener.set_nonblocking(true)?;
     let local = listener.local_addr()?;
     println!(
@@ -208,6 +219,16 @@ pub fn run(options: Options) -> Result<()> {
         })
         .context("cannot start the learner thread")?;
 
+    serve_until_stopped(listener, api::router(shared), failure_rx)
+}
+
+/// Serves `router` on `listener` until Ctrl-C (a clean stop) or until the learner reports a
+/// failure (returned as the error).
+fn serve_until_stopped(
+    listener: std::net::TcpListener,
+    router: axum::Router,
+    learner_failure: tokio::sync::oneshot::Receiver<anyhow::Error>,
+) -> Result<()> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -215,35 +236,21 @@ pub fn run(options: Options) -> Result<()> {
         .context("cannot start the web server's runtime")?;
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::from_std(listener)?;
-        let failure = Arc::new(Mutex::new(None));
-        let stop = {
-            let failure = Arc::clone(&failure);
-            async move {
-                let learner_failed = async {
-                    match failure_rx.await {
-                        Ok(err) => err,
-                        // The learner finished: keep showing the outcome.
-                        Err(_) => std::future::pending().await,
-                    }
-                };
-                tokio::select! {
-                    _ = tokio::signal::ctrl_c() => {
-                        eprintln!("stopped; run the same command again to resume");
-                    }
-                    err = learner_failed => {
-                        *failure.lock().unwrap_or_else(|p| p.into_inner()) = Some(err);
-                    }
-                }
+        let ctrl_c = async {
+            let _ = tokio::signal::ctrl_c().await;
+            eprintln!("stopped; run the same command again to resume");
+        };
+        let server = axum::serve(listener, router).with_graceful_shutdown(ctrl_c);
+        let learner_failed = async {
+            match learner_failure.await {
+                Ok(err) => err,
+                // The learner finished: keep serving the outcome.
+                Err(_) => std::future::pending().await,
             }
         };
-        axum::serve(listener, api::router(shared))
-            .with_graceful_shutdown(stop)
-            .await
-            .context("the web server failed")?;
-        let failed = failure.lock().unwrap_or_else(|p| p.into_inner()).take();
-        match failed {
-            Some(err) => Err(err.context("the learner stopped")),
-            None => Ok(()),
+        tokio::select! {
+            served = server => served.context("the web server failed"),
+            err = learner_failed => Err(err.context("the learner stopped")),
         }
     })
 }
@@ -297,7 +304,8 @@ struct LearnerJob {
 impl LearnerJob {
     fn run(self) -> Result<()> {
         let mut learner = self.learner()?;
-        self.replay(&mut learner)?;
+        let mut curve = Curve::open(&self.dir.join("curve.jsonl"), learner.answered())?;
+        self.replay(&mut learner, &mut curve)?;
         let budget = self.config.queries;
         while learner.answered() < budget {
             self.shared.session().think(format!(
@@ -312,13 +320,12 @@ impl LearnerJob {
                 // The server is shutting down.
                 return Ok(());
             };
-            learner.resolve(answer)?;
-            self.checkpoint(&learner)?;
+            self.resolve(&mut learner, &mut curve, answer)?;
         }
         self.shared
             .session()
             .think("choosing the learned goal in the test layouts");
-        let outcome = self.outcome(&learner)?;
+        let outcome = self.outcome(&learner, &curve)?;
         self.shared.session().finish(outcome);
         Ok(())
     }
@@ -363,7 +370,7 @@ impl LearnerJob {
 
     /// Applies the answers logged after the checkpoint: the server stopped between logging an
     /// answer and checkpointing its effect.
-    fn replay(&self, learner: &mut HumanLearner) -> Result<()> {
+    fn replay(&self, learner: &mut HumanLearner, curve: &mut Curve) -> Result<()> {
         let logged: Vec<AnswerRecord> = self.shared.session().logged().to_vec();
         let done = learner.answered();
         if done > logged.len() {
@@ -387,10 +394,28 @@ impl LearnerJob {
                     record.query_id + 1
                 );
             }
-            learner.resolve(record.answer)?;
-            self.checkpoint(learner)?;
+            self.resolve(learner, curve, record.answer)?;
         }
         Ok(())
+    }
+
+    /// Applies `answer`, scores the learned goal for the curve, and checkpoints — in this
+    /// order, so that a checkpoint never holds an answer whose curve point is missing.
+    fn resolve(&self, learner: &mut HumanLearner, curve: &mut Curve, answer: Answer) -> Result<()> {
+        learner.resolve(answer)?;
+        let evaluation = learner.evaluate(
+            &self.scenario,
+            &self.goal,
+            &self.config.goal_search,
+            self.config.seed,
+        );
+        curve.record(
+            learner.answered(),
+            answer,
+            &evaluation,
+            learner.inferred_graph(),
+        )?;
+        self.checkpoint(learner)
     }
 
     fn checkpoint(&self, learner: &HumanLearner) -> Result<()> {
@@ -401,8 +426,8 @@ impl LearnerJob {
     }
 
     /// The learned goal in every test layout and the inferred graph: pictures for the page and
-    /// the run directory, and `summary.json` with the experimenter's scores.
-    fn outcome(&self, learner: &HumanLearner) -> Result<Outcome> {
+    /// the run directory, and `summary.json` with the experimenter's scores and the curve.
+    fn outcome(&self, learner: &HumanLearner, curve: &Curve) -> Result<Outcome> {
         let scenario = &self.scenario;
         let evaluation = learner.evaluate(
             scenario,
@@ -458,6 +483,7 @@ impl LearnerJob {
                 .iter()
                 .map(|t| crate::commands::state_json(&t.choice.state))
                 .collect::<Vec<_>>(),
+            "curve": curve.points(),
         });
         write_atomic(
             &self.dir.join("summary.json"),

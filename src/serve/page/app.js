@@ -13,6 +13,7 @@ const buttons = ["accept", "reject", "skip"].map($);
 let shownId = null;
 let answerable = false;
 let finished = false;
+let disconnected = false;
 
 function setAnswerable(on) {
   answerable = on;
@@ -83,9 +84,14 @@ async function poll() {
     const response = await fetch("/api/state", { cache: "no-store" });
     if (!response.ok) throw new Error(`the server answered ${response.status}`);
     render(await response.json());
+    if (disconnected) {
+      disconnected = false;
+      notice("");
+    }
     if (finished) return;
   } catch (err) {
     notice(`cannot reach the server (${err.message}); retrying…`);
+    disconnected = true;
     setAnswerable(false);
     shownId = null;
   }
