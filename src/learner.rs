@@ -338,10 +338,7 @@ impl Learner {
                 net: &fixed.r0,
                 graph: &fixed.graph,
             }),
-            Learner::Gem(gem) => {
-                let (graph, net) = gem.test_reward();
-                Box::new(GraphReward { net, graph })
-            }
+            Learner::Gem(gem) => gem.goal_reward(),
             Learner::Request(request) => Box::new(request.test_reward()),
         }
     }
