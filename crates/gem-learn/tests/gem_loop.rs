@@ -128,9 +128,11 @@ fn queries_are_feasible_perturbations_of_the_centre() {
     let feasibility = scenario.feasibility();
     let (mut gem, goal) = new_loop("task1", GemConfig::default(), 2);
     let mut oracle = SimulatedOracle::new(goal);
-    for _ in 0..3 {
+    // Queries 0 and 1 test proposals; every third (2) verifies the test reward.
+    for _ in 0..2 {
         let centre = gem.state().query_centre.clone();
         let record = gem.step(&mut oracle).expect("iteration");
+        assert!(!record.verification);
         assert!(feasibility.is_feasible(&record.query));
         // A perturbation (±6 per object and axis) of the centre translated as a whole: the
         // objects' moves differ by at most 12 on each axis.
@@ -158,6 +160,24 @@ fn queries_are_feasible_perturbations_of_the_centre() {
         assert!((objective - record.scores.objective).abs() < 1e-4);
         assert!(record.losses.steps == 40 && record.losses.last.is_finite());
     }
+    let (positives, negatives) = (
+        gem.state().evidence.positives.len(),
+        gem.state().evidence.negatives.len(),
+    );
+    let (current, hypotheses) = (gem.current_graph().clone(), gem.state().hypotheses.len());
+    let record = gem.step(&mut oracle).expect("verification");
+    assert!(record.verification && record.proposal.is_none());
+    assert!(feasibility.is_feasible(&record.query));
+    assert_eq!(record.losses.steps, 0, "no fine-tune for a verification");
+    assert_eq!(
+        (&record.accepted, record.hypotheses),
+        (&current, hypotheses)
+    );
+    let labelled = match record.answer {
+        Answer::Accept => gem.state().evidence.positives.len() == positives + 1,
+        _ => gem.state().evidence.negatives.len() == negatives + 1,
+    };
+    assert!(labelled, "the answer is evidence");
     assert_eq!(oracle.asked(), 3);
 
     // The paper's loop searches around the centre itself, on raw rewards.
@@ -246,6 +266,9 @@ fn full_graph_ablation_never_changes_the_graph() {
     let mut accept_all = scripted(vec![], Answer::Accept);
     for record in run(&mut gem, &mut accept_all, 4) {
         assert!(record.accepted.is_full());
+        if record.verification {
+            continue;
+        }
         assert!(matches!(
             record.proposal,
             Some(gem_learn::proposal::Proposal::ToggleMapping { .. })
@@ -294,6 +317,12 @@ fn method_presets_are_switches_on_the_default() {
     assert_eq!(paper.selection.rule, SelectionRule::Paper);
     assert!(!paper.selection.refit);
     assert!(!paper.progress_rewards && default.progress_rewards);
+    assert_eq!((paper.verify_every, default.verify_every), (0, 3));
+    assert!(!paper.translate_queries && default.translate_queries);
+    assert_eq!(
+        (paper.background_states, default.background_states),
+        (0, 2000)
+    );
     assert_eq!(
         (
             paper.negative_regression_batch,
