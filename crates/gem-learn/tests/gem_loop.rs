@@ -126,7 +126,11 @@ fn accept_reject_and_skip_update_the_evidence_as_algorithm_1_says() {
 fn queries_are_feasible_perturbations_of_the_centre() {
     let (scenario, _, _) = task("task1");
     let feasibility = scenario.feasibility();
-    let (mut gem, goal) = new_loop("task1", GemConfig::default(), 2);
+    let verifying = GemConfig {
+        verify_every: 3,
+        ..GemConfig::default()
+    };
+    let (mut gem, goal) = new_loop("task1", verifying, 2);
     let mut oracle = SimulatedOracle::new(goal);
     // Queries 0 and 1 test proposals; every third (2) verifies the test reward.
     for _ in 0..2 {
@@ -317,7 +321,7 @@ fn method_presets_are_switches_on_the_default() {
     assert_eq!(paper.selection.rule, SelectionRule::Paper);
     assert!(!paper.selection.refit);
     assert!(!paper.progress_rewards && default.progress_rewards);
-    assert_eq!((paper.verify_every, default.verify_every), (0, 3));
+    assert_eq!((paper.verify_every, default.verify_every), (0, 0));
     assert!(!paper.translate_queries && default.translate_queries);
     assert_eq!(
         (paper.background_states, default.background_states),

@@ -23,7 +23,8 @@
 //! demonstration's [`Progress`] in the query and goal objectives; rejected queries regressed
 //! toward r_0 in the proposal fine-tune; unlabelled random layouts ranked below the positives
 //! with a margin; query candidates drawn around translated copies of the query centre; and the
-//! consistency-and-refit test-time choice.
+//! consistency-and-refit test-time choice. Verification queries (the test's own goal search in
+//! a random layout, [`GemConfig::verify_every`]) are a further switch, off by default.
 //!
 //! The loop runs one query at a time — [`GemLoop::prepare`] computes the query,
 //! [`GemLoop::resolve`] takes the answer — so that a caller can show a query to a person, log,
@@ -219,7 +220,8 @@ pub struct GemConfig {
     /// none, `finetune.ranking_margin` = 0, which is used when this is 0).
     pub ranking_margin: f64,
     /// Every how many queries one verifies the test-time reward instead of testing a proposal
-    /// (0 = never, the paper's). Why: the goal search exploits wherever the reward is too
+    /// (0 = never: the paper's, and the default until it is measured on every task; on task 3
+    /// every third query steadied the late test success, on task 2 it did not). Why: the goal search exploits wherever the reward is too
     /// generous — it picks the cheapest state the reward calls a goal, usually at the blurred
     /// edge of a relation — and no proposal query looks there. A verification query runs that
     /// very search in a random layout and asks the oracle about its pick: a reject lands in S−
@@ -254,7 +256,7 @@ impl Default for GemConfig {
             background_states: 2000,
             background_pairs: 8,
             ranking_margin: 0.5,
-            verify_every: 3,
+            verify_every: 0,
             verification_search: GoalSearchConfig::default(),
             selection: SelectionConfig::default(),
         }
