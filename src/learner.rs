@@ -116,6 +116,8 @@ impl<'de> Deserialize<'de> for MethodName {
 }
 
 /// The resolved settings of a method.
+// One value per run: its size costs nothing, and staying `Copy` keeps the call sites plain.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum MethodConfig {
     /// `mairl` has none beyond phase 1's.

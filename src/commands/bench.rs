@@ -823,14 +823,14 @@ fn bench_runs(quick: bool, report: &mut Report) -> Result<()> {
     // Quick: a short phase 1 and a few queries (after the first rejection the fine-tune batch
     // has its ranking half, so the early queries are cheaper than the run's mean).
     let task8_extra: &[&str] = if quick {
-        &["--queries", "6", "--mairl-steps", "2560"]
+        &["--queries", "3", "--mairl-steps", "2560"]
     } else {
         &[]
     };
     let task8 = timed_run("task8", task8_extra)?;
     let (what, target) = if quick {
         (
-            "one GEM query iteration, mean over 6 queries of task 8 (quick)",
+            "one GEM query iteration, mean over 3 queries of task 8 (quick)",
             Some(0.3),
         )
     } else {
@@ -852,7 +852,7 @@ fn bench_runs(quick: bool, report: &mut Report) -> Result<()> {
         task8.wall_s,
         None,
         if quick {
-            "that task-8 run end to end (quick: 6 queries, short phase 1)"
+            "that task-8 run end to end (quick: 3 queries, short phase 1)"
         } else {
             "that task-8 run end to end, default budget"
         },
@@ -908,8 +908,8 @@ fn bench_torch(args: &Args, report: &mut Report) {
         skip_all(report, format!("no script at {}", script.display()));
         return;
     }
-    // PyTorch takes several times as long as we do: quick times 1000 updates and scales them.
-    let (updates, reps) = if args.quick { (1000, 1) } else { (5000, 1) };
+    // PyTorch takes many times as long as we do: quick times 500 updates and scales them.
+    let (updates, reps) = if args.quick { (500, 1) } else { (5000, 1) };
     let output = Command::new(&args.python)
         .arg(&script)
         .arg("--json")

@@ -14,7 +14,10 @@ use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use gem_learn::graph::{Graph, Mappings};
 use gem_learn::mappings::{mapped_edge_features, MappingConfig};
-use gem_learn::nn::{EdgeBatch, EdgeMlp, EdgeMlpConfig, FineTuneConfig, FineTuner, Workspace};
+use gem_learn::nn::{
+    Adam, AdamConfig, EdgeBatch, EdgeMlp, EdgeMlpConfig, FineTuneConfig, FineTuner, Gradients,
+    Workspace,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -179,6 +182,39 @@ fn fine_tune_with_mappings(c: &mut Criterion<ThreadCpuTime>) {
     group.finish();
 }
 
+/// One Adam step over the default network's 4 065 parameters, with every moment normal and with
+/// a share of "dead" parameters (zero gradient, first moment decayed into the subnormals), as a
+/// fine-tune of a few thousand updates leaves them.
+fn adam_step(c: &mut Criterion<ThreadCpuTime>) {
+    let mut group = c.benchmark_group("adam_step_4065_params");
+    for dead_percent in [0u64, 11, 30] {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut net = EdgeMlp::<f32>::new(EdgeMlpConfig::default(), &mut rng).expect("net");
+        let mut adam = Adam::new(AdamConfig::with_lr(3e-4), &net);
+        let mut grads = Gradients::zeros_like(&net);
+        for g in grads.values_mut() {
+            *g = rng.gen_range(-1e-2..1e-2);
+        }
+        // Warm the moments up on live gradients, then kill a share of the parameters.
+        for _ in 0..20 {
+            adam.step(&mut net, &grads).expect("finite");
+        }
+        for g in grads.values_mut() {
+            if rng.gen_range(0..100) < dead_percent {
+                *g = 0.0;
+            }
+        }
+        // 700 steps of zero gradient take a first moment of about 1e-3 below 2^-126.
+        for _ in 0..700 {
+            adam.step(&mut net, &grads).expect("finite");
+        }
+        group.bench_function(BenchmarkId::new("dead_percent", dead_percent), |b| {
+            b.iter(|| adam.step(&mut net, &grads).expect("finite"))
+        });
+    }
+    group.finish();
+}
+
 fn scoring(c: &mut Criterion<ThreadCpuTime>) {
     let mut group = c.benchmark_group("score_4_objects_dense");
     let mut rng = ChaCha8Rng::seed_from_u64(2);
@@ -211,7 +247,7 @@ fn parallel_scoring(c: &mut Criterion) {
 criterion_group! {
     name = cpu_time;
     config = Criterion::default().with_measurement(ThreadCpuTime).sample_size(10);
-    targets = fine_tune, fine_tune_with_mappings, scoring
+    targets = fine_tune, fine_tune_with_mappings, adam_step, scoring
 }
 criterion_group! {
     name = wall_time;
