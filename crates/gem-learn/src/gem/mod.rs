@@ -500,6 +500,9 @@ pub struct GemState {
     pub hypotheses: Vec<Hypothesis>,
     /// The state query candidates are drawn around.
     pub query_centre: State,
+    /// The state whose angles the background layouts keep (the demo's last), so that a
+    /// restored loop regenerates the very same background.
+    pub background_template: State,
     /// The hypothesis used at test time.
     pub test_choice: TestChoice,
     /// A query computed and not answered yet.
@@ -584,6 +587,7 @@ impl GemLoop {
             current_network: r0.clone(),
             hypotheses: vec![initial],
             query_centre: demo.last().clone(),
+            background_template: demo.last().clone(),
             test_choice: TestChoice {
                 hypothesis: 0,
                 graph: full,
@@ -635,7 +639,7 @@ impl GemLoop {
         }
         let seeds = Seeds::new(state.run_seed);
         let feasibility = scenario.feasibility();
-        let template = &state.evidence.regression[0].state;
+        let template = &state.background_template;
         let background = background(&config, &seeds, &feasibility, &scenario.objects, template);
         Ok(GemLoop {
             config,
