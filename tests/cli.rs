@@ -5,21 +5,9 @@ use serde_json::Value;
 use std::path::Path;
 use std::process::{Command, Output};
 
-fn gem(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gem"))
-        .args(args)
-        .output()
-        .expect("the gem binary runs")
-}
+mod bin_support;
 
-fn json_of(output: &Output) -> Value {
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    serde_json::from_slice(&output.stdout).expect("stdout is one JSON object")
-}
+use bin_support::{gem, json_of};
 
 /// Asserts exit code 2, no panic, and a one-line error containing `fragment`.
 fn assert_bad_input(output: &Output, fragment: &str) {

@@ -10,7 +10,7 @@ use gem_learn::gem::{
 use gem_learn::graph::Graph;
 use gem_learn::oracle::{Answer, Oracle, OracleError, Query, SimulatedOracle};
 use gem_learn::seed::Seeds;
-use gem_support::{small, stand_in_r0, task, timeless};
+use gem_support::{scripted, small, stand_in_r0, task, timeless};
 
 fn new_loop(name: &str, config: GemConfig, seed: u64) -> (GemLoop, watchmove::Goal) {
     let (scenario, goal, demo) = task(name);
@@ -23,15 +23,6 @@ fn run(gem: &mut GemLoop, oracle: &mut dyn Oracle, queries: usize) -> Vec<Iterat
     (0..queries)
         .map(|_| gem.step(oracle).expect("iteration"))
         .collect()
-}
-
-/// An oracle that answers from a script, then always `fallback`.
-fn scripted(
-    answers: Vec<Answer>,
-    fallback: Answer,
-) -> impl FnMut(&Query) -> Result<Answer, OracleError> {
-    let mut answers = answers.into_iter();
-    move |_| Ok(answers.next().unwrap_or(fallback))
 }
 
 #[test]

@@ -5,14 +5,14 @@
 mod gem_support;
 
 use gem_learn::evaluation::TestReward;
-use gem_learn::oracle::{Answer, OracleError, Query, SimulatedOracle};
+use gem_learn::oracle::{Answer, SimulatedOracle};
 use gem_learn::request::ensemble::member_probabilities;
 use gem_learn::request::{
     Objective, RequestConfig, RequestError, RequestLoop, RequestRecord, RequestState,
     RequestTimings, QUERY_STREAM,
 };
 use gem_learn::seed::Seeds;
-use gem_support::task;
+use gem_support::{scripted, task};
 
 fn small() -> RequestConfig {
     RequestConfig {
@@ -20,14 +20,6 @@ fn small() -> RequestConfig {
         query_candidates: 120,
         ..RequestConfig::default()
     }
-}
-
-fn scripted(
-    answers: Vec<Answer>,
-    fallback: Answer,
-) -> impl FnMut(&Query) -> Result<Answer, OracleError> {
-    let mut answers = answers.into_iter();
-    move |_| Ok(answers.next().unwrap_or(fallback))
 }
 
 fn timeless(record: &RequestRecord) -> RequestRecord {

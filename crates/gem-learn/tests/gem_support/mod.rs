@@ -67,3 +67,14 @@ pub fn timeless(record: &IterationRecord) -> IterationRecord {
         ..record.clone()
     }
 }
+
+/// An oracle that answers from a script, then always `fallback`.
+pub fn scripted(
+    answers: Vec<gem_learn::oracle::Answer>,
+    fallback: gem_learn::oracle::Answer,
+) -> impl FnMut(
+    &gem_learn::oracle::Query,
+) -> Result<gem_learn::oracle::Answer, gem_learn::oracle::OracleError> {
+    let mut answers = answers.into_iter();
+    move |_| Ok(answers.next().unwrap_or(fallback))
+}
