@@ -332,8 +332,10 @@ fn method_presets_are_switches_on_the_default() {
             default.query_radius,
             default.lambda
         ),
-        (5000, 1000, 6.0, 0.2)
+        (1000, 1000, 6.0, 0.2)
     );
+    assert_eq!(paper.finetune_steps, 5000, "the paper's fine-tune length");
+    assert_eq!(default.goal_progress_cap, 1.5);
     assert_eq!((default.regression_batch, default.ranking_batch), (16, 16));
     for method in Method::ALL {
         assert_eq!(method.name().parse::<Method>(), Ok(method));
@@ -392,4 +394,35 @@ fn paper_rule_picks_the_sparsest_and_the_default_refits_on_rejections() {
             assert!(choice.fit.violation_rate <= 0.05);
         }
     }
+}
+
+#[test]
+fn the_goal_reward_is_the_test_networks_progress_capped_where_the_config_says() {
+    let (scenario, _, demo) = task("task1");
+    let states = &demo.states;
+    for cap in [1.0f32, 1.5, 3.0] {
+        let (gem, _) = new_loop(
+            "task1",
+            GemConfig {
+                goal_progress_cap: cap,
+                ..GemConfig::default()
+            },
+            0,
+        );
+        let (graph, net) = gem.test_reward();
+        let raw = gem_learn::gem::rewards(net, &scenario.objects, graph, states);
+        let read = gem.goal_reward().rewards(&scenario.objects, states);
+        let progress = gem.progress();
+        for (r, g) in raw.iter().zip(&read) {
+            let expected = ((r - progress.start) / (progress.goal - progress.start)).min(cap);
+            assert!((g - expected).abs() < 1e-5, "cap {cap}: {g} vs {expected}");
+        }
+        // The demo's own end reads 1 whatever the cap: the scale is R0's along the demo.
+        assert!((read[read.len() - 1] - 1.0).abs() < 1e-4, "{read:?}");
+    }
+    let bad = GemConfig {
+        goal_progress_cap: f32::NAN,
+        ..GemConfig::default()
+    };
+    assert!(bad.validate().is_err());
 }

@@ -169,7 +169,10 @@ impl FromStr for Method {
 pub struct GemConfig {
     /// Which loop (recorded for logs; the settings below are what acts).
     pub variant: Variant,
-    /// Updates of each proposal's fine-tune (5000).
+    /// Updates of each proposal's fine-tune (1000; the paper's 5000). Why fewer: the fine-tune
+    /// starts from the current network, the test network is refitted on all the evidence after
+    /// every answer anyway, and at 1000 the default with its test-time cap solved as many
+    /// seed-0 tasks as at 5000 (6 of 8 against 5) at a fifth of the cost per query.
     pub finetune_steps: usize,
     /// Optimiser, clipping and ranking margin of the proposal fine-tune (lr 3e-4, clip 1, 0).
     pub finetune: FineTuneConfig,
@@ -203,6 +206,14 @@ pub struct GemConfig {
     /// Whether the query and goal objectives read rewards as the demonstration's
     /// [`Progress`] (0 at its start, 1 at its end, capped at 1) rather than raw (the paper's).
     pub progress_rewards: bool,
+    /// The progress the test-time goal search asks for before it stops trading reward for
+    /// displacement (1.5; the query objective keeps 1). Why not 1, the demo's own end: the
+    /// search takes the cheapest of 10 000+ candidates the reward rates a goal, so it lands
+    /// where the network errs on the generous side — just outside a narrow relation (a
+    /// direction at 26° where 18° is allowed) — and a state the network rates above the
+    /// demonstration's end lies deeper inside what it has learned, at the price of a little
+    /// more displacement.
+    pub goal_progress_cap: f32,
     /// Rejected queries per proposal fine-tune update regressed toward R0 of the demo's first
     /// state (0 in the paper: there S− enters only the ranking loss, and the network's values
     /// on states like the rejected ones stay free to spike).
@@ -237,7 +248,7 @@ impl Default for GemConfig {
     fn default() -> Self {
         GemConfig {
             variant: Variant::Gem,
-            finetune_steps: 5000,
+            finetune_steps: 1000,
             finetune: FineTuneConfig::default(),
             regression_batch: 16,
             ranking_batch: 16,
@@ -252,6 +263,7 @@ impl Default for GemConfig {
             translate_queries: true,
             initial_positives: 2,
             progress_rewards: true,
+            goal_progress_cap: 1.5,
             negative_regression_batch: 16,
             background_states: 2000,
             background_pairs: 8,
@@ -268,6 +280,7 @@ impl GemConfig {
     pub fn paper() -> Self {
         GemConfig {
             variant: Variant::Paper,
+            finetune_steps: 5000,
             progress_rewards: false,
             negative_regression_batch: 0,
             translate_queries: false,
@@ -326,6 +339,9 @@ impl GemConfig {
         }
         if !(self.query_radius.is_finite() && self.query_radius > 0.0) {
             return bad("query_radius must be positive");
+        }
+        if !(self.goal_progress_cap.is_finite() && self.goal_progress_cap > 0.0) {
+            return bad("goal_progress_cap must be positive");
         }
         if !self.lambda.is_finite() {
             return bad("lambda must be finite");
@@ -700,7 +716,10 @@ impl GemLoop {
         if self.config.progress_rewards {
             Box::new(ProgressReward {
                 reward,
-                progress: self.progress(),
+                progress: Progress {
+                    cap: self.config.goal_progress_cap,
+                    ..self.progress()
+                },
             })
         } else {
             Box::new(reward)
