@@ -171,8 +171,9 @@ pub struct GemConfig {
     pub variant: Variant,
     /// Updates of each proposal's fine-tune (1000; the paper's 5000). Why fewer: the fine-tune
     /// starts from the current network, the test network is refitted on all the evidence after
-    /// every answer anyway, and at 1000 the default with its test-time cap solved as many
-    /// seed-0 tasks as at 5000 (6 of 8 against 5) at a fifth of the cost per query.
+    /// every answer anyway, and at 1000 the default with its test-time cap solved more seed-0
+    /// tasks than at 5000 with the old cap (7 of 8 against 5) at a fifth of the cost per query
+    /// (`docs/results.md`).
     pub finetune_steps: usize,
     /// Optimiser, clipping and ranking margin of the proposal fine-tune (lr 3e-4, clip 1, 0).
     pub finetune: FineTuneConfig,
