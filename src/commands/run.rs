@@ -71,8 +71,8 @@ pub struct Args {
     /// Generator steps of phase 1 (default 500 000; smaller for quick looks).
     #[arg(long)]
     mairl_steps: Option<usize>,
-    /// Adam updates per proposal fine-tune (GEM: default 1000, gem-paper 5000) or of ReQueST's pre-training
-    /// (default 1000); smaller for quick looks.
+    /// Adam updates per proposal fine-tune (GEM: default 1000, gem-paper 5000) or of
+    /// ReQueST's pre-training (default 1000); smaller for quick looks.
     #[arg(long)]
     finetune_steps: Option<usize>,
     /// Run line K (from 0) of a manifest written by `gem experiment --plan`; the line says

@@ -205,7 +205,8 @@ pub struct GemConfig {
     /// How many of the last demo states start S+ (2; the paper's text says 1).
     pub initial_positives: usize,
     /// Whether the query and goal objectives read rewards as the demonstration's
-    /// [`Progress`] (0 at its start, 1 at its end, capped at 1) rather than raw (the paper's).
+    /// [`Progress`] (0 at its start, 1 at its end; capped at 1 in the query objective and at
+    /// [`GemConfig::goal_progress_cap`] in the goal search) rather than raw (the paper's).
     pub progress_rewards: bool,
     /// The progress the test-time goal search asks for before it stops trading reward for
     /// displacement (1.5; the query objective keeps 1). Why not 1, the demo's own end: the
@@ -233,11 +234,12 @@ pub struct GemConfig {
     pub ranking_margin: f64,
     /// Every how many queries one verifies the test-time reward instead of testing a proposal
     /// (0 = never: the paper's, and the default until it is measured on every task; on task 3
-    /// every third query steadied the late test success, on task 2 it did not). Why: the goal search exploits wherever the reward is too
-    /// generous — it picks the cheapest state the reward calls a goal, usually at the blurred
-    /// edge of a relation — and no proposal query looks there. A verification query runs that
-    /// very search in a random layout and asks the oracle about its pick: a reject lands in S−
-    /// exactly where the test would fail, an accept in S+ where the reward is right.
+    /// every third query steadied the late test success, on task 2 it did not). Why: the goal
+    /// search exploits wherever the reward is too generous — it picks the cheapest state the
+    /// reward calls a goal, usually at the blurred edge of a relation — and no proposal query
+    /// looks there. A verification query runs that very search in a random layout and asks the
+    /// oracle about its pick: a reject lands in S− exactly where the test would fail, an accept
+    /// in S+ where the reward is right.
     pub verify_every: usize,
     /// The goal search of verification queries (the test's).
     pub verification_search: GoalSearchConfig,
@@ -710,7 +712,8 @@ impl GemLoop {
     }
 
     /// The reward the test-time goal search maximises: the test hypothesis' network on its
-    /// graph, read as progress when [`GemConfig::progress_rewards`] is on.
+    /// graph, read as progress capped at [`GemConfig::goal_progress_cap`] when
+    /// [`GemConfig::progress_rewards`] is on.
     pub fn goal_reward(&self) -> Box<dyn TestReward + '_> {
         let (graph, net) = self.test_reward();
         let reward = GraphReward { net, graph };
