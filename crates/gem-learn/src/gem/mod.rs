@@ -62,7 +62,7 @@ use crate::oracle::{Answer, Oracle, OracleError, Query};
 use crate::proposal::{propose, Proposal, ProposalConfig, ProposalScope};
 use crate::seed::Seeds;
 use serde_defs::network;
-use training::{evidence_fit, fine_tune, observations, Observed, Plan};
+use training::{evidence_fit, fine_tune, observations, FitCache, Observed, Plan};
 
 /// Stream of the proposals (substream per iteration).
 pub const PROPOSAL_STREAM: &str = "gem.proposal";
@@ -543,6 +543,8 @@ pub struct GemLoop {
     /// Observations of the background layouts (a function of the seed, so not in the state).
     background: Vec<f32>,
     state: GemState,
+    /// Evidence rewards of the archived networks (derived data, not part of the state).
+    fit_cache: FitCache,
 }
 
 impl GemLoop {
@@ -629,6 +631,7 @@ impl GemLoop {
             objects,
             background,
             state,
+            fit_cache: FitCache::default(),
         };
         gem.state.test_choice = gem.choose_test_hypothesis(0)?;
         Ok(gem)
@@ -667,6 +670,7 @@ impl GemLoop {
             feasibility,
             background,
             state,
+            fit_cache: FitCache::default(),
         })
     }
 
@@ -871,6 +875,7 @@ impl GemLoop {
         let target = self.state.evidence.initial_target;
         let mut ws = Workspace::new();
         let h = &mut self.state.hypotheses[index];
+        let cache = &mut self.fit_cache;
         let old_fit = evidence_fit(
             h.test_network(),
             &h.graph,
@@ -878,8 +883,11 @@ impl GemLoop {
             margin,
             target,
             &mut ws,
+            cache,
         );
-        let new_fit = evidence_fit(&network, &h.graph, &observed, margin, target, &mut ws);
+        let new_fit = evidence_fit(
+            &network, &h.graph, &observed, margin, target, &mut ws, cache,
+        );
         h.accepts += 1;
         h.last_accepted_at = Some(iteration);
         if new_fit.at_least_as_good_as(&old_fit) {
@@ -1118,12 +1126,15 @@ impl GemLoop {
             base_plan: self.plan(),
         };
         let mut rng = self.seeds.substream(SELECT_STREAM, index);
-        Ok(selection::choose(
+        let choice = selection::choose(
             &mut self.state.hypotheses,
             &inputs,
             &self.config.selection,
+            &mut self.fit_cache,
             &mut rng,
-        )?)
+        )?;
+        self.fit_cache.retain_used();
+        Ok(choice)
     }
 }
 

@@ -14,7 +14,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::training::{
-    evidence_fit, fine_tune, Evidence, EvidenceFit, LossSummary, Observed, Plan,
+    evidence_fit, fine_tune, Evidence, EvidenceFit, FitCache, LossSummary, Observed, Plan,
 };
 use super::Hypothesis;
 use crate::graph::Graph;
@@ -130,6 +130,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
     hypotheses: &mut [Hypothesis],
     inputs: &ChoiceInputs<'_>,
     config: &SelectionConfig,
+    cache: &mut FitCache,
     rng: &mut R,
 ) -> Result<TestChoice, NnError> {
     assert!(
@@ -147,6 +148,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
             margin,
             negative_target,
             &mut ws,
+            cache,
         )
     };
 
@@ -185,7 +187,8 @@ pub(crate) fn choose<R: Rng + ?Sized>(
     let mut refit = |h: &mut Hypothesis,
                      fit: &mut EvidenceFit,
                      rng: &mut R,
-                     ws: &mut Workspace<f32>|
+                     ws: &mut Workspace<f32>,
+                     cache: &mut FitCache|
      -> Result<(), NnError> {
         let mut net = if config.refit_from_stored {
             h.network.clone()
@@ -195,7 +198,15 @@ pub(crate) fn choose<R: Rng + ?Sized>(
         let losses = fine_tune(&mut net, &h.graph, inputs.observed, &refit_plan, rng)?;
         refits_run += 1;
         last_losses = Some(losses);
-        let new_fit = evidence_fit(&net, &h.graph, inputs.observed, margin, negative_target, ws);
+        let new_fit = evidence_fit(
+            &net,
+            &h.graph,
+            inputs.observed,
+            margin,
+            negative_target,
+            ws,
+            cache,
+        );
         let better = if config.refit_only_when_inconsistent {
             new_fit.violation_rate < fit.violation_rate
         } else {
@@ -220,7 +231,13 @@ pub(crate) fn choose<R: Rng + ?Sized>(
         }
         if can_refit && rescues_left > 0 && hypotheses[index].fitted_on < inputs.labels {
             rescues_left -= 1;
-            refit(&mut hypotheses[index], &mut fits[index], rng, &mut ws)?;
+            refit(
+                &mut hypotheses[index],
+                &mut fits[index],
+                rng,
+                &mut ws,
+                cache,
+            )?;
             if consistent(&fits[index]) {
                 chosen = Some(index);
                 break;
@@ -239,7 +256,13 @@ pub(crate) fn choose<R: Rng + ?Sized>(
         && hypotheses[index].fitted_on < inputs.labels
         && (contradicted || !config.refit_only_when_inconsistent)
     {
-        refit(&mut hypotheses[index], &mut fits[index], rng, &mut ws)?;
+        refit(
+            &mut hypotheses[index],
+            &mut fits[index],
+            rng,
+            &mut ws,
+            cache,
+        )?;
     }
     let is_consistent = consistent(&fits[index]);
     Ok(choice_of(
@@ -379,7 +402,14 @@ mod tests {
             ..SelectionConfig::default()
         };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        choose(hypotheses, &inputs, &config, &mut rng).expect("choice")
+        choose(
+            hypotheses,
+            &inputs,
+            &config,
+            &mut FitCache::default(),
+            &mut rng,
+        )
+        .expect("choice")
     }
 
     #[test]

@@ -1,6 +1,10 @@
 //! The labelled evidence of a run and the fine-tune that fits a network to it under a
 //! hypothesis, with the hypothesis' equivalence mappings applied to every sampled state.
 
+use std::collections::hash_map::DefaultHasher;
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use watchmove::{ObjectSpec, State, OBS_PER_OBJECT};
@@ -243,6 +247,89 @@ impl EvidenceFit {
     }
 }
 
+/// Rewards of the evidence pools under the networks the test-time choice looks at, kept from
+/// one choice to the next. The pools only grow and a network that does not change scores a
+/// state the same wherever it sits in a batch, so a later fit scores only the states added
+/// since (the same bits as scoring them all: fits of a hundred hypotheses were a tenth of an
+/// iteration).
+#[derive(Debug, Default)]
+pub(crate) struct FitCache {
+    entries: HashMap<u64, CachedRewards>,
+}
+
+#[derive(Debug)]
+struct CachedRewards {
+    params: Vec<f32>,
+    pairs: Vec<(usize, usize)>,
+    regression: Vec<f32>,
+    positives: Vec<f32>,
+    negatives: Vec<f32>,
+    used: bool,
+}
+
+impl FitCache {
+    /// Forgets the networks not looked at since the last call (replaced or discarded ones).
+    pub(crate) fn retain_used(&mut self) {
+        self.entries.retain(|_, e| std::mem::take(&mut e.used));
+    }
+
+    fn rewards(
+        &mut self,
+        net: &EdgeMlp<f32>,
+        pairs: &[(usize, usize)],
+        data: &Observed,
+        ws: &mut Workspace<f32>,
+    ) -> &CachedRewards {
+        let mut hasher = DefaultHasher::new();
+        for p in net.params() {
+            p.to_bits().hash(&mut hasher);
+        }
+        pairs.hash(&mut hasher);
+        let key = hasher.finish();
+        let entry = self.entries.entry(key).or_insert_with(|| CachedRewards {
+            params: Vec::new(),
+            pairs: Vec::new(),
+            regression: Vec::new(),
+            positives: Vec::new(),
+            negatives: Vec::new(),
+            used: false,
+        });
+        // A hash collision or a pool that shrank (another run's evidence): start over.
+        let stale = entry.params.as_slice() != net.params()
+            || entry.pairs.as_slice() != pairs
+            || entry.regression.len() > data.count(&data.regression)
+            || entry.positives.len() > data.count(&data.positives)
+            || entry.negatives.len() > data.count(&data.negatives);
+        if stale {
+            entry.params = net.params().to_vec();
+            entry.pairs = pairs.to_vec();
+            entry.regression.clear();
+            entry.positives.clear();
+            entry.negatives.clear();
+        }
+        let num_objects = data.state_len / OBS_PER_OBJECT;
+        let mut extend = |scored: &mut Vec<f32>, pool: &[f32]| {
+            let done = scored.len();
+            let total = data.count(pool);
+            if total > done {
+                scored.resize(total, 0.0);
+                net.score_states(
+                    &pool[done * data.state_len..],
+                    num_objects,
+                    pairs,
+                    ws,
+                    &mut scored[done..],
+                );
+            }
+        };
+        extend(&mut entry.regression, &data.regression);
+        extend(&mut entry.positives, &data.positives);
+        extend(&mut entry.negatives, &data.negatives);
+        entry.used = true;
+        entry
+    }
+}
+
 /// The fit of `net` under `graph` to the evidence.
 pub(crate) fn evidence_fit(
     net: &EdgeMlp<f32>,
@@ -251,6 +338,7 @@ pub(crate) fn evidence_fit(
     margin: f64,
     negative_target: f32,
     ws: &mut Workspace<f32>,
+    cache: &mut FitCache,
 ) -> EvidenceFit {
     let pairs: Vec<(usize, usize)> = graph.ordered_pairs().collect();
     if pairs.is_empty() {
@@ -259,17 +347,12 @@ pub(crate) fn evidence_fit(
             loss: f64::INFINITY,
         };
     }
-    let num_objects = data.state_len / OBS_PER_OBJECT;
-    let mut score = |pool: &[f32]| {
-        let mut rewards = vec![0.0f32; data.count(pool)];
-        if !rewards.is_empty() {
-            net.score_states(pool, num_objects, &pairs, ws, &mut rewards);
-        }
-        rewards
-    };
-    let regression = score(&data.regression);
-    let positives = score(&data.positives);
-    let negatives = score(&data.negatives);
+    let CachedRewards {
+        regression,
+        positives,
+        negatives,
+        ..
+    } = cache.rewards(net, &pairs, data, ws);
 
     let mse = |rewards: &[f32], target: &dyn Fn(usize) -> f32| {
         if rewards.is_empty() {
@@ -282,12 +365,12 @@ pub(crate) fn evidence_fit(
             .sum();
         sum / rewards.len() as f64
     };
-    let mut loss = mse(&regression, &|k| data.targets[k]);
+    let mut loss = mse(regression, &|k| data.targets[k]);
     let (mut violations, mut hinge) = (0usize, 0.0f64);
     if !negatives.is_empty() && !positives.is_empty() {
-        loss += mse(&negatives, &|_| negative_target);
-        for &p in &positives {
-            for &n in &negatives {
+        loss += mse(negatives, &|_| negative_target);
+        for &p in positives {
+            for &n in negatives {
                 if n >= p {
                     violations += 1;
                 }
@@ -304,5 +387,83 @@ pub(crate) fn evidence_fit(
     EvidenceFit {
         violation_rate: 0.0,
         loss,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::EdgeMlpConfig;
+    use rand::SeedableRng;
+    use watchmove::{Color, ObjectSpec, Pose, Shape};
+
+    fn random_state<R: Rng>(rng: &mut R) -> State {
+        State::new(
+            (0..3)
+                .map(|_| {
+                    Pose::new(
+                        rng.gen_range(5.0..35.0),
+                        rng.gen_range(5.0..35.0),
+                        rng.gen_range(-3.0..3.0),
+                    )
+                })
+                .collect(),
+        )
+    }
+
+    #[test]
+    fn cached_fits_are_the_fits_of_a_fresh_computation_as_the_evidence_grows() {
+        let objects = [ObjectSpec::new(Shape::Circle, Color::Blue); 3];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let nets: Vec<EdgeMlp<f32>> = (0..2)
+            .map(|_| EdgeMlp::new(EdgeMlpConfig::default(), &mut rng).expect("network"))
+            .collect();
+        let graphs = [
+            Graph::from_edges(3, [(0, 1)]).expect("graph"),
+            Graph::from_edges(3, [(0, 1), (1, 2), (0, 2)]).expect("graph"),
+        ];
+        let mut evidence = Evidence {
+            regression: vec![],
+            positives: vec![random_state(&mut rng)],
+            negatives: vec![],
+            initial_target: 0.0,
+            final_target: 1.0,
+        };
+        let mut cache = FitCache::default();
+        let mut ws = Workspace::new();
+        for step in 0..40 {
+            let state = random_state(&mut rng);
+            if step % 3 == 0 {
+                evidence.negatives.push(state);
+            } else {
+                evidence.regression.push(Target {
+                    state: state.clone(),
+                    target: 1.0,
+                });
+                evidence.positives.push(state);
+            }
+            let observed = Observed::new(&evidence, &objects);
+            for net in &nets {
+                for graph in &graphs {
+                    let cached = evidence_fit(net, graph, &observed, 0.5, 0.0, &mut ws, &mut cache);
+                    let fresh = evidence_fit(
+                        net,
+                        graph,
+                        &observed,
+                        0.5,
+                        0.0,
+                        &mut ws,
+                        &mut FitCache::default(),
+                    );
+                    assert_eq!(cached, fresh, "step {step}");
+                }
+            }
+            // Every (network, graph) was looked at: all four entries stay.
+            cache.retain_used();
+            assert_eq!(cache.entries.len(), 4);
+        }
+        // Networks not looked at since the last retain are forgotten.
+        cache.retain_used();
+        assert!(cache.entries.is_empty());
     }
 }
