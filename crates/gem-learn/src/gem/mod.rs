@@ -22,9 +22,9 @@
 //! (each a switch of [`GemConfig`], all off under [`Variant::Paper`]): rewards read as the
 //! demonstration's [`Progress`] in the query and goal objectives; rejected queries regressed
 //! toward r_0 in the proposal fine-tune; unlabelled random layouts ranked below the positives
-//! with a margin; query candidates drawn around translated copies of the query centre; and the
-//! consistency-and-refit test-time choice. Verification queries (the test's own goal search in
-//! a random layout, [`GemConfig::verify_every`]) are a further switch, off by default.
+//! with a margin; query candidates drawn around translated copies of the query centre; the
+//! consistency-and-refit test-time choice; and every tenth query a verification query (the
+//! test's own goal search in a random layout, [`GemConfig::verify_every`]).
 //!
 //! The loop runs one query at a time — [`GemLoop::prepare`] computes the query,
 //! [`GemLoop::resolve`] takes the answer — so that a caller can show a query to a person, log,
@@ -233,13 +233,14 @@ pub struct GemConfig {
     /// none, `finetune.ranking_margin` = 0, which is used when this is 0).
     pub ranking_margin: f64,
     /// Every how many queries one verifies the test-time reward instead of testing a proposal
-    /// (0 = never: the paper's, and the default until it is measured on every task; on task 3
-    /// every third query steadied the late test success, on task 2 it did not). Why: the goal
-    /// search exploits wherever the reward is too generous — it picks the cheapest state the
-    /// reward calls a goal, usually at the blurred edge of a relation — and no proposal query
-    /// looks there. A verification query runs that very search in a random layout and asks the
-    /// oracle about its pick: a reject lands in S− exactly where the test would fail, an accept
-    /// in S+ where the reward is right.
+    /// (10; 0 = never, the paper's). Why: the goal search exploits wherever the reward is too
+    /// generous — it picks the cheapest state the reward calls a goal, usually at the blurred
+    /// edge of a relation, or one where a wrong graph's edges hold and the missing relation
+    /// does not — and no proposal query looks there, because proposals perturb a state that
+    /// already satisfies the goal. A verification query runs that very search in a random
+    /// layout and asks the oracle about its pick: a reject lands in S− exactly where the test
+    /// would fail (and makes a wrong graph inconsistent), an accept in S+ where the reward is
+    /// right. Measured on tasks 1–8 × seeds 0–2 (`docs/results.md`).
     pub verify_every: usize,
     /// The goal search of verification queries (the test's).
     pub verification_search: GoalSearchConfig,
@@ -271,7 +272,7 @@ impl Default for GemConfig {
             background_states: 2000,
             background_pairs: 8,
             ranking_margin: 0.5,
-            verify_every: 0,
+            verify_every: 10,
             verification_search: GoalSearchConfig::default(),
             selection: SelectionConfig::default(),
         }
