@@ -313,6 +313,7 @@ fn method_presets_are_switches_on_the_default() {
     assert!(!paper.selection.refit);
     assert!(!paper.progress_rewards && default.progress_rewards);
     assert_eq!((paper.verify_every, default.verify_every), (0, 10));
+    assert_eq!(GemConfig::for_method(Method::RandomQuery).verify_every, 0);
     assert!(!paper.translate_queries && default.translate_queries);
     assert_eq!(
         (paper.background_states, default.background_states),

@@ -314,8 +314,10 @@ impl GemConfig {
                 proposal_scope: ProposalScope::GraphOnly,
                 ..default
             },
+            // Its queries are all random: no verification query either.
             Method::RandomQuery => GemConfig {
                 query_mode: QueryMode::Random,
+                verify_every: 0,
                 ..default
             },
         }

@@ -280,8 +280,11 @@ impl FitCache {
         data: &Observed,
         ws: &mut Workspace<f32>,
     ) -> &CachedRewards {
+        // A sample of the parameters tells networks apart (every one is checked in full below);
+        // hashing all of them for a hundred hypotheses after every answer costs more.
         let mut hasher = DefaultHasher::new();
-        for p in net.params() {
+        net.params().len().hash(&mut hasher);
+        for p in net.params().iter().step_by(61) {
             p.to_bits().hash(&mut hasher);
         }
         pairs.hash(&mut hasher);
