@@ -184,12 +184,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
     };
     let can_refit = config.refit && config.refit_steps > 0;
     let (mut refits_run, mut refits_kept, mut last_losses) = (0, 0, None);
-    let mut refit = |h: &mut Hypothesis,
-                     fit: &mut EvidenceFit,
-                     rng: &mut R,
-                     ws: &mut Workspace<f32>,
-                     cache: &mut FitCache|
-     -> Result<(), NnError> {
+    let mut refit = |h: &mut Hypothesis, fit: &mut EvidenceFit| -> Result<(), NnError> {
         let mut net = if config.refit_from_stored {
             h.network.clone()
         } else {
@@ -204,7 +199,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
             inputs.observed,
             margin,
             negative_target,
-            ws,
+            &mut ws,
             cache,
         );
         let better = if config.refit_only_when_inconsistent {
@@ -231,13 +226,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
         }
         if can_refit && rescues_left > 0 && hypotheses[index].fitted_on < inputs.labels {
             rescues_left -= 1;
-            refit(
-                &mut hypotheses[index],
-                &mut fits[index],
-                rng,
-                &mut ws,
-                cache,
-            )?;
+            refit(&mut hypotheses[index], &mut fits[index])?;
             if consistent(&fits[index]) {
                 chosen = Some(index);
                 break;
@@ -256,13 +245,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
         && hypotheses[index].fitted_on < inputs.labels
         && (contradicted || !config.refit_only_when_inconsistent)
     {
-        refit(
-            &mut hypotheses[index],
-            &mut fits[index],
-            rng,
-            &mut ws,
-            cache,
-        )?;
+        refit(&mut hypotheses[index], &mut fits[index])?;
     }
     let is_consistent = consistent(&fits[index]);
     Ok(choice_of(
