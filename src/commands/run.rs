@@ -340,6 +340,7 @@ fn execute(run: ResolvedRun, resume: bool, json: bool) -> Result<()> {
         )?,
     };
     let mut history = read_history(&dir, learner.iteration())?;
+    let mut logs = Logs::of(&history)?;
     let oracle_lines = oracle_lines(&dir, &scenario, &goal, config.seed)?;
     let oracle_r_eval = mean(oracle_lines.iter().map(|l| l.r_eval));
     let mut oracle = SimulatedOracle::new(goal.clone());
@@ -379,8 +380,9 @@ fn execute(run: ResolvedRun, resume: bool, json: bool) -> Result<()> {
             metrics.r_eval
         ));
         write_query_picture(&dir, &scenario, &step)?;
+        logs.push(&step.record, &metrics)?;
         history.push((step.record, metrics));
-        write_logs(&dir, &history)?;
+        logs.write(&dir)?;
         // The loop's state last: a run killed before this line redoes this query on resume.
         write_atomic(&dir.path("state.json"), learner.checkpoint()?.as_bytes())?;
     }
@@ -532,17 +534,36 @@ fn write_query_picture(dir: &RunDir, scenario: &Scenario, step: &Step) -> Result
     write_atomic(&path, &render_png(&scene, PICTURE_PX)?)
 }
 
-fn write_logs(dir: &RunDir, history: &[(serde_json::Value, Metrics)]) -> Result<()> {
-    let mut jsonl = String::new();
-    let mut csv = String::from(
-        "queries,answer,accepted,graph,test_graph,r_eval,success,lenient_success,displacement,wall_s\n",
-    );
-    for (record, m) in history {
-        jsonl.push_str(&serde_json::to_string(
+/// `queries.jsonl` and `metrics.csv` as text, each query's lines rendered once when it is
+/// logged: both files are rewritten (atomically) after every query, and rendering all of a
+/// 300-query history again each time was a quadratic share of a run's time.
+struct Logs {
+    jsonl: String,
+    csv: String,
+}
+
+impl Logs {
+    /// The logs of `history`.
+    fn of(history: &[(serde_json::Value, Metrics)]) -> Result<Self> {
+        let mut logs = Logs {
+            jsonl: String::new(),
+            csv: String::from(
+                "queries,answer,accepted,graph,test_graph,r_eval,success,lenient_success,displacement,wall_s\n",
+            ),
+        };
+        for (record, metrics) in history {
+            logs.push(record, metrics)?;
+        }
+        Ok(logs)
+    }
+
+    /// Adds one query's lines.
+    fn push(&mut self, record: &serde_json::Value, m: &Metrics) -> Result<()> {
+        self.jsonl.push_str(&serde_json::to_string(
             &json!({ "record": record, "metrics": m }),
         )?);
-        jsonl.push('\n');
-        csv.push_str(&format!(
+        self.jsonl.push('\n');
+        self.csv.push_str(&format!(
             "{},{},{},\"{}\",\"{}\",{},{},{},{},{:.3}\n",
             m.queries,
             m.answer.map_or("none", Answer::name),
@@ -557,9 +578,14 @@ fn write_logs(dir: &RunDir, history: &[(serde_json::Value, Metrics)]) -> Result<
             m.displacement,
             m.wall_s
         ));
+        Ok(())
     }
-    write_atomic(&dir.path("queries.jsonl"), jsonl.as_bytes())?;
-    write_atomic(&dir.path("metrics.csv"), csv.as_bytes())
+
+    /// Writes both files.
+    fn write(&self, dir: &RunDir) -> Result<()> {
+        write_atomic(&dir.path("queries.jsonl"), self.jsonl.as_bytes())?;
+        write_atomic(&dir.path("metrics.csv"), self.csv.as_bytes())
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
