@@ -339,15 +339,17 @@ fn execute(run: ResolvedRun, resume: bool, json: bool) -> Result<()> {
             Seeds::new(config.seed),
         )?,
     };
-    let mut history = read_history(&dir, learner.iteration())?;
-    let mut logs = Logs::of(&history)?;
+    let logged = read_history(&dir, learner.iteration())?;
+    let mut logs = Logs::of(&logged)?;
+    // The metrics so far; the records live on only as `logs`' text.
+    let mut history: Vec<Metrics> = logged.into_iter().map(|(_, m)| m).collect();
     let oracle_lines = oracle_lines(&dir, &scenario, &goal, config.seed)?;
     let oracle_r_eval = mean(oracle_lines.iter().map(|l| l.r_eval));
     let mut oracle = SimulatedOracle::new(goal.clone());
 
     let bar = progress_bar(json, budget, learner.iteration());
     let started = Instant::now();
-    let previous_wall = history.last().map_or(0.0, |(_, m)| m.wall_s);
+    let previous_wall = history.last().map_or(0.0, |m| m.wall_s);
     while learner.iteration() < budget {
         let step = learner.step(&mut oracle)?;
         let mut eval_rng = Seeds::new(config.seed).substream("evaluation", step.iteration as u64);
@@ -381,7 +383,7 @@ fn execute(run: ResolvedRun, resume: bool, json: bool) -> Result<()> {
         ));
         write_query_picture(&dir, &scenario, &step)?;
         logs.push(&step.record, &metrics)?;
-        history.push((step.record, metrics));
+        history.push(metrics);
         logs.write(&dir)?;
         // The loop's state last: a run killed before this line redoes this query on resume.
         write_atomic(&dir.path("state.json"), learner.checkpoint()?.as_bytes())?;
@@ -448,8 +450,8 @@ fn read_history(dir: &RunDir, completed: usize) -> Result<Vec<(serde_json::Value
         .with_context(|| format!("{} is damaged", path.display()))
 }
 
-fn accepted_count(history: &[(serde_json::Value, Metrics)]) -> usize {
-    history.last().map_or(0, |(_, m)| m.accepted)
+fn accepted_count(history: &[Metrics]) -> usize {
+    history.last().map_or(0, |m| m.accepted)
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> f64 {
@@ -596,7 +598,7 @@ fn finish(
     learner: &Learner,
     goal: &Goal,
     config: &RunConfig,
-    history: &[(serde_json::Value, Metrics)],
+    history: &[Metrics],
     oracle_r_eval: f64,
     json: bool,
 ) -> Result<()> {
@@ -647,7 +649,7 @@ fn finish(
         let path = dir.path(&format!("pictures/test{}_goal.png", trial.layout));
         write_atomic(&path, &render_png(&scene, PICTURE_PX)?)?;
     }
-    let last = history.last().map(|(_, m)| m.clone());
+    let last = history.last().cloned();
     let mappings = graph.map(|graph| {
         graph
             .edges_with_mappings()
@@ -670,7 +672,7 @@ fn finish(
         "oracle_r_eval": oracle_r_eval,
         "wall_s": last.as_ref().map(|m| m.wall_s),
         "goal_state": evaluation.trials.first().map(|t| state_json(&t.choice.state)),
-        "curve": history.iter().map(|(_, m)| json!({"queries": m.queries, "r_eval": m.r_eval, "success": m.success})).collect::<Vec<_>>(),
+        "curve": history.iter().map(|m| json!({"queries": m.queries, "r_eval": m.r_eval, "success": m.success})).collect::<Vec<_>>(),
     });
     write_atomic(
         &dir.path("summary.json"),
