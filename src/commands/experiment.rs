@@ -15,6 +15,7 @@ use std::path::PathBuf;
 #[command(
     after_help = "Examples:\n  gem experiment                      # tasks 1-8, every method, 3 seeds\n  \
     gem experiment --tasks 1,8 --methods gem,request --seeds 2 --jobs 2\n  \
+    gem experiment --methods gem,gem-paper --seeds 3-5   # seeds 3, 4 and 5\n  \
     gem experiment --plan runs/manifest.jsonl   # for a scheduler (scripts/slurm/)\n  \
     gem experiment --collect runs               # results of finished runs\n\n\
     Outputs in the runs directory: results.csv (one row per evaluation point), results.md\n\
@@ -28,9 +29,10 @@ pub struct Args {
     /// gem-no-mappings, random-query, request).
     #[arg(long, default_value = "all")]
     methods: String,
-    /// Number of seeds: `3` means seeds 0, 1, 2.
-    #[arg(long, default_value_t = 3)]
-    seeds: u64,
+    /// Seeds: a number (`3` means seeds 0, 1, 2) or a list of seeds and ranges (`3-5`, `0,4`;
+    /// one seed alone as `4-4`).
+    #[arg(long, default_value = "3")]
+    seeds: String,
     /// Number of queries of every run (default: each task's budget).
     #[arg(long)]
     queries: Option<usize>,
@@ -70,16 +72,14 @@ pub fn run(args: Args) -> Result<()> {
     }
     let tasks = plan::parse_tasks(&args.tasks)?;
     let methods = plan::parse_methods(&args.methods)?;
-    if args.seeds == 0 {
-        return Err(bad_input("--seeds must be at least 1"));
-    }
+    let seeds = plan::parse_seeds(&args.seeds)?;
     if args.jobs == Some(0) {
         return Err(bad_input("--jobs must be at least 1"));
     }
     let plan = plan::plan(&Sweep {
         tasks: &tasks,
         methods: &methods,
-        seeds: args.seeds,
+        seeds: &seeds,
         queries: args.queries,
         runs_dir: &args.runs_dir,
         mairl_steps: args.mairl_steps,

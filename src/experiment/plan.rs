@@ -12,38 +12,72 @@ use watchmove::task;
 /// Built-in task names from a list such as `1-8`, `1,8`, `task3`, `2-4,9` or `all`.
 pub fn parse_tasks(spec: &str) -> Result<Vec<String>> {
     let names = task::builtin_names();
-    let number_of = |item: &str| -> Result<usize> {
+    let count = names.len() as u64;
+    let number_of = |item: &str| -> Result<u64> {
         let digits = item.strip_prefix("task").unwrap_or(item);
         digits
-            .parse::<usize>()
+            .parse::<u64>()
             .ok()
-            .filter(|n| (1..=names.len()).contains(n))
+            .filter(|n| (1..=count).contains(n))
             .ok_or_else(|| {
                 bad_input(format!(
-                    "--tasks: `{item}` is not a built-in task (1 to {})",
-                    names.len()
+                    "--tasks: `{item}` is not a built-in task (1 to {count})"
                 ))
             })
     };
+    let numbers = expand_list("--tasks", spec, Some(1..=count), number_of)?;
+    Ok(numbers
+        .into_iter()
+        .map(|n| names[(n - 1) as usize].to_string())
+        .collect())
+}
+
+/// Seeds from `--seeds`: a plain number N is the first N seeds (0 … N − 1); a list of seeds
+/// and ranges (`3-5`, `0,4`, `0-2,7`; one seed alone as `4-4`) names them.
+pub fn parse_seeds(spec: &str) -> Result<Vec<u64>> {
+    let spec = spec.trim();
+    if let Ok(count) = spec.parse::<u64>() {
+        if count == 0 {
+            return Err(bad_input("--seeds must be at least 1"));
+        }
+        return Ok((0..count).collect());
+    }
+    let seed_of = |item: &str| -> Result<u64> {
+        item.parse::<u64>().map_err(|_| {
+            bad_input(format!(
+                "--seeds: `{item}` is not a seed (a number of seeds, or a list such as 3-5 or 0,4)"
+            ))
+        })
+    };
+    expand_list("--seeds", spec, None, seed_of)
+}
+
+/// The numbers of a comma-separated list of numbers and inclusive ranges `a-b` (and `all`,
+/// when the flag has a whole range), each once, in the order first given.
+fn expand_list(
+    flag: &str,
+    spec: &str,
+    all: Option<std::ops::RangeInclusive<u64>>,
+    number_of: impl Fn(&str) -> Result<u64>,
+) -> Result<Vec<u64>> {
     let mut numbers = Vec::new();
     for item in spec.split(',').map(str::trim) {
-        if item == "all" {
-            numbers.extend(1..=names.len());
+        if let (Some(all), "all") = (&all, item) {
+            numbers.extend(all.clone());
         } else if let Some((first, last)) = item.split_once('-') {
-            let (first, last) = (number_of(first)?, number_of(last)?);
+            let (first, last) = (number_of(first.trim())?, number_of(last.trim())?);
             if first > last {
-                return Err(bad_input(format!("--tasks: `{item}` is an empty range")));
+                return Err(bad_input(format!("{flag}: `{item}` is an empty range")));
             }
             numbers.extend(first..=last);
         } else {
             numbers.push(number_of(item)?);
         }
     }
-    let mut out: Vec<String> = Vec::new();
+    let mut out = Vec::with_capacity(numbers.len());
     for n in numbers {
-        let name = names[n - 1].to_string();
-        if !out.contains(&name) {
-            out.push(name);
+        if !out.contains(&n) {
+            out.push(n);
         }
     }
     Ok(out)
@@ -75,8 +109,8 @@ pub struct Sweep<'a> {
     pub tasks: &'a [String],
     /// Methods.
     pub methods: &'a [MethodName],
-    /// Seeds 0 … seeds − 1.
-    pub seeds: u64,
+    /// Seeds.
+    pub seeds: &'a [u64],
     /// Budget override for every task.
     pub queries: Option<usize>,
     /// Root of the run directories.
@@ -110,7 +144,7 @@ pub fn plan(sweep: &Sweep) -> Result<Plan> {
         .min_by_key(|m| usize::from(*m != MethodName::Mairl));
     for task_name in sweep.tasks {
         let budget = task::builtin(task_name)?.scenario.budget;
-        for seed in 0..sweep.seeds {
+        for &seed in sweep.seeds {
             for &method in sweep.methods {
                 let spec = RunSpec {
                     task: Some(task_name.clone()),
@@ -158,6 +192,18 @@ mod tests {
     }
 
     #[test]
+    fn seeds_are_a_count_or_a_list_of_seeds_and_ranges() {
+        assert_eq!(parse_seeds("3").expect("count"), [0, 1, 2]);
+        assert_eq!(parse_seeds("3-5").expect("range"), [3, 4, 5]);
+        assert_eq!(parse_seeds("4-4").expect("one seed"), [4]);
+        assert_eq!(parse_seeds("0-2, 7,1").expect("list"), [0, 1, 2, 7]);
+        for bad in ["0", "5-3", "x", "", "1,", "-2", "1-x"] {
+            let err = parse_seeds(bad).expect_err(bad);
+            assert!(err.to_string().contains("--seeds"), "{bad}: {err}");
+        }
+    }
+
+    #[test]
     fn method_lists_take_names_and_all() {
         assert_eq!(
             parse_methods("gem,request").expect("list"),
@@ -175,7 +221,7 @@ mod tests {
         let plan = plan(&Sweep {
             tasks: &tasks,
             methods: &methods,
-            seeds: 2,
+            seeds: &[0, 1],
             queries: None,
             runs_dir: Path::new("runs"),
             mairl_steps: Some(10),
@@ -202,7 +248,7 @@ mod tests {
         let plan = super::plan(&Sweep {
             tasks: &tasks,
             methods: &only_request,
-            seeds: 1,
+            seeds: &[0],
             queries: Some(3),
             runs_dir: Path::new("runs"),
             mairl_steps: None,
