@@ -56,6 +56,10 @@ pub trait Float:
     fn mul_add(self, a: Self, b: Self) -> Self;
     /// Neither NaN nor infinite.
     fn is_finite(self) -> bool;
+    /// `self` if `keep`, else `+0`, by masking the bits: in a loop this compiles to a compare and
+    /// an `and`, never to a branch or to a masked store (which some CPUs microcode: on AMD's
+    /// Zen a 256-bit masked store costs about ten plain ones).
+    fn keep_if(self, keep: bool) -> Self;
     /// Appends the little-endian bytes of `self`.
     fn extend_le_bytes(self, out: &mut Vec<u8>);
 
@@ -85,7 +89,7 @@ pub trait Float:
 }
 
 macro_rules! impl_float {
-    ($t:ty, $dtype:expr, $gemm:path) => {
+    ($t:ty, $bits:ty, $dtype:expr, $gemm:path) => {
         impl Float for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -110,6 +114,10 @@ macro_rules! impl_float {
             #[inline(always)]
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
+            }
+            #[inline(always)]
+            fn keep_if(self, keep: bool) -> Self {
+                <$t>::from_bits(self.to_bits() & <$bits>::from(keep).wrapping_neg())
             }
             fn extend_le_bytes(self, out: &mut Vec<u8>) {
                 out.extend_from_slice(&self.to_le_bytes());
@@ -137,5 +145,5 @@ macro_rules! impl_float {
     };
 }
 
-impl_float!(f32, Dtype::F32, matrixmultiply::sgemm);
-impl_float!(f64, Dtype::F64, matrixmultiply::dgemm);
+impl_float!(f32, u32, Dtype::F32, matrixmultiply::sgemm);
+impl_float!(f64, u64, Dtype::F64, matrixmultiply::dgemm);

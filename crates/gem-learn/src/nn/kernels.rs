@@ -312,13 +312,11 @@ impl<T: Float> Kernels<T> for Gemm {
 }
 
 /// ReLU that lets NaN through (unlike `max`), so that a diverging network stays detectable.
+// `!(a <= 0)` rather than `a > 0`: it is true for NaN.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 #[inline(always)]
 fn relu<T: Float>(a: T) -> T {
-    if a <= T::ZERO {
-        T::ZERO
-    } else {
-        a
-    }
+    a.keep_if(!(a <= T::ZERO))
 }
 
 #[inline(always)]
@@ -363,30 +361,69 @@ fn accumulate_rows<T: Float, const K: usize, const N: usize, const R: usize>(
     }
 }
 
-/// `output[e] = init + input[e] · m` for every row `e`, `m` row-major `W × W`; rows go in
-/// blocks of `R`, then singly for the remainder.
+/// What a layer does to its sums on their way out of the registers. Fused into the store, so
+/// that no second pass rewrites the output in place: LLVM compiles such a pass to masked stores,
+/// which AMD's Zen microcodes (a third of the hidden layers' time there, measured).
+#[derive(Clone, Copy)]
+enum Activation<'a, T> {
+    /// `relu(sum)`: the forward pass.
+    Relu,
+    /// `sum ⊙ 1[h > 0]` for the rows `h` of the layer's input: the backward pass through the
+    /// ReLU below.
+    ReluGate(&'a [T]),
+}
+
+impl<T: Float> Activation<'_, T> {
+    /// Writes row `e` of the output from its sums.
+    #[inline(always)]
+    fn write_row<const W: usize>(self, sums: &[T; W], e: usize, out: &mut [T]) {
+        let out: &mut [T; W] = row_mut(out, 0);
+        match self {
+            Activation::Relu => {
+                for j in 0..W {
+                    out[j] = relu(sums[j]);
+                }
+            }
+            Activation::ReluGate(h) => {
+                let h: &[T; W] = row(h, e);
+                for j in 0..W {
+                    out[j] = sums[j].keep_if(h[j] > T::ZERO);
+                }
+            }
+        }
+    }
+}
+
+/// `output[e] = activation(init + input[e] · m)` for every row `e`, `m` row-major `W × W`; rows
+/// go in blocks of `R`, then singly for the remainder.
 #[inline(always)]
 fn rows_times_matrix<T: Float, const W: usize, const R: usize>(
     input: &[T],
     m: &[T],
     init: &[T; W],
+    activation: Activation<'_, T>,
     output: &mut [T],
 ) {
     assert_eq!(m.len(), W * W);
     assert_eq!(input.len(), output.len());
     let mut input_blocks = input.chunks_exact(R * W);
     let mut output_blocks = output.chunks_exact_mut(R * W);
+    let mut e = 0;
     for (inp, out) in (&mut input_blocks).zip(&mut output_blocks) {
         let mut acc = [*init; R];
         accumulate_rows::<T, W, W, R>(inp, m, &mut acc);
-        out.copy_from_slice(acc.as_flattened());
+        for (sums, out_row) in acc.iter().zip(out.chunks_exact_mut(W)) {
+            activation.write_row(sums, e, out_row);
+            e += 1;
+        }
     }
     let rest_in = input_blocks.remainder().chunks_exact(W);
     let rest_out = output_blocks.into_remainder().chunks_exact_mut(W);
-    for (inp, out) in rest_in.zip(rest_out) {
+    for (inp, out_row) in rest_in.zip(rest_out) {
         let mut acc = [*init; 1];
         accumulate_rows::<T, W, W, 1>(inp, m, &mut acc);
-        out.copy_from_slice(acc.as_flattened());
+        activation.write_row(&acc[0], e, out_row);
+        e += 1;
     }
 }
 
@@ -397,8 +434,7 @@ fn hidden_forward<T: Float, const W: usize, const R: usize>(
     b: &[T],
     h_out: &mut [T],
 ) {
-    rows_times_matrix::<T, W, R>(h_in, wt, row(b, 0), h_out);
-    relu_in_place(h_out);
+    rows_times_matrix::<T, W, R>(h_in, wt, row(b, 0), Activation::Relu, h_out);
 }
 
 #[inline(always)]
@@ -408,8 +444,14 @@ fn hidden_delta<T: Float, const W: usize, const R: usize>(
     h_in: &[T],
     delta_in: &mut [T],
 ) {
-    rows_times_matrix::<T, W, R>(delta_out, w, &[T::ZERO; W], delta_in);
-    mask_by_active(delta_in, h_in);
+    assert_eq!(h_in.len(), delta_in.len());
+    rows_times_matrix::<T, W, R>(
+        delta_out,
+        w,
+        &[T::ZERO; W],
+        Activation::ReluGate(h_in),
+        delta_in,
+    );
 }
 
 #[inline(always)]
@@ -501,7 +543,7 @@ fn gemm<T: Float>(
 fn mask_by_active<T: Float>(delta: &mut [T], h: &[T]) {
     assert_eq!(delta.len(), h.len());
     for (d, &a) in delta.iter_mut().zip(h) {
-        *d = if a > T::ZERO { *d } else { T::ZERO };
+        *d = d.keep_if(a > T::ZERO);
     }
 }
 
@@ -670,15 +712,19 @@ fn output_delta<T: Float, const W: usize, const R: usize>(
     h: &[T],
     delta: &mut [T],
 ) {
+    assert_eq!(h.len(), delta.len());
     let w: &[T; W] = row(w, 0);
-    for (&dy_e, d_e) in dy.iter().zip(delta.chunks_exact_mut(W)) {
+    for ((&dy_e, h_e), d_e) in dy
+        .iter()
+        .zip(h.chunks_exact(W))
+        .zip(delta.chunks_exact_mut(W))
+    {
+        let h_e: &[T; W] = row(h_e, 0);
         let d_e: &mut [T; W] = row_mut(d_e, 0);
         for j in 0..W {
-            d_e[j] = dy_e * w[j];
+            d_e[j] = (dy_e * w[j]).keep_if(h_e[j] > T::ZERO);
         }
     }
-    // A separate pass: fused with the product, the select is compiled into branches.
-    mask_by_active(delta, h);
 }
 
 #[cfg(test)]
