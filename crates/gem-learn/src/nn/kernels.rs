@@ -26,9 +26,11 @@ use super::float::Float;
 /// build picks its own (the `ROWS` of `avx2` and `avx512`) so that a block's accumulators fill
 /// its vector registers and hide the latency of the multiply-adds.
 const BASELINE_ROWS: usize = 2;
+/// Columns of such a block in the baseline build (whole rows at width 32).
+const BASELINE_COLUMNS: usize = 32;
 
 /// Edges per tile of the weight-gradient kernel, so that the tile's deltas and inputs stay in L1
-/// while every pair of gradient rows sweeps over them.
+/// while every block of gradient rows sweeps over them.
 const GRAD_TILE_EDGES: usize = 64;
 
 /// The operations of a forward and backward pass, layer by layer over a whole batch.
@@ -112,7 +114,7 @@ macro_rules! best_build {
             // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2 => unsafe { avx2::$kernel::<T, W>($($arg),*) },
-            _ => $kernel::<T, W, BASELINE_ROWS>($($arg),*),
+            _ => $kernel::<T, W, BASELINE_ROWS, BASELINE_COLUMNS>($($arg),*),
         }
     }};
 }
@@ -155,12 +157,14 @@ macro_rules! isa_builds {
         #[cfg(target_arch = "x86_64")]
         mod avx2 {
             use super::Float;
-            /// 2 rows × 32 f32 = eight 256-bit accumulators.
-            const ROWS: usize = 2;
+            /// 6 rows × 16 f32 = twelve 256-bit accumulators, two registers for a weight row
+            /// and one for a broadcast input: the sixteen registers, no spills.
+            const ROWS: usize = 6;
+            const COLUMNS: usize = 16;
             $(
                 #[target_feature(enable = "avx2,fma")]
                 pub(super) fn $name<T: Float, const W: usize>($($arg: $ty),*) {
-                    super::$name::<T, W, ROWS>($($arg),*)
+                    super::$name::<T, W, ROWS, COLUMNS>($($arg),*)
                 }
             )*
         }
@@ -170,10 +174,11 @@ macro_rules! isa_builds {
             use super::Float;
             /// 4 rows × 32 f32 = eight 512-bit accumulators.
             const ROWS: usize = 4;
+            const COLUMNS: usize = 32;
             $(
                 #[target_feature(enable = "avx512f,avx2,fma")]
                 pub(super) fn $name<T: Float, const W: usize>($($arg: $ty),*) {
-                    super::$name::<T, W, ROWS>($($arg),*)
+                    super::$name::<T, W, ROWS, COLUMNS>($($arg),*)
                 }
             )*
         }
@@ -341,20 +346,41 @@ fn row_mut<T, const N: usize>(m: &mut [T], i: usize) -> &mut [T; N] {
         .expect("a slice of N elements")
 }
 
-/// `acc[r] += Σ_k inputs[r·K + k] · m[k]` for `R` consecutive rows at once, `m` row-major
-/// `K × N`.
+/// Columns `c0..c0 + N` of row `i` of a row-major matrix with `M` columns.
 #[inline(always)]
-fn accumulate_rows<T: Float, const K: usize, const N: usize, const R: usize>(
+fn row_part<T, const M: usize, const N: usize>(m: &[T], i: usize, c0: usize) -> &[T; N] {
+    m[i * M + c0..i * M + c0 + N]
+        .try_into()
+        .expect("a slice of N elements")
+}
+
+#[inline(always)]
+fn row_part_mut<T, const M: usize, const N: usize>(
+    m: &mut [T],
+    i: usize,
+    c0: usize,
+) -> &mut [T; N] {
+    (&mut m[i * M + c0..i * M + c0 + N])
+        .try_into()
+        .expect("a slice of N elements")
+}
+
+/// `acc[r][j] += Σ_k inputs[r·K + k] · m[k][c0 + j]` for `R` consecutive rows and `C` columns
+/// at once, `m` row-major `K × N`: a block of `R × C` sums that lives in registers.
+#[inline(always)]
+fn accumulate_block<T: Float, const K: usize, const N: usize, const R: usize, const C: usize>(
     inputs: &[T],
     m: &[T],
-    acc: &mut [[T; N]; R],
+    c0: usize,
+    acc: &mut [[T; C]; R],
 ) {
     let inputs = &inputs[..R * K];
+    assert!(m.len() == K * N && c0 + C <= N);
     for k in 0..K {
-        let m_k: &[T; N] = row(m, k);
+        let m_k: &[T; C] = row_part::<T, N, C>(m, k, c0);
         for r in 0..R {
             let x = inputs[r * K + k];
-            for j in 0..N {
+            for j in 0..C {
                 acc[r][j] = x.mul_add(m_k[j], acc[r][j]);
             }
         }
@@ -374,19 +400,25 @@ enum Activation<'a, T> {
 }
 
 impl<T: Float> Activation<'_, T> {
-    /// Writes row `e` of the output from its sums.
+    /// Writes columns `c0..c0 + C` of row `e` of the `W`-column output from their sums.
     #[inline(always)]
-    fn write_row<const W: usize>(self, sums: &[T; W], e: usize, out: &mut [T]) {
-        let out: &mut [T; W] = row_mut(out, 0);
+    fn write<const W: usize, const C: usize>(
+        self,
+        sums: &[T; C],
+        e: usize,
+        c0: usize,
+        out: &mut [T],
+    ) {
+        let out: &mut [T; C] = row_part_mut::<T, W, C>(out, e, c0);
         match self {
             Activation::Relu => {
-                for j in 0..W {
+                for j in 0..C {
                     out[j] = relu(sums[j]);
                 }
             }
             Activation::ReluGate(h) => {
-                let h: &[T; W] = row(h, e);
-                for j in 0..W {
+                let h: &[T; C] = row_part::<T, W, C>(h, e, c0);
+                for j in 0..C {
                     out[j] = sums[j].keep_if(h[j] > T::ZERO);
                 }
             }
@@ -394,10 +426,12 @@ impl<T: Float> Activation<'_, T> {
     }
 }
 
-/// `output[e] = activation(init + input[e] · m)` for every row `e`, `m` row-major `W × W`; rows
-/// go in blocks of `R`, then singly for the remainder.
+/// `output[e] = activation(init + input[e] · m)` for every row `e`, `m` row-major `W × W`.
+///
+/// Rows go in blocks of `R` rows × `C` columns (`C` divides `W`), then the remainder in whole
+/// rows, two and then one at a time.
 #[inline(always)]
-fn rows_times_matrix<T: Float, const W: usize, const R: usize>(
+fn rows_times_matrix<T: Float, const W: usize, const R: usize, const C: usize>(
     input: &[T],
     m: &[T],
     init: &[T; W],
@@ -406,60 +440,101 @@ fn rows_times_matrix<T: Float, const W: usize, const R: usize>(
 ) {
     assert_eq!(m.len(), W * W);
     assert_eq!(input.len(), output.len());
-    let mut input_blocks = input.chunks_exact(R * W);
-    let mut output_blocks = output.chunks_exact_mut(R * W);
+    let rows = input.len() / W;
     let mut e = 0;
-    for (inp, out) in (&mut input_blocks).zip(&mut output_blocks) {
-        let mut acc = [*init; R];
-        accumulate_rows::<T, W, W, R>(inp, m, &mut acc);
-        for (sums, out_row) in acc.iter().zip(out.chunks_exact_mut(W)) {
-            activation.write_row(sums, e, out_row);
-            e += 1;
-        }
+    while e + R <= rows {
+        row_block::<T, W, R, C>(input, m, init, activation, output, e);
+        e += R;
     }
-    let rest_in = input_blocks.remainder().chunks_exact(W);
-    let rest_out = output_blocks.into_remainder().chunks_exact_mut(W);
-    for (inp, out_row) in rest_in.zip(rest_out) {
-        let mut acc = [*init; 1];
-        accumulate_rows::<T, W, W, 1>(inp, m, &mut acc);
-        activation.write_row(&acc[0], e, out_row);
-        e += 1;
+    while e + 2 <= rows {
+        row_block::<T, W, 2, W>(input, m, init, activation, output, e);
+        e += 2;
+    }
+    if e < rows {
+        row_block::<T, W, 1, W>(input, m, init, activation, output, e);
+    }
+}
+
+/// Whether blocks of `C` columns tile a row of `W`.
+#[inline(always)]
+const fn divides<const C: usize, const W: usize>() -> bool {
+    C <= W && W % C == 0
+}
+
+/// Rows `e0..e0 + R` of [`rows_times_matrix`], `C` columns at a time.
+#[inline(always)]
+fn row_block<T: Float, const W: usize, const R: usize, const C: usize>(
+    input: &[T],
+    m: &[T],
+    init: &[T; W],
+    activation: Activation<'_, T>,
+    output: &mut [T],
+    e0: usize,
+) {
+    let inputs = &input[e0 * W..(e0 + R) * W];
+    for c0 in (0..W).step_by(C) {
+        let mut acc = [*row_part::<T, W, C>(init, 0, c0); R];
+        accumulate_block::<T, W, W, R, C>(inputs, m, c0, &mut acc);
+        for (r, sums) in acc.iter().enumerate() {
+            activation.write::<W, C>(sums, e0 + r, c0, output);
+        }
     }
 }
 
 #[inline(always)]
-fn hidden_forward<T: Float, const W: usize, const R: usize>(
+fn hidden_forward<T: Float, const W: usize, const R: usize, const C: usize>(
     h_in: &[T],
     wt: &[T],
     b: &[T],
     h_out: &mut [T],
 ) {
-    rows_times_matrix::<T, W, R>(h_in, wt, row(b, 0), Activation::Relu, h_out);
+    let b = row(b, 0);
+    if divides::<C, W>() {
+        rows_times_matrix::<T, W, R, C>(h_in, wt, b, Activation::Relu, h_out);
+    } else {
+        rows_times_matrix::<T, W, R, W>(h_in, wt, b, Activation::Relu, h_out);
+    }
 }
 
 #[inline(always)]
-fn hidden_delta<T: Float, const W: usize, const R: usize>(
+fn hidden_delta<T: Float, const W: usize, const R: usize, const C: usize>(
     delta_out: &[T],
     w: &[T],
     h_in: &[T],
     delta_in: &mut [T],
 ) {
     assert_eq!(h_in.len(), delta_in.len());
-    rows_times_matrix::<T, W, R>(
-        delta_out,
-        w,
-        &[T::ZERO; W],
-        Activation::ReluGate(h_in),
-        delta_in,
-    );
+    let (zero, gate) = (&[T::ZERO; W], Activation::ReluGate(h_in));
+    if divides::<C, W>() {
+        rows_times_matrix::<T, W, R, C>(delta_out, w, zero, gate, delta_in);
+    } else {
+        rows_times_matrix::<T, W, R, W>(delta_out, w, zero, gate, delta_in);
+    }
 }
 
 #[inline(always)]
-fn hidden_weight_grad<T: Float, const W: usize, const R: usize>(
+fn hidden_weight_grad<T: Float, const W: usize, const R: usize, const C: usize>(
     delta: &[T],
     h_in: &[T],
     grad_w: &mut [T],
     grad_b: &mut [T],
+) {
+    if divides::<C, W>() {
+        weight_grad_blocks::<T, W, R, C>(delta, h_in, grad_w);
+    } else {
+        weight_grad_blocks::<T, W, R, W>(delta, h_in, grad_w);
+    }
+    sum_rows_into::<T, W>(delta, grad_b);
+}
+
+/// `∂W[j][k] += Σ_e δ[e][j] · h[e][k]`: blocks of `R` gradient rows × `C` columns (`C` divides
+/// `W`) stay in registers while a tile of edges streams past; the rows left over go two and then
+/// one at a time, whole.
+#[inline(always)]
+fn weight_grad_blocks<T: Float, const W: usize, const R: usize, const C: usize>(
+    delta: &[T],
+    h_in: &[T],
+    grad_w: &mut [T],
 ) {
     assert_eq!(grad_w.len(), W * W);
     assert_eq!(delta.len(), h_in.len());
@@ -467,28 +542,48 @@ fn hidden_weight_grad<T: Float, const W: usize, const R: usize>(
         .chunks(GRAD_TILE_EDGES * W)
         .zip(h_in.chunks(GRAD_TILE_EDGES * W))
     {
-        // `R` gradient rows stay in registers while the tile's edges stream past.
-        for j0 in (0..W).step_by(R) {
-            let rows_here = R.min(W - j0);
-            let mut acc = [[T::ZERO; W]; R];
-            for r in 0..rows_here {
-                acc[r] = *row(grad_w, j0 + r);
-            }
-            for (d, h) in delta_tile.chunks_exact(W).zip(h_tile.chunks_exact(W)) {
-                let h: &[T; W] = row(h, 0);
-                for r in 0..rows_here {
-                    let d_j = d[j0 + r];
-                    for k in 0..W {
-                        acc[r][k] = d_j.mul_add(h[k], acc[r][k]);
-                    }
-                }
-            }
-            for r in 0..rows_here {
-                *row_mut(grad_w, j0 + r) = acc[r];
-            }
+        let mut j0 = 0;
+        while j0 + R <= W {
+            grad_block::<T, W, R, C>(delta_tile, h_tile, grad_w, j0);
+            j0 += R;
+        }
+        while j0 + 2 <= W {
+            grad_block::<T, W, 2, W>(delta_tile, h_tile, grad_w, j0);
+            j0 += 2;
+        }
+        if j0 < W {
+            grad_block::<T, W, 1, W>(delta_tile, h_tile, grad_w, j0);
         }
     }
-    sum_rows_into::<T, W>(delta, grad_b);
+}
+
+/// Gradient rows `j0..j0 + R` of [`hidden_weight_grad`] over one tile of edges, `C` columns at a
+/// time.
+#[inline(always)]
+fn grad_block<T: Float, const W: usize, const R: usize, const C: usize>(
+    delta_tile: &[T],
+    h_tile: &[T],
+    grad_w: &mut [T],
+    j0: usize,
+) {
+    for c0 in (0..W).step_by(C) {
+        let mut acc = [[T::ZERO; C]; R];
+        for r in 0..R {
+            acc[r] = *row_part::<T, W, C>(grad_w, j0 + r, c0);
+        }
+        for (d, h) in delta_tile.chunks_exact(W).zip(h_tile.chunks_exact(W)) {
+            let d: &[T; R] = row_part::<T, W, R>(d, 0, j0);
+            let h: &[T; C] = row_part::<T, W, C>(h, 0, c0);
+            for r in 0..R {
+                for k in 0..C {
+                    acc[r][k] = d[r].mul_add(h[k], acc[r][k]);
+                }
+            }
+        }
+        for r in 0..R {
+            *row_part_mut::<T, W, C>(grad_w, j0 + r, c0) = acc[r];
+        }
+    }
 }
 
 /// `c (m × n, row-major, contiguous) ← a · b + beta · c`, with `a` (`m × k`) and `b` (`k × n`)
@@ -587,7 +682,7 @@ fn nonzero_features<T: Float>(x: &[T; EDGE_FEATURES], index: &mut [usize; EDGE_F
 }
 
 #[inline(always)]
-fn input_forward<T: Float, const W: usize, const R: usize>(
+fn input_forward<T: Float, const W: usize, const R: usize, const C: usize>(
     x: &[T],
     w0t: &[T],
     b0: &[T],
@@ -615,7 +710,7 @@ fn input_forward<T: Float, const W: usize, const R: usize>(
 }
 
 #[inline(always)]
-fn input_weight_grad<T: Float, const W: usize, const R: usize>(
+fn input_weight_grad<T: Float, const W: usize, const R: usize, const C: usize>(
     delta: &[T],
     x: &[T],
     grad_w0t: &mut [T],
@@ -639,7 +734,11 @@ fn input_weight_grad<T: Float, const W: usize, const R: usize>(
 }
 
 #[inline(always)]
-fn input_grad<T: Float, const W: usize, const R: usize>(delta: &[T], w0: &[T], d_x: &mut [T]) {
+fn input_grad<T: Float, const W: usize, const R: usize, const C: usize>(
+    delta: &[T],
+    w0: &[T],
+    d_x: &mut [T],
+) {
     assert_eq!(w0.len(), W * EDGE_FEATURES);
     for (d_e, dx_e) in delta
         .chunks_exact(W)
@@ -680,7 +779,12 @@ fn dot<T: Float>(a: &[T], b: &[T]) -> T {
 }
 
 #[inline(always)]
-fn output_forward<T: Float, const W: usize, const R: usize>(h: &[T], w: &[T], b: T, y: &mut [T]) {
+fn output_forward<T: Float, const W: usize, const R: usize, const C: usize>(
+    h: &[T],
+    w: &[T],
+    b: T,
+    y: &mut [T],
+) {
     let w: &[T; W] = row(w, 0);
     for (h_e, y_e) in h.chunks_exact(W).zip(y.iter_mut()) {
         *y_e = dot(h_e, w) + b;
@@ -688,7 +792,7 @@ fn output_forward<T: Float, const W: usize, const R: usize>(h: &[T], w: &[T], b:
 }
 
 #[inline(always)]
-fn output_weight_grad<T: Float, const W: usize, const R: usize>(
+fn output_weight_grad<T: Float, const W: usize, const R: usize, const C: usize>(
     dy: &[T],
     h: &[T],
     grad_w: &mut [T],
@@ -706,7 +810,7 @@ fn output_weight_grad<T: Float, const W: usize, const R: usize>(
 }
 
 #[inline(always)]
-fn output_delta<T: Float, const W: usize, const R: usize>(
+fn output_delta<T: Float, const W: usize, const R: usize, const C: usize>(
     dy: &[T],
     w: &[T],
     h: &[T],
