@@ -664,21 +664,42 @@ fn sum_rows_into_any<T: Float>(m: &[T], sums: &mut [T]) {
     }
 }
 
-/// Writes the indices of the non-zero entries of an edge row to the front of `index` and
-/// returns how many there are.
+/// The indices of the non-zero entries of an edge row, in increasing order.
 ///
 /// The colour and shape blocks of an edge row are one-hot, so about two thirds of its entries
 /// are zero; skipping them is exact (they would add `0 · w`) and makes the input layer cheap.
-/// Collected without branches, so that varying one-hot patterns cost no mispredictions. (The
-/// buffer is the caller's: returned by value, the array's copy stalls on store forwarding.)
-#[inline(always)]
-fn nonzero_features<T: Float>(x: &[T; EDGE_FEATURES], index: &mut [usize; EDGE_FEATURES]) -> usize {
-    let mut count = 0;
-    for k in 0..EDGE_FEATURES {
-        index[count.min(EDGE_FEATURES - 1)] = k;
-        count += usize::from(x[k] != T::ZERO);
+/// The entries' flags are gathered into a bit mask by compares that vectorise, then read off
+/// lowest bit first: a few instructions per non-zero entry, none per zero one.
+struct NonZero(u32);
+
+const _: () = assert!(
+    EDGE_FEATURES <= u32::BITS as usize,
+    "an edge row fits a u32 mask"
+);
+
+impl NonZero {
+    #[inline(always)]
+    fn of<T: Float>(x: &[T; EDGE_FEATURES]) -> Self {
+        let mut mask = 0;
+        for k in 0..EDGE_FEATURES {
+            mask |= u32::from(x[k] != T::ZERO) << k;
+        }
+        NonZero(mask)
     }
-    count
+}
+
+impl Iterator for NonZero {
+    type Item = usize;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<usize> {
+        if self.0 == 0 {
+            return None;
+        }
+        let k = self.0.trailing_zeros() as usize;
+        self.0 &= self.0 - 1;
+        Some(k)
+    }
 }
 
 #[inline(always)]
@@ -690,12 +711,10 @@ fn input_forward<T: Float, const W: usize, const R: usize, const C: usize>(
 ) {
     assert_eq!(w0t.len(), EDGE_FEATURES * W);
     let b0: &[T; W] = row(b0, 0);
-    let mut index = [0; EDGE_FEATURES];
     for (x_e, h_e) in x.chunks_exact(EDGE_FEATURES).zip(h.chunks_exact_mut(W)) {
         let x_e: &[T; EDGE_FEATURES] = row(x_e, 0);
-        let count = nonzero_features(x_e, &mut index);
         let mut acc = *b0;
-        for &k in &index[..count] {
+        for k in NonZero::of(x_e) {
             let x_k = x_e[k];
             let w_k: &[T; W] = row(w0t, k);
             for j in 0..W {
@@ -717,12 +736,10 @@ fn input_weight_grad<T: Float, const W: usize, const R: usize, const C: usize>(
     grad_b0: &mut [T],
 ) {
     assert_eq!(grad_w0t.len(), EDGE_FEATURES * W);
-    let mut index = [0; EDGE_FEATURES];
     for (x_e, d_e) in x.chunks_exact(EDGE_FEATURES).zip(delta.chunks_exact(W)) {
         let x_e: &[T; EDGE_FEATURES] = row(x_e, 0);
         let d_e: &[T; W] = row(d_e, 0);
-        let count = nonzero_features(x_e, &mut index);
-        for &k in &index[..count] {
+        for k in NonZero::of(x_e) {
             let x_k = x_e[k];
             let g_k: &mut [T; W] = row_mut(grad_w0t, k);
             for j in 0..W {
