@@ -8,7 +8,7 @@ use gem_learn::nn::{
     ranking_loss, regression_loss, EdgeBatch, EdgeMlp, EdgeMlpConfig, Gradients, KernelChoice,
     Workspace,
 };
-use nn_support::{dense_pairs, random_net, random_observations, rng};
+use nn_support::{bits, dense_pairs, random_net, random_observations, rng};
 use rand::Rng;
 
 const STATES: usize = 4;
@@ -210,4 +210,42 @@ fn ranking_hinge_is_flat_when_satisfied() {
     let loss = ranking_loss(&[0.0, 1.0], &[2.0, 0.5], 0.25, &mut d_neg, &mut d_pos);
     assert_eq!(loss, 0.75 / 2.0);
     assert_eq!((d_neg, d_pos), ([0.0, 0.5], [0.0, -0.5]));
+}
+
+/// Leaving out the states whose reward gradient is zero keeps every sum of the fixed-size
+/// kernels (which run in edge order) bit for bit; the GEMM kernels block their sums over the
+/// edges, so there it agrees only to rounding and is not checked here.
+#[test]
+fn states_without_a_gradient_are_left_out_of_backward_bit_for_bit() {
+    let net = random_net::<f32>(81, EdgeMlpConfig::default());
+    let mut r = rng(82);
+    let states = 9;
+    let observations = random_observations::<f32>(&mut r, states, 3);
+    let batch = EdgeBatch::from_states(&observations, 3, &dense_pairs(3));
+    let mut ws = Workspace::new();
+    let mut rewards = vec![0.0; states];
+    net.forward(&batch, &mut ws, &mut rewards);
+    for zeros in [vec![1, 4, 5, 8], vec![0], (0..states).collect(), vec![]] {
+        let d_rewards: Vec<f32> = (0..states)
+            .map(|s| {
+                let g = r.gen_range(-1.0..1.0);
+                if zeros.contains(&s) {
+                    0.0
+                } else {
+                    g
+                }
+            })
+            .collect();
+        let mut left_out = Gradients::zeros_like(&net);
+        net.backward(&batch, &mut ws, &d_rewards, &mut left_out);
+        // With the input gradient wanted, backward keeps every state.
+        let mut full = Gradients::zeros_like(&net);
+        let mut d_features = vec![0.0; batch.features.len()];
+        net.backward_with_input_grad(&batch, &mut ws, &d_rewards, &mut full, &mut d_features);
+        assert_eq!(
+            bits(left_out.values()),
+            bits(full.values()),
+            "zero gradients at {zeros:?}"
+        );
+    }
 }

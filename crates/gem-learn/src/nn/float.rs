@@ -57,8 +57,7 @@ pub trait Float:
     /// Neither NaN nor infinite.
     fn is_finite(self) -> bool;
     /// `self` if `keep`, else `+0`, by masking the bits: in a loop this compiles to a compare and
-    /// an `and`, never to a branch or to a masked store (which some CPUs microcode: on AMD's
-    /// Zen a 256-bit masked store costs about ten plain ones).
+    /// an `and`, never to a branch or to a masked store (which AMD's Zen microcodes).
     fn keep_if(self, keep: bool) -> Self;
     /// Appends the little-endian bytes of `self`.
     fn extend_le_bytes(self, out: &mut Vec<u8>);

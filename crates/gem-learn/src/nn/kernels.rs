@@ -334,16 +334,12 @@ fn relu_in_place<T: Float>(values: &mut [T]) {
 /// Row `i` of a row-major matrix with `N` columns, as an array reference.
 #[inline(always)]
 fn row<T, const N: usize>(m: &[T], i: usize) -> &[T; N] {
-    m[i * N..(i + 1) * N]
-        .try_into()
-        .expect("a slice of N elements")
+    row_part::<T, N, N>(m, i, 0)
 }
 
 #[inline(always)]
 fn row_mut<T, const N: usize>(m: &mut [T], i: usize) -> &mut [T; N] {
-    (&mut m[i * N..(i + 1) * N])
-        .try_into()
-        .expect("a slice of N elements")
+    row_part_mut::<T, N, N>(m, i, 0)
 }
 
 /// Columns `c0..c0 + N` of row `i` of a row-major matrix with `M` columns.

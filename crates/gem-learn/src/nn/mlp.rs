@@ -447,15 +447,96 @@ impl<T: Float> EdgeMlp<T> {
         if let Some(d) = &d_features {
             assert_eq!(d.len(), batch.features.len(), "input gradient size");
         }
-        ws.prepare_backward(edges, &self.config);
-        // ∂L/∂y_p = g_s / P: the mean's backward.
-        let count = T::from_f64(pairs as f64);
-        for (dy, &g) in ws.d_outputs[..edges].chunks_exact_mut(pairs).zip(d_rewards) {
-            dy.fill(g / count);
-        }
         let kernels = KernelSet::new(self.kernels, self.config.width);
         let grads = grads.map(|g| g.values.as_mut_slice());
-        self.backward_pass(kernels.get(), &batch.features, ws, grads, d_features);
+        // The input gradient is wanted for every state, so only a parameter gradient may leave
+        // states out.
+        let mut kept = std::mem::take(&mut ws.kept);
+        if d_features.is_none() && kept.gather(batch, &ws.hidden, d_rewards, &self.config) {
+            self.backward_pass(
+                kernels.get(),
+                &kept.batch,
+                &kept.hidden,
+                ws,
+                &kept.d_rewards,
+                grads,
+                None,
+            );
+        } else {
+            let hidden = std::mem::take(&mut ws.hidden);
+            self.backward_pass(
+                kernels.get(),
+                batch,
+                &hidden,
+                ws,
+                d_rewards,
+                grads,
+                d_features,
+            );
+            ws.hidden = hidden;
+        }
+        ws.kept = kept;
+    }
+}
+
+/// The states of a batch whose reward gradient is not zero, with their edge rows and hidden
+/// activations, for a backward pass that leaves the others out.
+///
+/// A state with `∂L/∂R = 0` (a ranking pair the network already orders) adds exact zeros to
+/// every parameter gradient, and adding a zero changes no sum that starts at +0 (a sum from +0
+/// never reaches −0), so leaving it out gives the same bits — and late in a fine-tune most
+/// ranking pairs are satisfied, so the backward pass shrinks to little more than the
+/// regression states. That holds for the fixed-size kernels, whose sums run in edge order; the
+/// GEMM kernels block their sums over the edges, so there the result moves by rounding (and
+/// is as deterministic as before). Finite activations assumed: the fine-tune checks the loss
+/// first.
+#[derive(Debug, Clone, Default)]
+struct Kept<T> {
+    batch: EdgeBatch<T>,
+    hidden: Vec<T>,
+    d_rewards: Vec<T>,
+}
+
+impl<T: Float> Kept<T> {
+    /// Gathers the states of `batch` with a non-zero (or NaN) gradient and their activations
+    /// from `hidden`; false, gathering nothing, when that is every state.
+    fn gather(
+        &mut self,
+        batch: &EdgeBatch<T>,
+        hidden: &[T],
+        d_rewards: &[T],
+        config: &EdgeMlpConfig,
+    ) -> bool {
+        let states = d_rewards.len();
+        let kept = d_rewards.iter().filter(|&&g| g != T::ZERO).count();
+        if kept == states {
+            return false;
+        }
+        let pairs = batch.pairs_per_state;
+        let (width, layers) = (config.width, config.hidden_layers);
+        let (edges, kept_edges) = (states * pairs, kept * pairs);
+        let (state_rows, state_acts) = (pairs * EDGE_FEATURES, pairs * width);
+        self.batch.pairs_per_state = pairs;
+        self.batch.features.clear();
+        self.d_rewards.clear();
+        self.hidden.clear();
+        self.hidden.resize(layers * kept_edges * width, T::ZERO);
+        for (s, &g) in d_rewards.iter().enumerate() {
+            if g == T::ZERO {
+                continue;
+            }
+            let j = self.d_rewards.len();
+            self.d_rewards.push(g);
+            self.batch
+                .features
+                .extend_from_slice(&batch.features[s * state_rows..(s + 1) * state_rows]);
+            for l in 0..layers {
+                let from = l * edges * width + s * state_acts;
+                let to = l * kept_edges * width + j * state_acts;
+                self.hidden[to..to + state_acts].copy_from_slice(&hidden[from..from + state_acts]);
+            }
+        }
+        true
     }
 }
 
@@ -554,6 +635,8 @@ pub struct Workspace<T> {
     delta_below: Vec<T>,
     /// `∂W_0ᵀ`, accumulated transposed (see `kernels::input_weight_grad`).
     grad_w0t: Vec<T>,
+    /// The states a backward pass keeps (see [`Kept`]).
+    kept: Kept<T>,
     /// Edge rows built by `score_states`.
     scoring: EdgeBatch<T>,
     cached: Option<CachedForward>,
@@ -575,6 +658,7 @@ impl<T: Float> Workspace<T> {
             delta: Vec::new(),
             delta_below: Vec::new(),
             grad_w0t: Vec::new(),
+            kept: Kept::default(),
             scoring: EdgeBatch {
                 features: Vec::new(),
                 pairs_per_state: 1,
@@ -691,19 +775,32 @@ impl<T: Float> EdgeMlp<T> {
     }
 
     /// Backward pass from `ws.d_outputs = ∂L/∂y`, using the activations `forward_pass` kept.
+    /// Backward over `batch` whose hidden activations are `hidden` (`E × W` per layer), with
+    /// `∂L/∂R = d_rewards` per state; the buffers are `ws`'s.
+    #[allow(clippy::too_many_arguments)]
     fn backward_pass(
         &self,
         k: &dyn Kernels<T>,
-        features: &[T],
+        batch: &EdgeBatch<T>,
+        hidden: &[T],
         ws: &mut Workspace<T>,
+        d_rewards: &[T],
         mut grads: Option<&mut [T]>,
         d_features: Option<&mut [T]>,
     ) {
         let layers = self.config.hidden_layers;
         let width = self.config.width;
-        let edges = features.len() / EDGE_FEATURES;
+        let features = &batch.features[..];
+        let edges = batch.num_edges();
+        let pairs = batch.pairs_per_state;
+        ws.prepare_backward(edges, &self.config);
+        // ∂L/∂y_p = g_s / P: the mean's backward.
+        let count = T::from_f64(pairs as f64);
+        for (dy, &g) in ws.d_outputs[..edges].chunks_exact_mut(pairs).zip(d_rewards) {
+            dy.fill(g / count);
+        }
         let stride = edges * width;
-        let h = |l: usize| &ws.hidden[l * stride..(l + 1) * stride];
+        let h = |l: usize| &hidden[l * stride..(l + 1) * stride];
         let dy = &ws.d_outputs[..edges];
         let mut delta = &mut ws.delta[..stride];
         let mut delta_below = &mut ws.delta_below[..stride];
