@@ -316,6 +316,10 @@ impl<T: Float> EdgeMlp<T> {
     /// Accumulates into `grads` the parameter gradient of a loss whose derivative with respect
     /// to each state's reward is `d_rewards`. Must follow [`EdgeMlp::forward`] of this network
     /// on the same batch and workspace (the workspace holds that pass's activations).
+    ///
+    /// States whose entry of `d_rewards` is zero are left out of the pass: they would add
+    /// exact zeros, so with the fixed-size kernels the bits are those of the full pass whenever
+    /// `grads` holds no −0 (zeroed gradients hold none).
     pub fn backward(
         &self,
         batch: &EdgeBatch<T>,
