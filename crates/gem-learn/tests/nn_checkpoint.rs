@@ -41,7 +41,12 @@ fn round_trip_is_bit_identical() {
     round_trip::<f32>(EdgeMlpConfig {
         width: 24,
         hidden_layers: 2,
+        input: gem_learn::nn::EdgeInput::Absolute,
     });
+    // The first layer's reading is in the metadata.
+    round_trip::<f32>(EdgeMlpConfig::with_input(
+        gem_learn::nn::EdgeInput::Relative,
+    ));
 }
 
 #[test]

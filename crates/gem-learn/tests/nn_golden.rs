@@ -62,7 +62,7 @@ impl Golden {
     }
 
     fn net<T: Float>(&self) -> EdgeMlp<T> {
-        let config = EdgeMlpConfig::default();
+        let config = EdgeMlpConfig::with_input(gem_learn::nn::EdgeInput::Absolute);
         let params = Self::state_dict(self.get("params0"), &config);
         EdgeMlp::from_params(config, params.into_iter().map(T::from_f64).collect())
             .expect("golden parameters fit the default network")
@@ -157,7 +157,7 @@ fn loss_and_gradients<T: Float>(
 /// low-level API are checked against the recorded ones.
 fn check_adam_steps<T: Float>(tol: f64) {
     let golden = Golden::load();
-    let config = EdgeMlpConfig::default();
+    let config = EdgeMlpConfig::with_input(gem_learn::nn::EdgeInput::Absolute);
     let mut net = golden.net::<T>();
     let batch = golden.batch::<T>();
     let targets: Vec<T> = golden

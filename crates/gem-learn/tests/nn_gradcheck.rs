@@ -5,8 +5,8 @@
 mod nn_support;
 
 use gem_learn::nn::{
-    ranking_loss, regression_loss, EdgeBatch, EdgeMlp, EdgeMlpConfig, Gradients, KernelChoice,
-    Workspace,
+    ranking_loss, regression_loss, EdgeBatch, EdgeInput, EdgeMlp, EdgeMlpConfig, Gradients,
+    KernelChoice, Workspace, EDGE_FEATURES,
 };
 use nn_support::{bits, dense_pairs, random_net, random_observations, rng};
 use rand::Rng;
@@ -88,6 +88,23 @@ fn assert_matches(what: &str, analytic: f64, numeric: f64) {
     );
 }
 
+/// For a relative-input network, the first-layer weight tied to `index` (the same unit's weight
+/// on the same coordinate of the other centre): the parameter the network really has moves
+/// both, one by minus the other.
+fn tied_partner(config: &EdgeMlpConfig, index: usize) -> Option<usize> {
+    let w0 = config.weight_range(0);
+    if config.input != EdgeInput::Relative || !w0.contains(&index) {
+        return None;
+    }
+    let column = (index - w0.start) % EDGE_FEATURES;
+    let half = EDGE_FEATURES / 2;
+    match column {
+        0 | 1 => Some(index + half),
+        c if c == half || c == half + 1 => Some(index - half),
+        _ => None,
+    }
+}
+
 fn check(config: EdgeMlpConfig, kernels: KernelChoice, objective: Objective, seed: u64) {
     let mut net = random_net::<f64>(seed, config);
     net.set_kernel_choice(kernels);
@@ -101,11 +118,27 @@ fn check(config: EdgeMlpConfig, kernels: KernelChoice, objective: Objective, see
             ("weight", config.weight_range(layer)),
             ("bias", config.bias_range(layer)),
         ] {
-            for _ in 0..6 {
-                let index = pick.gen_range(range.clone());
+            // Six random entries, and in the first layer's weight the four centre columns of
+            // one unit (the tied ones of a relative network).
+            let unit = pick.gen_range(0..config.width);
+            let centres = [0, 1, EDGE_FEATURES / 2, EDGE_FEATURES / 2 + 1]
+                .map(|column| range.start + unit * EDGE_FEATURES + column);
+            let extra = if layer == 0 && kind == "weight" { 4 } else { 0 };
+            for k in 0..6 + extra {
+                let index = if k < 6 {
+                    pick.gen_range(range.clone())
+                } else {
+                    centres[k - 6]
+                };
+                let partner = tied_partner(&config, index);
                 let at = |delta: f64| {
                     let mut moved = net.clone();
-                    moved.update_params(|p| p[index] += delta);
+                    moved.update_params(|p| {
+                        p[index] += delta;
+                        if let Some(partner) = partner {
+                            p[partner] -= delta;
+                        }
+                    });
                     problem.value(&moved, &problem.batch)
                 };
                 let numeric = (at(STEP) - at(-STEP)) / (2.0 * STEP);
@@ -161,6 +194,14 @@ fn ranking_gradients_match_finite_differences() {
 }
 
 #[test]
+fn relative_input_gradients_match_finite_differences() {
+    // The tied first-layer weights: a finite difference moves a weight and its partner.
+    let relative = EdgeMlpConfig::with_input(EdgeInput::Relative);
+    check(relative, KernelChoice::Auto, Objective::Regression, 71);
+    check(relative, KernelChoice::Gemm, RANKING, 81);
+}
+
+#[test]
 fn gemm_kernels_match_finite_differences() {
     check(
         EdgeMlpConfig::default(),
@@ -177,10 +218,12 @@ fn other_shapes_match_finite_differences() {
     let narrow = EdgeMlpConfig {
         width: 20,
         hidden_layers: 2,
+        ..EdgeMlpConfig::default()
     };
     let shallow = EdgeMlpConfig {
         width: 16,
         hidden_layers: 1,
+        input: EdgeInput::Relative,
     };
     check(narrow, KernelChoice::Auto, Objective::Regression, 51);
     check(shallow, KernelChoice::Auto, RANKING, 61);

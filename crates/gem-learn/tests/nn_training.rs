@@ -3,8 +3,8 @@
 mod nn_support;
 
 use gem_learn::nn::{
-    clip_grad_norm, Adam, AdamConfig, EdgeBatch, EdgeMlp, EdgeMlpConfig, FineTuneConfig, FineTuner,
-    Gradients, NnError, Workspace,
+    clip_grad_norm, Adam, AdamConfig, EdgeBatch, EdgeInput, EdgeMlp, EdgeMlpConfig, FineTuneConfig,
+    FineTuner, Gradients, NnError, Workspace,
 };
 use nn_support::{bits, dense_pairs, random_net, random_observations, rng};
 
@@ -137,10 +137,12 @@ fn invalid_configurations_are_errors() {
         EdgeMlpConfig {
             width: 0,
             hidden_layers: 4,
+            ..EdgeMlpConfig::default()
         },
         EdgeMlpConfig {
             width: 32,
             hidden_layers: 0,
+            ..EdgeMlpConfig::default()
         },
     ] {
         assert!(matches!(
@@ -151,5 +153,60 @@ fn invalid_configurations_are_errors() {
     assert!(matches!(
         EdgeMlp::<f32>::from_params(EdgeMlpConfig::default(), vec![0.0; 10]),
         Err(NnError::ParameterCount { .. })
+    ));
+}
+
+/// The rewards of `observations` (states of 3 objects, dense pairs) under `net`.
+fn rewards_of(net: &EdgeMlp<f32>, observations: &[f32]) -> Vec<f32> {
+    let batch = EdgeBatch::from_states(observations, 3, &dense_pairs(3));
+    let mut rewards = vec![0.0; batch.num_states()];
+    net.forward(&batch, &mut Workspace::new(), &mut rewards);
+    rewards
+}
+
+/// The same states with every object moved by `(dx, dy)`.
+fn shifted(observations: &[f32], dx: f32, dy: f32) -> Vec<f32> {
+    let mut out = observations.to_vec();
+    for object in out.chunks_exact_mut(13) {
+        object[0] += dx;
+        object[1] += dy;
+    }
+    out
+}
+
+#[test]
+fn a_relative_network_ignores_a_common_shift_before_and_after_training() {
+    let mut net: EdgeMlp<f32> = random_net(24, EdgeMlpConfig::with_input(EdgeInput::Relative));
+    let observations = random_observations(&mut rng(25), 6, 3);
+    let moved = shifted(&observations, 7.25, -3.5);
+    let same = |net: &EdgeMlp<f32>| {
+        let (a, b) = (rewards_of(net, &observations), rewards_of(net, &moved));
+        a.iter()
+            .zip(&b)
+            .all(|(x, y)| (x - y).abs() <= 1e-4 * x.abs().max(1.0))
+    };
+    assert!(same(&net), "untrained");
+    // An absolute network of the same weights' shape does not.
+    let absolute: EdgeMlp<f32> = random_net(24, EdgeMlpConfig::with_input(EdgeInput::Absolute));
+    assert!(!same(&absolute));
+
+    let batch = EdgeBatch::from_states(&observations, 3, &dense_pairs(3));
+    let targets = [1.0f32, -1.0, 0.5, 0.0, 2.0, -0.5];
+    let mut tuner = FineTuner::new(FineTuneConfig::default(), &net);
+    for _ in 0..200 {
+        tuner.step(&mut net, &batch, &targets, 0).expect("finite");
+    }
+    assert!(same(&net), "trained");
+    // Still tied bit for bit: the constructor that checks the tie accepts the weights.
+    EdgeMlp::from_params(net.config(), net.params().to_vec()).expect("still tied");
+}
+
+#[test]
+fn untied_weights_are_refused_for_a_relative_network() {
+    let net: EdgeMlp<f32> = random_net(26, EdgeMlpConfig::with_input(EdgeInput::Absolute));
+    let relative = EdgeMlpConfig::with_input(EdgeInput::Relative);
+    assert!(matches!(
+        EdgeMlp::from_params(relative, net.params().to_vec()),
+        Err(NnError::InvalidConfig(_))
     ));
 }

@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use safetensors::tensor::TensorView;
 use safetensors::{Dtype, SafeTensors};
 
-use super::edges::EDGE_FEATURES;
+use super::edges::{EdgeInput, EDGE_FEATURES};
 use super::error::NnError;
 use super::float::Float;
 use super::mlp::{EdgeMlp, EdgeMlpConfig};
@@ -64,6 +64,7 @@ impl<T: Float> EdgeMlp<T> {
                 "hidden_layers".to_string(),
                 config.hidden_layers.to_string(),
             ),
+            ("input".to_string(), input_name(config.input).to_string()),
         ]);
         Ok(safetensors::serialize(views, &Some(metadata))?)
     }
@@ -71,9 +72,22 @@ impl<T: Float> EdgeMlp<T> {
     /// A network from safetensors bytes. The shape is read from the tensors: `0.weight` must
     /// be `[W, 26]`, the hidden weights `[W, W]` and the last `[1, W]`. F32 and F64 tensors are
     /// accepted (rounded to `T`). Wrong or extra names, wrong shapes, other element types and
-    /// non-finite values are errors.
+    /// non-finite values are errors. The metadata entry `input` (`absolute` or `relative`)
+    /// says what the first layer reads; a file without it (PyTorch's) is absolute.
     pub fn from_safetensors(bytes: &[u8]) -> Result<Self, NnError> {
         let file = SafeTensors::deserialize(bytes)?;
+        let (_, header) = SafeTensors::read_metadata(bytes)?;
+        let input = match header.metadata().as_ref().and_then(|m| m.get("input")) {
+            None => EdgeInput::Absolute,
+            Some(name) => [EdgeInput::Absolute, EdgeInput::Relative]
+                .into_iter()
+                .find(|&input| input_name(input) == name)
+                .ok_or_else(|| {
+                    NnError::InvalidConfig(format!(
+                        "metadata input = {name:?} (expected \"absolute\" or \"relative\")"
+                    ))
+                })?,
+        };
         for name in file.names() {
             if !is_state_dict_name(name) {
                 return Err(NnError::UnexpectedTensor(name.clone()));
@@ -94,6 +108,7 @@ impl<T: Float> EdgeMlp<T> {
         let config = EdgeMlpConfig {
             width,
             hidden_layers: linear_layers - 1,
+            input,
         };
         let mut params = Vec::with_capacity(config.num_params());
         for layer in 0..config.num_linear_layers() {
@@ -111,6 +126,14 @@ impl<T: Float> EdgeMlp<T> {
         }
         debug_assert_eq!(config.layer_shape(0).1, EDGE_FEATURES);
         EdgeMlp::from_params(config, params)
+    }
+}
+
+/// The metadata spelling of an [`EdgeInput`].
+fn input_name(input: EdgeInput) -> &'static str {
+    match input {
+        EdgeInput::Absolute => "absolute",
+        EdgeInput::Relative => "relative",
     }
 }
 

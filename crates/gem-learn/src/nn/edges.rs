@@ -1,11 +1,38 @@
 //! Edge features: the network's input, one row `[x_i ‖ x_j]` per ordered pair of objects.
 
+use serde::{Deserialize, Serialize};
 use watchmove::OBS_PER_OBJECT;
 
 use super::float::Float;
 
 /// Numbers per edge row: the observation vectors of the two objects of an ordered pair.
 pub const EDGE_FEATURES: usize = 2 * OBS_PER_OBJECT;
+
+/// Columns of an edge row holding the first object's centre (x, y).
+pub const FIRST_POSITION: [usize; 2] = [0, 1];
+/// Columns of an edge row holding the second object's centre (x, y).
+pub const SECOND_POSITION: [usize; 2] = [OBS_PER_OBJECT, OBS_PER_OBJECT + 1];
+
+/// What the network's first layer reads of the two centres in an edge row.
+///
+/// The row itself is always `[x_i ‖ x_j]`; the choice is a constraint on the first layer's
+/// weights, so batches, mappings and kernels are the same for both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeInput {
+    /// Both centres as they are (the spec's and the paper's network).
+    #[default]
+    Absolute,
+    /// Only the offset p_i − p_j: the weights on p_j are tied to minus those on p_i, so a
+    /// reward is exactly invariant to moving every object by the same vector (up to rounding).
+    ///
+    /// Why: every relation of a goal depends on offsets only, and GEM always applies a global
+    /// shift as an equivalence mapping to say so; with absolute centres the network learns that
+    /// invariance only approximately, from shifts of at most 10 m, and a relation's boundary
+    /// learnt around the demonstration lands elsewhere in a test layout whose objects sit
+    /// somewhere else in the room.
+    Relative,
+}
 
 /// A batch of edge features for several states, each state contributing the same number of
 /// ordered pairs.

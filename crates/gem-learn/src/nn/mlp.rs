@@ -26,7 +26,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use watchmove::OBS_PER_OBJECT;
 
-use super::edges::{EdgeBatch, EDGE_FEATURES};
+use super::edges::{EdgeBatch, EdgeInput, EDGE_FEATURES, FIRST_POSITION, SECOND_POSITION};
 use super::error::NnError;
 use super::float::Float;
 use super::kernels::{Fixed, Gemm, Kernels};
@@ -38,6 +38,10 @@ pub struct EdgeMlpConfig {
     pub width: usize,
     /// Number of `Linear + ReLU` hidden layers before the final `Linear → 1` (default 4).
     pub hidden_layers: usize,
+    /// What the first layer reads of the two centres (default: both, as the spec's network;
+    /// files written before this setting existed hold absolute networks).
+    #[serde(default)]
+    pub input: EdgeInput,
 }
 
 impl Default for EdgeMlpConfig {
@@ -45,11 +49,20 @@ impl Default for EdgeMlpConfig {
         EdgeMlpConfig {
             width: 32,
             hidden_layers: 4,
+            input: EdgeInput::Absolute,
         }
     }
 }
 
 impl EdgeMlpConfig {
+    /// The default shape with the first layer reading `input`.
+    pub fn with_input(input: EdgeInput) -> Self {
+        EdgeMlpConfig {
+            input,
+            ..EdgeMlpConfig::default()
+        }
+    }
+
     /// Checks that the configuration describes a network.
     pub fn validate(&self) -> Result<(), NnError> {
         if self.width == 0 {
@@ -194,6 +207,14 @@ impl<T: Float> EdgeMlp<T> {
                 *p = T::from_f64(rng.gen_range(-bound..bound));
             }
         }
+        if config.input == EdgeInput::Relative {
+            let w0 = &mut params[config.weight_range(0)];
+            for row in w0.chunks_exact_mut(EDGE_FEATURES) {
+                for (first, second) in FIRST_POSITION.into_iter().zip(SECOND_POSITION) {
+                    row[second] = -row[first];
+                }
+            }
+        }
         Self::from_params(config, params)
     }
 
@@ -207,6 +228,15 @@ impl<T: Float> EdgeMlp<T> {
                 expected: layout.len,
                 found: params.len(),
             });
+        }
+        if config.input == EdgeInput::Relative
+            && !first_layer_is_tied(&params[config.weight_range(0)])
+        {
+            return Err(NnError::InvalidConfig(
+                "a relative-input network needs first-layer weights on the second centre equal \
+                 to minus those on the first"
+                    .into(),
+            ));
         }
         let mut net = EdgeMlp {
             config,
@@ -833,6 +863,9 @@ impl<T: Float> EdgeMlp<T> {
             grad_w0t.fill(T::ZERO);
             let (grad_w, grad_b) = self.layout.layer_mut(g, 0);
             k.input_weight_grad(delta, features, grad_w0t, grad_b);
+            if self.config.input == EdgeInput::Relative {
+                tie_first_layer_grad(grad_w0t, width);
+            }
             for (o, grad_row) in grad_w.chunks_exact_mut(EDGE_FEATURES).enumerate() {
                 for (i, g) in grad_row.iter_mut().enumerate() {
                     *g += grad_w0t[i * width + o];
@@ -843,6 +876,31 @@ impl<T: Float> EdgeMlp<T> {
         // ∂L/∂x = W_0ᵀ δ_0
         if let Some(d_x) = d_features {
             k.input_grad(delta, self.weight(0), d_x);
+        }
+    }
+}
+
+/// Whether the first-layer weights `w0` (row-major `[W, 26]`) read only the offset of the two
+/// centres: the weight on each coordinate of p_j is exactly minus the one on p_i.
+fn first_layer_is_tied<T: Float>(w0: &[T]) -> bool {
+    w0.chunks_exact(EDGE_FEATURES).all(|row| {
+        FIRST_POSITION
+            .into_iter()
+            .zip(SECOND_POSITION)
+            .all(|(first, second)| row[second] == -row[first])
+    })
+}
+
+/// Turns the first layer's gradient (transposed, `[26, W]`) into the gradient of the tied
+/// parameters: with w_j = −w_i for the centre coordinates, ∂L/∂w_i = g_i − g_j, and the tied
+/// copy gets its negative. Gradients that are exact negatives keep Adam's updates exact
+/// negatives too, so the weights stay tied bit for bit.
+fn tie_first_layer_grad<T: Float>(grad_w0t: &mut [T], width: usize) {
+    for (first, second) in FIRST_POSITION.into_iter().zip(SECOND_POSITION) {
+        for o in 0..width {
+            let tied = grad_w0t[first * width + o] - grad_w0t[second * width + o];
+            grad_w0t[first * width + o] = tied;
+            grad_w0t[second * width + o] = -tied;
         }
     }
 }
