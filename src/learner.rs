@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use gem_learn::evaluation::{GraphReward, TestReward};
 use gem_learn::gem::{GemConfig, GemLoop, GemState, Method};
 use gem_learn::graph::Graph;
-use gem_learn::nn::EdgeMlp;
+use gem_learn::nn::{EdgeInput, EdgeMlp};
 use gem_learn::oracle::{Answer, Oracle, Query};
 use gem_learn::request::{RequestConfig, RequestLoop, RequestState};
 use gem_learn::seed::Seeds;
@@ -383,6 +383,17 @@ impl Learner {
 /// R0, which the caller must have trained for a method that uses it.
 fn needed(r0: Option<&EdgeMlp<f32>>) -> Result<&EdgeMlp<f32>> {
     r0.context("this method starts from R0, and none was given")
+}
+
+/// Parses `--edge-input`: `absolute` (the spec's network) or `relative` (offsets only).
+pub fn parse_edge_input(s: &str) -> Result<EdgeInput, String> {
+    match s {
+        "absolute" => Ok(EdgeInput::Absolute),
+        "relative" => Ok(EdgeInput::Relative),
+        _ => Err(format!(
+            "unknown edge input {s:?} (expected \"absolute\" or \"relative\")"
+        )),
+    }
 }
 
 #[cfg(test)]

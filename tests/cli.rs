@@ -282,6 +282,37 @@ fn run_writes_a_run_directory_and_is_deterministic() {
 }
 
 #[test]
+fn a_relative_edge_input_reaches_phase_1_and_is_deterministic() {
+    let (a, b) = (
+        tempfile::tempdir().expect("dir"),
+        tempfile::tempdir().expect("dir"),
+    );
+    let relative = ["--edge-input", "relative"];
+    quick_run(a.path(), &relative);
+    quick_run(b.path(), &relative);
+    let run_dir = a.path().join("task9/gem/seed0");
+    let config = std::fs::read_to_string(run_dir.join("config.toml")).expect("config.toml");
+    assert!(
+        config.contains("input = \"relative\""),
+        "config.toml records the input:\n{config}"
+    );
+    assert_eq!(
+        metrics_without_wall_time(&run_dir),
+        metrics_without_wall_time(&b.path().join("task9/gem/seed0"))
+    );
+    // The cached R0 of the default (absolute) network is not reused for a relative one.
+    let absolute = quick_run(a.path(), &["--method", "mairl"]);
+    assert_eq!(absolute["method"], "mairl");
+    let record =
+        std::fs::read_to_string(a.path().join("task9/mairl/seed0/mairl.json")).expect("record");
+    assert!(record.contains("\"input\": \"absolute\""), "{record}");
+    assert_bad_input(
+        &gem(&["run", "task9", "--edge-input", "sideways"]),
+        "unknown edge input",
+    );
+}
+
+#[test]
 fn a_killed_run_resumes_to_the_same_metrics() {
     let (killed, whole) = (
         tempfile::tempdir().expect("dir"),

@@ -6,7 +6,9 @@ use crate::error::bad_input;
 use crate::experiment::plan::{self, Sweep};
 use crate::experiment::{manifest, results, runner, write_outputs};
 use crate::files::print_json;
+use crate::learner::parse_edge_input;
 use anyhow::Result;
+use gem_learn::nn::EdgeInput;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -50,7 +52,7 @@ pub struct Args {
         long,
         value_name = "DIR",
         conflicts_with_all = ["tasks", "methods", "seeds", "queries", "jobs", "runs_dir",
-                              "mairl_steps", "finetune_steps"]
+                              "mairl_steps", "finetune_steps", "edge_input"]
     )]
     collect: Option<PathBuf>,
     /// Generator steps of phase 1 for every run (default 500 000; smaller for quick looks).
@@ -60,6 +62,11 @@ pub struct Args {
     /// looks).
     #[arg(long)]
     finetune_steps: Option<usize>,
+    /// What the reward networks' first layer reads of two objects' centres, for every run:
+    /// `absolute` (both as they are: the spec's network, the default) or `relative` (their
+    /// offset only).
+    #[arg(long, value_name = "INPUT", value_parser = parse_edge_input)]
+    edge_input: Option<EdgeInput>,
     /// Print one JSON summary on stdout (no progress display).
     #[arg(long)]
     json: bool,
@@ -84,6 +91,7 @@ pub fn run(args: Args) -> Result<()> {
         runs_dir: &args.runs_dir,
         mairl_steps: args.mairl_steps,
         finetune_steps: args.finetune_steps,
+        edge_input: args.edge_input,
     })?;
     if let Some(path) = &args.plan {
         manifest::write(path, &plan.runs)?;

@@ -11,13 +11,14 @@ use super::state_json;
 use crate::error::bad_input;
 use crate::experiment::manifest::{self, RunSpec};
 use crate::files::{print_json, read_text, write_atomic};
-use crate::learner::{Learner, MethodConfig, MethodName, Step};
+use crate::learner::{parse_edge_input, Learner, MethodConfig, MethodName, Step};
 use crate::phase1;
 use anyhow::{Context, Result};
 use gem_learn::evaluation::{self, GoalSearchConfig, OracleLine, OracleLineConfig};
 use gem_learn::gem::GemConfig;
 use gem_learn::graph::Graph;
 use gem_learn::mairl::MairlConfig;
+use gem_learn::nn::EdgeInput;
 use gem_learn::oracle::{Answer, SimulatedOracle};
 use gem_learn::request::RequestConfig;
 use gem_learn::seed::Seeds;
@@ -75,6 +76,10 @@ pub struct Args {
     /// ReQueST's pre-training (default 1000); smaller for quick looks.
     #[arg(long)]
     finetune_steps: Option<usize>,
+    /// What the reward networks' first layer reads of two objects' centres: `absolute`
+    /// (both as they are: the spec's network, the default) or `relative` (their offset only).
+    #[arg(long, value_name = "INPUT", value_parser = parse_edge_input)]
+    edge_input: Option<EdgeInput>,
     /// Run line K (from 0) of a manifest written by `gem experiment --plan`; the line says
     /// everything else. A complete run is left as it is, an interrupted one resumed.
     #[arg(
@@ -83,7 +88,7 @@ pub struct Args {
         requires = "index",
         conflicts_with_all = [
             "task", "task_file", "method", "seed", "queries", "runs_dir", "resume",
-            "mairl_steps", "finetune_steps"
+            "mairl_steps", "finetune_steps", "edge_input"
         ]
     )]
     manifest: Option<PathBuf>,
@@ -201,7 +206,13 @@ pub fn resolve(spec: &RunSpec) -> Result<ResolvedRun> {
     if let Some(steps) = spec.mairl_steps {
         mairl.generator_steps = steps;
     }
-    let method_config = spec.method.config(spec.finetune_steps);
+    let mut method_config = spec.method.config(spec.finetune_steps);
+    if let Some(input) = spec.edge_input {
+        mairl.network.input = input;
+        if let MethodConfig::Request(request) = &mut method_config {
+            request.network.input = input;
+        }
+    }
     let config = RunConfig {
         program_version: env!("CARGO_PKG_VERSION").to_string(),
         task: scenario.name.clone(),
@@ -281,6 +292,7 @@ pub fn run(args: Args) -> Result<()> {
         runs_dir: args.runs_dir,
         mairl_steps: args.mairl_steps,
         finetune_steps: args.finetune_steps,
+        edge_input: args.edge_input,
     };
     execute(resolve(&spec)?, args.resume, args.json)
 }

@@ -6,6 +6,7 @@ use crate::files::{read_text, write_atomic};
 use crate::learner::MethodName;
 use crate::task_arg::TaskArg;
 use anyhow::Result;
+use gem_learn::nn::EdgeInput;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -34,6 +35,9 @@ pub struct RunSpec {
     /// Fine-tune (GEM) or pre-training (ReQueST) updates, when not the default.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub finetune_steps: Option<usize>,
+    /// What the reward networks' first layer reads of the two centres, when not the default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_input: Option<EdgeInput>,
 }
 
 impl RunSpec {
@@ -107,6 +111,7 @@ mod tests {
                 runs_dir: "runs".into(),
                 mairl_steps: Some(100),
                 finetune_steps: None,
+                edge_input: None,
             };
             2
         ];

@@ -6,6 +6,7 @@ use crate::commands::run::DEFAULT_BUDGET;
 use crate::error::bad_input;
 use crate::learner::MethodName;
 use anyhow::Result;
+use gem_learn::nn::EdgeInput;
 use std::path::Path;
 use watchmove::task;
 
@@ -119,6 +120,8 @@ pub struct Sweep<'a> {
     pub mairl_steps: Option<usize>,
     /// Fine-tune / pre-training steps override.
     pub finetune_steps: Option<usize>,
+    /// The reward networks' first-layer input override.
+    pub edge_input: Option<EdgeInput>,
 }
 
 /// The manifest of a sweep: its runs, and how many of the first ones train phase 1.
@@ -155,6 +158,7 @@ pub fn plan(sweep: &Sweep) -> Result<Plan> {
                     runs_dir: sweep.runs_dir.to_path_buf(),
                     mairl_steps: sweep.mairl_steps,
                     finetune_steps: sweep.finetune_steps,
+                    edge_input: sweep.edge_input,
                 };
                 if Some(method) == leader_method {
                     leaders.push(spec);
@@ -226,6 +230,7 @@ mod tests {
             runs_dir: Path::new("runs"),
             mairl_steps: Some(10),
             finetune_steps: None,
+            edge_input: None,
         })
         .expect("plan");
         assert_eq!(plan.runs.len(), 2 * 3 * 2);
@@ -253,6 +258,7 @@ mod tests {
             runs_dir: Path::new("runs"),
             mairl_steps: None,
             finetune_steps: None,
+            edge_input: None,
         })
         .expect("plan");
         assert_eq!((plan.runs.len(), plan.leaders), (2, 0));
