@@ -385,15 +385,12 @@ fn needed(r0: Option<&EdgeMlp<f32>>) -> Result<&EdgeMlp<f32>> {
     r0.context("this method starts from R0, and none was given")
 }
 
-/// Parses `--edge-input`: `absolute` (the spec's network) or `relative` (offsets only).
+/// Parses `--edge-input`: `absolute` (the spec's network), `relative` (offsets) or `offset`
+/// (offsets, without orientations).
 pub fn parse_edge_input(s: &str) -> Result<EdgeInput, String> {
-    match s {
-        "absolute" => Ok(EdgeInput::Absolute),
-        "relative" => Ok(EdgeInput::Relative),
-        _ => Err(format!(
-            "unknown edge input {s:?} (expected \"absolute\" or \"relative\")"
-        )),
-    }
+    EdgeInput::from_name(s).ok_or_else(|| {
+        format!("unknown edge input {s:?} (expected \"absolute\", \"relative\" or \"offset\")")
+    })
 }
 
 #[cfg(test)]

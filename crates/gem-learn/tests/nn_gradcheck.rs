@@ -88,20 +88,35 @@ fn assert_matches(what: &str, analytic: f64, numeric: f64) {
     );
 }
 
-/// For a relative-input network, the first-layer weight tied to `index` (the same unit's weight
-/// on the same coordinate of the other centre): the parameter the network really has moves
-/// both, one by minus the other.
-fn tied_partner(config: &EdgeMlpConfig, index: usize) -> Option<usize> {
+/// What a flat parameter index is under the network's input constraint.
+enum Entry {
+    /// A parameter of its own.
+    Free,
+    /// A first-layer weight on a centre coordinate of an offset-reading network, tied to
+    /// `partner` (the same unit's weight on the other centre): the real parameter moves both,
+    /// one by minus the other.
+    Tied { partner: usize },
+    /// A first-layer weight on an orientation that the network holds at zero.
+    Fixed,
+}
+
+fn entry(config: &EdgeMlpConfig, index: usize) -> Entry {
     let w0 = config.weight_range(0);
-    if config.input != EdgeInput::Relative || !w0.contains(&index) {
-        return None;
+    if !w0.contains(&index) {
+        return Entry::Free;
     }
     let column = (index - w0.start) % EDGE_FEATURES;
     let half = EDGE_FEATURES / 2;
+    let input = config.input;
     match column {
-        0 | 1 => Some(index + half),
-        c if c == half || c == half + 1 => Some(index - half),
-        _ => None,
+        0 | 1 if input.reads_offset() => Entry::Tied {
+            partner: index + half,
+        },
+        c if (c == half || c == half + 1) && input.reads_offset() => Entry::Tied {
+            partner: index - half,
+        },
+        c if (c == 2 || c == half + 2) && input.ignores_orientation() => Entry::Fixed,
+        _ => Entry::Free,
     }
 }
 
@@ -118,19 +133,27 @@ fn check(config: EdgeMlpConfig, kernels: KernelChoice, objective: Objective, see
             ("weight", config.weight_range(layer)),
             ("bias", config.bias_range(layer)),
         ] {
-            // Six random entries, and in the first layer's weight the four centre columns of
-            // one unit (the tied ones of a relative network).
+            // Six random entries, and in the first layer's weight the centre and orientation
+            // columns of one unit (the constrained ones of an offset-reading network).
             let unit = pick.gen_range(0..config.width);
-            let centres = [0, 1, EDGE_FEATURES / 2, EDGE_FEATURES / 2 + 1]
+            let half = EDGE_FEATURES / 2;
+            let special = [0, 1, 2, half, half + 1, half + 2]
                 .map(|column| range.start + unit * EDGE_FEATURES + column);
-            let extra = if layer == 0 && kind == "weight" { 4 } else { 0 };
+            let extra = if layer == 0 && kind == "weight" { 6 } else { 0 };
             for k in 0..6 + extra {
                 let index = if k < 6 {
                     pick.gen_range(range.clone())
                 } else {
-                    centres[k - 6]
+                    special[k - 6]
                 };
-                let partner = tied_partner(&config, index);
+                let partner = match entry(&config, index) {
+                    Entry::Free => None,
+                    Entry::Tied { partner } => Some(partner),
+                    Entry::Fixed => {
+                        assert_eq!(grads.values()[index], 0.0, "a fixed weight has no gradient");
+                        continue;
+                    }
+                };
                 let at = |delta: f64| {
                     let mut moved = net.clone();
                     moved.update_params(|p| {
@@ -199,6 +222,9 @@ fn relative_input_gradients_match_finite_differences() {
     let relative = EdgeMlpConfig::with_input(EdgeInput::Relative);
     check(relative, KernelChoice::Auto, Objective::Regression, 71);
     check(relative, KernelChoice::Gemm, RANKING, 81);
+    // Orientation weights held at zero too: they get no gradient.
+    let offset = EdgeMlpConfig::with_input(EdgeInput::Offset);
+    check(offset, KernelChoice::Auto, RANKING, 91);
 }
 
 #[test]

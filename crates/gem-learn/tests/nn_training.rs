@@ -174,31 +174,53 @@ fn shifted(observations: &[f32], dx: f32, dy: f32) -> Vec<f32> {
     out
 }
 
+/// The same states with every object turned by `angle`.
+fn turned(observations: &[f32], angle: f32) -> Vec<f32> {
+    let mut out = observations.to_vec();
+    for object in out.chunks_exact_mut(13) {
+        object[2] += angle;
+    }
+    out
+}
+
+/// Whether `net` gives `a` and `b` the same rewards (to f32 rounding of a sum).
+fn same_rewards(net: &EdgeMlp<f32>, a: &[f32], b: &[f32]) -> bool {
+    let (ra, rb) = (rewards_of(net, a), rewards_of(net, b));
+    ra.iter()
+        .zip(&rb)
+        .all(|(x, y)| (x - y).abs() <= 1e-4 * x.abs().max(1.0))
+}
+
 #[test]
-fn a_relative_network_ignores_a_common_shift_before_and_after_training() {
-    let mut net: EdgeMlp<f32> = random_net(24, EdgeMlpConfig::with_input(EdgeInput::Relative));
+fn offset_reading_networks_ignore_a_common_shift_before_and_after_training() {
     let observations = random_observations(&mut rng(25), 6, 3);
     let moved = shifted(&observations, 7.25, -3.5);
-    let same = |net: &EdgeMlp<f32>| {
-        let (a, b) = (rewards_of(net, &observations), rewards_of(net, &moved));
-        a.iter()
-            .zip(&b)
-            .all(|(x, y)| (x - y).abs() <= 1e-4 * x.abs().max(1.0))
-    };
-    assert!(same(&net), "untrained");
-    // An absolute network of the same weights' shape does not.
+    let rotated = turned(&observations, 1.2);
+    // The spec's network reads positions and orientations as they are.
     let absolute: EdgeMlp<f32> = random_net(24, EdgeMlpConfig::with_input(EdgeInput::Absolute));
-    assert!(!same(&absolute));
-
-    let batch = EdgeBatch::from_states(&observations, 3, &dense_pairs(3));
-    let targets = [1.0f32, -1.0, 0.5, 0.0, 2.0, -0.5];
-    let mut tuner = FineTuner::new(FineTuneConfig::default(), &net);
-    for _ in 0..200 {
-        tuner.step(&mut net, &batch, &targets, 0).expect("finite");
+    assert!(!same_rewards(&absolute, &observations, &moved));
+    for input in [EdgeInput::Relative, EdgeInput::Offset] {
+        let mut net: EdgeMlp<f32> = random_net(24, EdgeMlpConfig::with_input(input));
+        let batch = EdgeBatch::from_states(&observations, 3, &dense_pairs(3));
+        let targets = [1.0f32, -1.0, 0.5, 0.0, 2.0, -0.5];
+        let mut tuner = FineTuner::new(FineTuneConfig::default(), &net);
+        for step in 0..=200 {
+            assert!(
+                same_rewards(&net, &observations, &moved),
+                "{input:?}, step {step}"
+            );
+            // Orientation is read by the relative network only.
+            let ignores_turns = input == EdgeInput::Offset;
+            assert_eq!(
+                same_rewards(&net, &observations, &rotated),
+                ignores_turns,
+                "{input:?}, step {step}"
+            );
+            tuner.step(&mut net, &batch, &targets, 0).expect("finite");
+        }
+        // Still constrained bit for bit: the constructor that checks it accepts the weights.
+        EdgeMlp::from_params(net.config(), net.params().to_vec()).expect("still constrained");
     }
-    assert!(same(&net), "trained");
-    // Still tied bit for bit: the constructor that checks the tie accepts the weights.
-    EdgeMlp::from_params(net.config(), net.params().to_vec()).expect("still tied");
 }
 
 #[test]

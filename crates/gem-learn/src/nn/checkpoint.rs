@@ -64,7 +64,7 @@ impl<T: Float> EdgeMlp<T> {
                 "hidden_layers".to_string(),
                 config.hidden_layers.to_string(),
             ),
-            ("input".to_string(), input_name(config.input).to_string()),
+            ("input".to_string(), config.input.name().to_string()),
         ]);
         Ok(safetensors::serialize(views, &Some(metadata))?)
     }
@@ -79,14 +79,11 @@ impl<T: Float> EdgeMlp<T> {
         let (_, header) = SafeTensors::read_metadata(bytes)?;
         let input = match header.metadata().as_ref().and_then(|m| m.get("input")) {
             None => EdgeInput::Absolute,
-            Some(name) => [EdgeInput::Absolute, EdgeInput::Relative]
-                .into_iter()
-                .find(|&input| input_name(input) == name)
-                .ok_or_else(|| {
-                    NnError::InvalidConfig(format!(
-                        "metadata input = {name:?} (expected \"absolute\" or \"relative\")"
-                    ))
-                })?,
+            Some(name) => EdgeInput::from_name(name).ok_or_else(|| {
+                NnError::InvalidConfig(format!(
+                    "metadata input = {name:?} (expected absolute, relative or offset)"
+                ))
+            })?,
         };
         for name in file.names() {
             if !is_state_dict_name(name) {
@@ -126,14 +123,6 @@ impl<T: Float> EdgeMlp<T> {
         }
         debug_assert_eq!(config.layer_shape(0).1, EDGE_FEATURES);
         EdgeMlp::from_params(config, params)
-    }
-}
-
-/// The metadata spelling of an [`EdgeInput`].
-fn input_name(input: EdgeInput) -> &'static str {
-    match input {
-        EdgeInput::Absolute => "absolute",
-        EdgeInput::Relative => "relative",
     }
 }
 

@@ -12,6 +12,8 @@ pub const EDGE_FEATURES: usize = 2 * OBS_PER_OBJECT;
 pub const FIRST_POSITION: [usize; 2] = [0, 1];
 /// Columns of an edge row holding the second object's centre (x, y).
 pub const SECOND_POSITION: [usize; 2] = [OBS_PER_OBJECT, OBS_PER_OBJECT + 1];
+/// Columns of an edge row holding the two objects' orientations.
+pub const ORIENTATIONS: [usize; 2] = [2, OBS_PER_OBJECT + 2];
 
 /// What the network's first layer reads of the two centres in an edge row.
 ///
@@ -32,6 +34,45 @@ pub enum EdgeInput {
     /// learnt around the demonstration lands elsewhere in a test layout whose objects sit
     /// somewhere else in the room.
     Relative,
+    /// [`EdgeInput::Relative`] that also ignores the two orientations (their first-layer
+    /// weights are held at zero): the offset, colours and shapes only.
+    ///
+    /// Why: query candidates keep the angles of the state they perturb, so every label carries
+    /// the orientations the demonstration left (task 2's trapezoid ends turned by 67°), and a
+    /// test layout's objects at angle 0 are read where no label ever was. No relation of a goal
+    /// reads an orientation.
+    Offset,
+}
+
+impl EdgeInput {
+    /// Every choice.
+    pub const ALL: [EdgeInput; 3] = [EdgeInput::Absolute, EdgeInput::Relative, EdgeInput::Offset];
+
+    /// The name in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            EdgeInput::Absolute => "absolute",
+            EdgeInput::Relative => "relative",
+            EdgeInput::Offset => "offset",
+        }
+    }
+
+    /// The choice named `name`, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        EdgeInput::ALL
+            .into_iter()
+            .find(|input| input.name() == name)
+    }
+
+    /// Whether the weights on the second centre are tied to minus those on the first.
+    pub fn reads_offset(self) -> bool {
+        matches!(self, EdgeInput::Relative | EdgeInput::Offset)
+    }
+
+    /// Whether the weights on the orientations are held at zero.
+    pub fn ignores_orientation(self) -> bool {
+        self == EdgeInput::Offset
+    }
 }
 
 /// A batch of edge features for several states, each state contributing the same number of

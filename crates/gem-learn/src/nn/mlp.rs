@@ -26,7 +26,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use watchmove::OBS_PER_OBJECT;
 
-use super::edges::{EdgeBatch, EdgeInput, EDGE_FEATURES, FIRST_POSITION, SECOND_POSITION};
+use super::edges::{
+    EdgeBatch, EdgeInput, EDGE_FEATURES, FIRST_POSITION, ORIENTATIONS, SECOND_POSITION,
+};
 use super::error::NnError;
 use super::float::Float;
 use super::kernels::{Fixed, Gemm, Kernels};
@@ -207,13 +209,8 @@ impl<T: Float> EdgeMlp<T> {
                 *p = T::from_f64(rng.gen_range(-bound..bound));
             }
         }
-        if config.input == EdgeInput::Relative {
-            let w0 = &mut params[config.weight_range(0)];
-            for row in w0.chunks_exact_mut(EDGE_FEATURES) {
-                for (first, second) in FIRST_POSITION.into_iter().zip(SECOND_POSITION) {
-                    row[second] = -row[first];
-                }
-            }
+        for row in params[config.weight_range(0)].chunks_exact_mut(EDGE_FEATURES) {
+            constrain_first_layer_row(config.input, row);
         }
         Self::from_params(config, params)
     }
@@ -229,14 +226,17 @@ impl<T: Float> EdgeMlp<T> {
                 found: params.len(),
             });
         }
-        if config.input == EdgeInput::Relative
-            && !first_layer_is_tied(&params[config.weight_range(0)])
-        {
-            return Err(NnError::InvalidConfig(
-                "a relative-input network needs first-layer weights on the second centre equal \
-                 to minus those on the first"
-                    .into(),
-            ));
+        let w0 = &params[config.weight_range(0)];
+        if !w0.chunks_exact(EDGE_FEATURES).all(|row| {
+            let mut constrained = row.to_vec();
+            constrain_first_layer_row(config.input, &mut constrained);
+            constrained == row
+        }) {
+            return Err(NnError::InvalidConfig(format!(
+                "the first-layer weights do not fit a network of {} input (weights on the \
+                 second centre must be minus those on the first; on orientations, zero)",
+                config.input.name()
+            )));
         }
         let mut net = EdgeMlp {
             config,
@@ -863,9 +863,7 @@ impl<T: Float> EdgeMlp<T> {
             grad_w0t.fill(T::ZERO);
             let (grad_w, grad_b) = self.layout.layer_mut(g, 0);
             k.input_weight_grad(delta, features, grad_w0t, grad_b);
-            if self.config.input == EdgeInput::Relative {
-                tie_first_layer_grad(grad_w0t, width);
-            }
+            constrain_first_layer_grad(self.config.input, grad_w0t, width);
             for (o, grad_row) in grad_w.chunks_exact_mut(EDGE_FEATURES).enumerate() {
                 for (i, g) in grad_row.iter_mut().enumerate() {
                     *g += grad_w0t[i * width + o];
@@ -880,27 +878,39 @@ impl<T: Float> EdgeMlp<T> {
     }
 }
 
-/// Whether the first-layer weights `w0` (row-major `[W, 26]`) read only the offset of the two
-/// centres: the weight on each coordinate of p_j is exactly minus the one on p_i.
-fn first_layer_is_tied<T: Float>(w0: &[T]) -> bool {
-    w0.chunks_exact(EDGE_FEATURES).all(|row| {
-        FIRST_POSITION
-            .into_iter()
-            .zip(SECOND_POSITION)
-            .all(|(first, second)| row[second] == -row[first])
-    })
+/// Puts one first-layer weight row (one unit's weights on the 26 features) under the
+/// constraint of `input`: the second centre's weights minus the first's, orientations zero.
+fn constrain_first_layer_row<T: Float>(input: EdgeInput, row: &mut [T]) {
+    if input.reads_offset() {
+        for (first, second) in FIRST_POSITION.into_iter().zip(SECOND_POSITION) {
+            row[second] = -row[first];
+        }
+    }
+    if input.ignores_orientation() {
+        for column in ORIENTATIONS {
+            row[column] = T::ZERO;
+        }
+    }
 }
 
-/// Turns the first layer's gradient (transposed, `[26, W]`) into the gradient of the tied
-/// parameters: with w_j = −w_i for the centre coordinates, ∂L/∂w_i = g_i − g_j, and the tied
-/// copy gets its negative. Gradients that are exact negatives keep Adam's updates exact
-/// negatives too, so the weights stay tied bit for bit.
-fn tie_first_layer_grad<T: Float>(grad_w0t: &mut [T], width: usize) {
-    for (first, second) in FIRST_POSITION.into_iter().zip(SECOND_POSITION) {
-        for o in 0..width {
-            let tied = grad_w0t[first * width + o] - grad_w0t[second * width + o];
-            grad_w0t[first * width + o] = tied;
-            grad_w0t[second * width + o] = -tied;
+/// Turns the first layer's gradient (transposed, `[26, W]`) into the gradient of the
+/// parameters `input` leaves free. With w_j = −w_i for the centre coordinates,
+/// ∂L/∂w_i = g_i − g_j, and the tied copy gets its negative: gradients that are exact
+/// negatives keep Adam's updates exact negatives too, so the weights stay tied bit for bit.
+/// Orientation weights held at zero get a zero gradient, so they stay zero.
+fn constrain_first_layer_grad<T: Float>(input: EdgeInput, grad_w0t: &mut [T], width: usize) {
+    if input.reads_offset() {
+        for (first, second) in FIRST_POSITION.into_iter().zip(SECOND_POSITION) {
+            for o in 0..width {
+                let tied = grad_w0t[first * width + o] - grad_w0t[second * width + o];
+                grad_w0t[first * width + o] = tied;
+                grad_w0t[second * width + o] = -tied;
+            }
+        }
+    }
+    if input.ignores_orientation() {
+        for column in ORIENTATIONS {
+            grad_w0t[column * width..(column + 1) * width].fill(T::ZERO);
         }
     }
 }
