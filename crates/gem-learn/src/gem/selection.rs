@@ -307,7 +307,7 @@ mod tests {
     /// A network whose edge output is `sign · x` of the pair's first object (a single ReLU path
     /// through every layer; the x coordinates used here are positive).
     fn x_reader(sign: f32) -> EdgeMlp<f32> {
-        let config = EdgeMlpConfig::default();
+        let config = EdgeMlpConfig::with_input(crate::nn::EdgeInput::Absolute);
         let mut params = vec![0.0f32; config.num_params()];
         for layer in 0..config.num_linear_layers() {
             let start = config.weight_range(layer).start;

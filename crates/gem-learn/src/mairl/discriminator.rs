@@ -322,6 +322,7 @@ fn sigmoid(x: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::graph::Graph;
+    use crate::nn::{EdgeInput, EdgeMlpConfig};
     use rand::SeedableRng;
     use watchmove::{Color, Pose, Shape};
 
@@ -348,8 +349,11 @@ mod tests {
         let objects = objects();
         let pairs: Vec<_> = Graph::full(3).ordered_pairs().collect();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        let g = EdgeMlp::new(Default::default(), &mut rng).expect("network");
-        let h = EdgeMlp::new(Default::default(), &mut rng).expect("network");
+        // The spec's network: these hand-made batches (one object moving along a line) were
+        // chosen for it.
+        let config = EdgeMlpConfig::with_input(EdgeInput::Absolute);
+        let g = EdgeMlp::new(config, &mut rng).expect("network");
+        let h = EdgeMlp::new(config, &mut rng).expect("network");
         let mut d = Discriminator::new(g, h, &objects, &pairs, 0.99, adam, None);
         d.terminal_value = 0.2;
         d

@@ -15,10 +15,12 @@ pub const SECOND_POSITION: [usize; 2] = [OBS_PER_OBJECT, OBS_PER_OBJECT + 1];
 /// Columns of an edge row holding the two objects' orientations.
 pub const ORIENTATIONS: [usize; 2] = [2, OBS_PER_OBJECT + 2];
 
-/// What the network's first layer reads of the two centres in an edge row.
+/// What the network's first layer reads of an edge row.
 ///
 /// The row itself is always `[x_i ‖ x_j]`; the choice is a constraint on the first layer's
-/// weights, so batches, mappings and kernels are the same for both.
+/// weights, so batches, mappings and kernels are the same for every choice. The network's
+/// default is [`EdgeInput::Offset`] (measured on tasks 1–8 × seeds 0–5, `docs/results.md`);
+/// `#[default]` here is what a file that does not say means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EdgeInput {

@@ -40,8 +40,10 @@ pub struct EdgeMlpConfig {
     pub width: usize,
     /// Number of `Linear + ReLU` hidden layers before the final `Linear → 1` (default 4).
     pub hidden_layers: usize,
-    /// What the first layer reads of the two centres (default: both, as the spec's network;
-    /// files written before this setting existed hold absolute networks).
+    /// What the first layer reads of an edge row (default: the two centres' offset, colours
+    /// and shapes — [`EdgeInput::Offset`]; the spec's network reads everything,
+    /// [`EdgeInput::Absolute`], which is also what files written before this setting existed
+    /// hold).
     #[serde(default)]
     pub input: EdgeInput,
 }
@@ -51,7 +53,7 @@ impl Default for EdgeMlpConfig {
         EdgeMlpConfig {
             width: 32,
             hidden_layers: 4,
-            input: EdgeInput::Absolute,
+            input: EdgeInput::Offset,
         }
     }
 }

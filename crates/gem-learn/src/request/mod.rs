@@ -26,7 +26,7 @@ use watchmove::{Demonstration, Feasibility, ObjectSpec, Scenario, State};
 
 use crate::evaluation::TestReward;
 use crate::graph::Graph;
-use crate::nn::{EdgeMlp, EdgeMlpConfig, NnError};
+use crate::nn::{EdgeInput, EdgeMlp, EdgeMlpConfig, NnError};
 use crate::oracle::{Answer, Oracle, OracleError, Query};
 use crate::seed::Seeds;
 use ensemble::{init_members, mean_and_variance, members, train, Labelled, TrainingConfig};
@@ -90,7 +90,9 @@ impl fmt::Display for Objective {
 pub struct RequestConfig {
     /// Members of the ensemble (4).
     pub ensemble: usize,
-    /// Shape of each member's edge network (the reward network's: 4 × 32).
+    /// Shape of each member's edge network (the reward network's: 4 × 32), reading edge rows
+    /// as the spec's network does ([`EdgeInput::Absolute`]): the offset-only input that GEM's
+    /// reward uses by default was measured for GEM, not for this baseline.
     pub network: EdgeMlpConfig,
     /// Updates of the pre-training on the demonstration (1000).
     pub pretrain_steps: usize,
@@ -110,7 +112,7 @@ impl Default for RequestConfig {
     fn default() -> Self {
         RequestConfig {
             ensemble: 4,
-            network: EdgeMlpConfig::default(),
+            network: EdgeMlpConfig::with_input(EdgeInput::Absolute),
             pretrain_steps: 1000,
             train_every: 4,
             train_steps: 10,
