@@ -389,7 +389,10 @@ fn needed(r0: Option<&EdgeMlp<f32>>) -> Result<&EdgeMlp<f32>> {
 /// (offsets, without orientations).
 pub fn parse_edge_input(s: &str) -> Result<EdgeInput, String> {
     EdgeInput::from_name(s).ok_or_else(|| {
-        format!("unknown edge input {s:?} (expected \"absolute\", \"relative\" or \"offset\")")
+        format!(
+            "unknown edge input {s:?} (expected one of: {})",
+            EdgeInput::names()
+        )
     })
 }
 

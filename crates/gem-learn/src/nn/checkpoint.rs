@@ -72,8 +72,8 @@ impl<T: Float> EdgeMlp<T> {
     /// A network from safetensors bytes. The shape is read from the tensors: `0.weight` must
     /// be `[W, 26]`, the hidden weights `[W, W]` and the last `[1, W]`. F32 and F64 tensors are
     /// accepted (rounded to `T`). Wrong or extra names, wrong shapes, other element types and
-    /// non-finite values are errors. The metadata entry `input` (`absolute` or `relative`)
-    /// says what the first layer reads; a file without it (PyTorch's) is absolute.
+    /// non-finite values are errors. The metadata entry `input` (an [`EdgeInput::name`]) says
+    /// what the first layer reads; a file without it (PyTorch's) is absolute.
     pub fn from_safetensors(bytes: &[u8]) -> Result<Self, NnError> {
         let file = SafeTensors::deserialize(bytes)?;
         let (_, header) = SafeTensors::read_metadata(bytes)?;
@@ -81,7 +81,8 @@ impl<T: Float> EdgeMlp<T> {
             None => EdgeInput::Absolute,
             Some(name) => EdgeInput::from_name(name).ok_or_else(|| {
                 NnError::InvalidConfig(format!(
-                    "metadata input = {name:?} (expected absolute, relative or offset)"
+                    "metadata input = {name:?} (expected one of: {})",
+                    EdgeInput::names()
                 ))
             })?,
         };

@@ -24,11 +24,13 @@ pub const ORIENTATIONS: [usize; 2] = [2, OBS_PER_OBJECT + 2];
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EdgeInput {
-    /// Both centres as they are (the spec's and the paper's network).
+    /// Everything as it is: both centres and both orientations (the spec's and the paper's
+    /// network).
     #[default]
     Absolute,
-    /// Only the offset p_i − p_j: the weights on p_j are tied to minus those on p_i, so a
-    /// reward is exactly invariant to moving every object by the same vector (up to rounding).
+    /// Of the two centres only their offset p_i − p_j (orientations, colours and shapes as
+    /// they are): the weights on p_j are tied to minus those on p_i, so a reward is exactly
+    /// invariant to moving every object by the same vector (up to rounding).
     ///
     /// Why: every relation of a goal depends on offsets only, and GEM always applies a global
     /// shift as an equivalence mapping to say so; with absolute centres the network learns that
@@ -57,6 +59,11 @@ impl EdgeInput {
             EdgeInput::Relative => "relative",
             EdgeInput::Offset => "offset",
         }
+    }
+
+    /// Every name, for messages: `absolute, relative, offset`.
+    pub fn names() -> String {
+        EdgeInput::ALL.map(EdgeInput::name).join(", ")
     }
 
     /// The choice named `name`, if any.

@@ -230,7 +230,7 @@ impl<T: Float> EdgeMlp<T> {
         }
         let w0 = &params[config.weight_range(0)];
         if !w0.chunks_exact(EDGE_FEATURES).all(|row| {
-            let mut constrained = row.to_vec();
+            let mut constrained: [T; EDGE_FEATURES] = row.try_into().expect("a whole row");
             constrain_first_layer_row(config.input, &mut constrained);
             constrained == row
         }) {
@@ -810,7 +810,6 @@ impl<T: Float> EdgeMlp<T> {
         k.output_forward(h_last, self.weight(layers), self.bias(layers)[0], y);
     }
 
-    /// Backward pass from `ws.d_outputs = ∂L/∂y`, using the activations `forward_pass` kept.
     /// Backward over `batch` whose hidden activations are `hidden` (`E × W` per layer), with
     /// `∂L/∂R = d_rewards` per state; the buffers are `ws`'s.
     #[allow(clippy::too_many_arguments)]
