@@ -385,8 +385,8 @@ fn needed(r0: Option<&EdgeMlp<f32>>) -> Result<&EdgeMlp<f32>> {
     r0.context("this method starts from R0, and none was given")
 }
 
-/// Parses `--edge-input`: `absolute` (the spec's network), `relative` (offsets) or `offset`
-/// (offsets, without orientations).
+/// Parses `--edge-input`: `absolute` (the spec's network), `relative` (offsets), `offset`
+/// (offsets, without orientations) or `bounded` (those offsets capped in length).
 pub fn parse_edge_input(s: &str) -> Result<EdgeInput, String> {
     EdgeInput::from_name(s).ok_or_else(|| {
         format!(

@@ -300,12 +300,12 @@ fn a_relative_edge_input_reaches_phase_1_and_is_deterministic() {
         metrics_without_wall_time(&run_dir),
         metrics_without_wall_time(&b.path().join("task9/gem/seed0"))
     );
-    // The cached R0 of a relative network is not reused for the default (offset) one.
+    // The cached R0 of a relative network is not reused for the default (bounded) one.
     let default = quick_run(a.path(), &["--method", "mairl"]);
     assert_eq!(default["method"], "mairl");
     let record =
         std::fs::read_to_string(a.path().join("task9/mairl/seed0/mairl.json")).expect("record");
-    assert!(record.contains("\"input\": \"offset\""), "{record}");
+    assert!(record.contains("\"input\": \"bounded\""), "{record}");
     assert_bad_input(
         &gem(&["run", "task9", "--edge-input", "sideways"]),
         "unknown edge input",

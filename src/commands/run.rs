@@ -76,9 +76,10 @@ pub struct Args {
     /// ReQueST's pre-training (default 1000); smaller for quick looks.
     #[arg(long)]
     finetune_steps: Option<usize>,
-    /// What the reward networks' first layer reads of two objects' centres: `offset`
-    /// (their offset, and no orientation: the default), `relative` (their offset and the
-    /// orientations) or `absolute` (everything as it is: the spec's network).
+    /// What the reward networks' first layer reads of two objects' centres: `bounded`
+    /// (their offset capped at 10 m, and no orientation: the default), `offset` (the same
+    /// uncapped), `relative` (their offset and the orientations) or `absolute` (everything as
+    /// it is: the spec's network).
     #[arg(long, value_name = "INPUT", value_parser = parse_edge_input)]
     edge_input: Option<EdgeInput>,
     /// Run line K (from 0) of a manifest written by `gem experiment --plan`; the line says

@@ -225,6 +225,10 @@ fn relative_input_gradients_match_finite_differences() {
     // Orientation weights held at zero too: they get no gradient.
     let offset = EdgeMlpConfig::with_input(EdgeInput::Offset);
     check(offset, KernelChoice::Auto, RANKING, 91);
+    // The offset capped at 8 m: most random rows lie farther apart, some nearer.
+    let bounded = EdgeMlpConfig::with_input(EdgeInput::BoundedOffset);
+    check(bounded, KernelChoice::Auto, RANKING, 101);
+    check(bounded, KernelChoice::Gemm, Objective::Regression, 111);
 }
 
 #[test]

@@ -4,9 +4,9 @@ mod nn_support;
 
 use gem_learn::nn::{
     clip_grad_norm, Adam, AdamConfig, EdgeBatch, EdgeInput, EdgeMlp, EdgeMlpConfig, FineTuneConfig,
-    FineTuner, Gradients, NnError, Workspace,
+    FineTuner, Gradients, NnError, Workspace, OFFSET_BOUND,
 };
-use nn_support::{bits, dense_pairs, random_net, random_observations, rng};
+use nn_support::{bits, dense_pairs, random_net, random_observations, rng, OBJECT_FEATURES};
 
 fn small_net() -> EdgeMlp<f64> {
     random_net(20, EdgeMlpConfig::default())
@@ -199,7 +199,11 @@ fn offset_reading_networks_ignore_a_common_shift_before_and_after_training() {
     // The spec's network reads positions and orientations as they are.
     let absolute: EdgeMlp<f32> = random_net(24, EdgeMlpConfig::with_input(EdgeInput::Absolute));
     assert!(!same_rewards(&absolute, &observations, &moved));
-    for input in [EdgeInput::Relative, EdgeInput::Offset] {
+    for input in [
+        EdgeInput::Relative,
+        EdgeInput::Offset,
+        EdgeInput::BoundedOffset,
+    ] {
         let mut net: EdgeMlp<f32> = random_net(24, EdgeMlpConfig::with_input(input));
         let batch = EdgeBatch::from_states(&observations, 3, &dense_pairs(3));
         let targets = [1.0f32, -1.0, 0.5, 0.0, 2.0, -0.5];
@@ -210,7 +214,7 @@ fn offset_reading_networks_ignore_a_common_shift_before_and_after_training() {
                 "{input:?}, step {step}"
             );
             // Orientation is read by the relative network only.
-            let ignores_turns = input == EdgeInput::Offset;
+            let ignores_turns = input.ignores_orientation();
             assert_eq!(
                 same_rewards(&net, &observations, &rotated),
                 ignores_turns,
@@ -220,6 +224,33 @@ fn offset_reading_networks_ignore_a_common_shift_before_and_after_training() {
         }
         // Still constrained bit for bit: the constructor that checks it accepts the weights.
         EdgeMlp::from_params(net.config(), net.params().to_vec()).expect("still constrained");
+    }
+}
+
+#[test]
+fn a_bounded_offset_network_reads_far_pairs_by_direction_only() {
+    // Two objects along one direction: past the bound every distance reads alike; 3 m and 6 m
+    // apart (inside it) they do not.
+    let net: EdgeMlp<f64> = random_net(27, EdgeMlpConfig::with_input(EdgeInput::BoundedOffset));
+    let pair_at = |distance: f64| {
+        let mut observations = random_observations(&mut rng(28), 1, 2);
+        let direction = (0.6, -0.8);
+        observations[OBJECT_FEATURES] = observations[0] - direction.0 * distance;
+        observations[OBJECT_FEATURES + 1] = observations[1] - direction.1 * distance;
+        let mut reward = [0.0];
+        net.score_states(
+            &observations,
+            2,
+            &dense_pairs(2),
+            &mut Workspace::new(),
+            &mut reward,
+        );
+        reward[0]
+    };
+    assert_ne!(pair_at(3.0), pair_at(6.0));
+    let at_bound = pair_at(OFFSET_BOUND);
+    for beyond in [OFFSET_BOUND + 1.0, OFFSET_BOUND + 10.0] {
+        assert!((pair_at(beyond) - at_bound).abs() < 1e-12, "{beyond} m");
     }
 }
 

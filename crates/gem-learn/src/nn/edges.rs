@@ -19,7 +19,8 @@ pub const ORIENTATIONS: [usize; 2] = [2, OBS_PER_OBJECT + 2];
 ///
 /// The row itself is always `[x_i ‖ x_j]`; the choice is a constraint on the first layer's
 /// weights, so batches, mappings and kernels are the same for every choice. The network's
-/// default is [`EdgeInput::Offset`] (measured on tasks 1–8 × seeds 0–5, `docs/results.md`);
+/// default is [`EdgeInput::BoundedOffset`] (measured on tasks 1–8 × seeds 0–5,
+/// `docs/results.md`);
 /// `#[default]` here is what a file that does not say means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -46,11 +47,32 @@ pub enum EdgeInput {
     /// test layout's objects at angle 0 are read where no label ever was. No relation of a goal
     /// reads an orientation.
     Offset,
+    /// [`EdgeInput::Offset`] with the offset's length capped at [`OFFSET_BOUND`]: a pair
+    /// farther apart reads as `OFFSET_BOUND` apart in the same direction.
+    ///
+    /// Why: a ReLU network extrapolates linearly, so an edge value that rises toward the edge
+    /// of the labelled offsets keeps rising past it, and the goal search lands 12–19 m away
+    /// where no label ever was (task 6 seed 0's "right of"). No relation of a goal tells
+    /// distances apart beyond 6 m, so beyond the bound the edge value may depend on the
+    /// direction only. (A bound of 8 m instead of 10 was measured too: it loses the
+    /// demonstration's "farther than 5 m" on task 7, whose offsets run to 12 m.)
+    #[serde(rename = "bounded")]
+    BoundedOffset,
 }
+
+/// The length at which [`EdgeInput::BoundedOffset`] caps the offset of two centres, in metres:
+/// above every distance a goal relation reads (at most 6 m) and the query search's radius (6),
+/// below the 12–19 m where an unbounded network was seen to climb.
+pub const OFFSET_BOUND: f64 = 10.0;
 
 impl EdgeInput {
     /// Every choice.
-    pub const ALL: [EdgeInput; 3] = [EdgeInput::Absolute, EdgeInput::Relative, EdgeInput::Offset];
+    pub const ALL: [EdgeInput; 4] = [
+        EdgeInput::Absolute,
+        EdgeInput::Relative,
+        EdgeInput::Offset,
+        EdgeInput::BoundedOffset,
+    ];
 
     /// The name in files and on the command line.
     pub fn name(self) -> &'static str {
@@ -58,10 +80,11 @@ impl EdgeInput {
             EdgeInput::Absolute => "absolute",
             EdgeInput::Relative => "relative",
             EdgeInput::Offset => "offset",
+            EdgeInput::BoundedOffset => "bounded",
         }
     }
 
-    /// Every name, for messages: `absolute, relative, offset`.
+    /// Every name, for messages: `absolute, relative, offset, bounded`.
     pub fn names() -> String {
         EdgeInput::ALL.map(EdgeInput::name).join(", ")
     }
@@ -75,12 +98,20 @@ impl EdgeInput {
 
     /// Whether the weights on the second centre are tied to minus those on the first.
     pub fn reads_offset(self) -> bool {
-        matches!(self, EdgeInput::Relative | EdgeInput::Offset)
+        matches!(
+            self,
+            EdgeInput::Relative | EdgeInput::Offset | EdgeInput::BoundedOffset
+        )
     }
 
     /// Whether the weights on the orientations are held at zero.
     pub fn ignores_orientation(self) -> bool {
-        self == EdgeInput::Offset
+        matches!(self, EdgeInput::Offset | EdgeInput::BoundedOffset)
+    }
+
+    /// The length the offset of two centres is capped at, if any.
+    pub fn offset_bound(self) -> Option<f64> {
+        (self == EdgeInput::BoundedOffset).then_some(OFFSET_BOUND)
     }
 }
 
@@ -198,4 +229,58 @@ impl<T: Float> EdgeBatch<T> {
             self.pairs_per_state
         );
     }
+}
+
+/// Writes `rows` (edge rows) to `bounded` with each row's offset of the two centres capped at
+/// length `bound`: the first centre moves toward the second, the rest of the row is kept.
+pub(crate) fn bound_offsets<T: Float>(rows: &[T], bound: T, bounded: &mut Vec<T>) {
+    bounded.clear();
+    bounded.extend_from_slice(rows);
+    for row in bounded.chunks_exact_mut(EDGE_FEATURES) {
+        let offset = centre_offset(row);
+        let length = (offset[0] * offset[0] + offset[1] * offset[1]).sqrt();
+        if length > bound {
+            let shrink = bound / length;
+            for (axis, (first, second)) in
+                FIRST_POSITION.into_iter().zip(SECOND_POSITION).enumerate()
+            {
+                row[first] = row[second] + offset[axis] * shrink;
+            }
+        }
+    }
+}
+
+/// Turns `d_rows`, the gradient with respect to the rows [`bound_offsets`] made of `rows`, into
+/// the gradient with respect to `rows` (in place). Where an offset o of length n was capped at
+/// `bound`, the capped offset b(o) = (bound/n)·o has the symmetric Jacobian
+/// (bound/n)(I − u uᵀ), u = o/n; the first centre reads b(o) + p_j, so the second centre gets
+/// its own gradient plus what does not flow through b.
+pub(crate) fn bound_offsets_grad<T: Float>(rows: &[T], bound: T, d_rows: &mut [T]) {
+    for (row, d_row) in rows
+        .chunks_exact(EDGE_FEATURES)
+        .zip(d_rows.chunks_exact_mut(EDGE_FEATURES))
+    {
+        let offset = centre_offset(row);
+        let length = (offset[0] * offset[0] + offset[1] * offset[1]).sqrt();
+        if length <= bound {
+            continue;
+        }
+        let shrink = bound / length;
+        let unit = [offset[0] / length, offset[1] / length];
+        let d_bounded = FIRST_POSITION.map(|column| d_row[column]);
+        let along = unit[0] * d_bounded[0] + unit[1] * d_bounded[1];
+        for (axis, (first, second)) in FIRST_POSITION.into_iter().zip(SECOND_POSITION).enumerate() {
+            let d_first = shrink * (d_bounded[axis] - unit[axis] * along);
+            d_row[first] = d_first;
+            d_row[second] += d_bounded[axis] - d_first;
+        }
+    }
+}
+
+/// p_i − p_j of an edge row.
+fn centre_offset<T: Float>(row: &[T]) -> [T; 2] {
+    [
+        row[FIRST_POSITION[0]] - row[SECOND_POSITION[0]],
+        row[FIRST_POSITION[1]] - row[SECOND_POSITION[1]],
+    ]
 }

@@ -27,7 +27,8 @@ use serde::{Deserialize, Serialize};
 use watchmove::OBS_PER_OBJECT;
 
 use super::edges::{
-    EdgeBatch, EdgeInput, EDGE_FEATURES, FIRST_POSITION, ORIENTATIONS, SECOND_POSITION,
+    bound_offsets, bound_offsets_grad, EdgeBatch, EdgeInput, EDGE_FEATURES, FIRST_POSITION,
+    ORIENTATIONS, SECOND_POSITION,
 };
 use super::error::NnError;
 use super::float::Float;
@@ -40,8 +41,8 @@ pub struct EdgeMlpConfig {
     pub width: usize,
     /// Number of `Linear + ReLU` hidden layers before the final `Linear → 1` (default 4).
     pub hidden_layers: usize,
-    /// What the first layer reads of an edge row (default: the two centres' offset, colours
-    /// and shapes — [`EdgeInput::Offset`]; the spec's network reads everything,
+    /// What the first layer reads of an edge row (default: the two centres' offset capped at
+    /// 10 m, colours and shapes — [`EdgeInput::BoundedOffset`]; the spec's network reads everything,
     /// [`EdgeInput::Absolute`], which is also what files written before this setting existed
     /// hold).
     #[serde(default)]
@@ -53,7 +54,7 @@ impl Default for EdgeMlpConfig {
         EdgeMlpConfig {
             width: 32,
             hidden_layers: 4,
-            input: EdgeInput::Offset,
+            input: EdgeInput::BoundedOffset,
         }
     }
 }
@@ -449,7 +450,15 @@ impl<T: Float> EdgeMlp<T> {
         let edges = features.len() / EDGE_FEATURES;
         ws.prepare_forward(edges, &self.config, keep);
         let kernels = KernelSet::new(self.kernels, self.config.width);
-        self.forward_pass(kernels.get(), features, ws, keep);
+        match self.config.input.offset_bound() {
+            None => self.forward_pass(kernels.get(), features, ws, keep),
+            Some(bound) => {
+                let mut bounded = std::mem::take(&mut ws.bounded);
+                bound_offsets(features, T::from_f64(bound), &mut bounded);
+                self.forward_pass(kernels.get(), &bounded, ws, keep);
+                ws.bounded = bounded;
+            }
+        }
     }
 
     fn run_backward(
@@ -675,6 +684,8 @@ pub struct Workspace<T> {
     kept: Kept<T>,
     /// Edge rows built by `score_states`.
     scoring: EdgeBatch<T>,
+    /// Edge rows with their offsets capped, for an input that caps them.
+    bounded: Vec<T>,
     cached: Option<CachedForward>,
 }
 
@@ -699,6 +710,7 @@ impl<T: Float> Workspace<T> {
                 features: Vec::new(),
                 pairs_per_state: 1,
             },
+            bounded: Vec::new(),
             cached: None,
         }
     }
@@ -829,6 +841,16 @@ impl<T: Float> EdgeMlp<T> {
         let edges = batch.num_edges();
         let pairs = batch.pairs_per_state;
         ws.prepare_backward(edges, &self.config);
+        // The first layer read the rows with their offsets capped, if the input caps them.
+        let bound = self.config.input.offset_bound().map(T::from_f64);
+        let mut bounded = std::mem::take(&mut ws.bounded);
+        let first_layer_rows = match bound {
+            Some(bound) => {
+                bound_offsets(features, bound, &mut bounded);
+                &bounded[..]
+            }
+            None => features,
+        };
         // ∂L/∂y_p = g_s / P: the mean's backward.
         let count = T::from_f64(pairs as f64);
         for (dy, &g) in ws.d_outputs[..edges].chunks_exact_mut(pairs).zip(d_rewards) {
@@ -863,7 +885,7 @@ impl<T: Float> EdgeMlp<T> {
             let grad_w0t = &mut ws.grad_w0t[..EDGE_FEATURES * width];
             grad_w0t.fill(T::ZERO);
             let (grad_w, grad_b) = self.layout.layer_mut(g, 0);
-            k.input_weight_grad(delta, features, grad_w0t, grad_b);
+            k.input_weight_grad(delta, first_layer_rows, grad_w0t, grad_b);
             constrain_first_layer_grad(self.config.input, grad_w0t, width);
             for (o, grad_row) in grad_w.chunks_exact_mut(EDGE_FEATURES).enumerate() {
                 for (i, g) in grad_row.iter_mut().enumerate() {
@@ -875,7 +897,11 @@ impl<T: Float> EdgeMlp<T> {
         // ∂L/∂x = W_0ᵀ δ_0
         if let Some(d_x) = d_features {
             k.input_grad(delta, self.weight(0), d_x);
+            if let Some(bound) = bound {
+                bound_offsets_grad(features, bound, d_x);
+            }
         }
+        ws.bounded = bounded;
     }
 }
 

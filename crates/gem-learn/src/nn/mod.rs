@@ -52,7 +52,7 @@ mod mlp;
 
 pub use adam::{clip_grad_norm, Adam, AdamConfig};
 pub use checkpoint::{bias_name, weight_name};
-pub use edges::{EdgeBatch, EdgeInput, EDGE_FEATURES};
+pub use edges::{EdgeBatch, EdgeInput, EDGE_FEATURES, OFFSET_BOUND};
 pub use error::NnError;
 pub use finetune::{FineTuneConfig, FineTuner, StepReport};
 pub use float::Float;

@@ -91,7 +91,7 @@ pub struct RequestConfig {
     /// Members of the ensemble (4).
     pub ensemble: usize,
     /// Shape of each member's edge network (the reward network's: 4 × 32), reading edge rows
-    /// as the spec's network does ([`EdgeInput::Absolute`]): the offset-only input that GEM's
+    /// as the spec's network does ([`EdgeInput::Absolute`]): the bounded offset input that GEM's
     /// reward uses by default was measured for GEM, not for this baseline.
     pub network: EdgeMlpConfig,
     /// Updates of the pre-training on the demonstration (1000).
