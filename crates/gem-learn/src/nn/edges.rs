@@ -18,7 +18,9 @@ pub const ORIENTATIONS: [usize; 2] = [2, OBS_PER_OBJECT + 2];
 /// What the network's first layer reads of an edge row.
 ///
 /// The row itself is always `[x_i ‖ x_j]`; the choice is a constraint on the first layer's
-/// weights, so batches, mappings and kernels are the same for every choice. The network's
+/// weights (and, for [`EdgeInput::BoundedOffset`], a cap the network applies to the row's
+/// centre offset before its first layer), so batches, mappings and kernels are the same for
+/// every choice. The network's
 /// default is [`EdgeInput::BoundedOffset`] (measured on tasks 1–8 × seeds 0–5,
 /// `docs/results.md`);
 /// `#[default]` here is what a file that does not say means.

@@ -9,7 +9,9 @@
 //! R(s) = (1/P) Σ_{p ∈ pairs(s)} y_p
 //! ```
 //!
-//! and backward, from `g_s = ∂L/∂R(s)`:
+//! (`x` is the row as given or, for an input that caps the centres' offset
+//! ([`EdgeInput::BoundedOffset`]), the row with that offset scaled down to the cap, whose
+//! Jacobian then carries `∂L/∂x` back to the row), and backward, from `g_s = ∂L/∂R(s)`:
 //!
 //! ```text
 //! ∂L/∂y_p   = g_s / P
@@ -42,9 +44,9 @@ pub struct EdgeMlpConfig {
     /// Number of `Linear + ReLU` hidden layers before the final `Linear → 1` (default 4).
     pub hidden_layers: usize,
     /// What the first layer reads of an edge row (default: the two centres' offset capped at
-    /// 10 m, colours and shapes — [`EdgeInput::BoundedOffset`]; the spec's network reads everything,
-    /// [`EdgeInput::Absolute`], which is also what files written before this setting existed
-    /// hold).
+    /// 10 m, colours and shapes — [`EdgeInput::BoundedOffset`]; the spec's network reads
+    /// everything, [`EdgeInput::Absolute`], which is also what files written before this
+    /// setting existed hold).
     #[serde(default)]
     pub input: EdgeInput,
 }
