@@ -50,6 +50,18 @@ fn round_trip_is_bit_identical() {
 }
 
 #[test]
+fn the_same_network_is_the_same_bytes() {
+    // The metadata passes through a HashMap, whose order differs between maps.
+    let net = random_net::<f32>(6, EdgeMlpConfig::default());
+    let first = net.to_safetensors().expect("serialises");
+    for _ in 0..8 {
+        assert!(net.to_safetensors().expect("serialises") == first);
+    }
+    let header_length = u64::from_le_bytes(first[..8].try_into().expect("8 bytes"));
+    assert_eq!(header_length % 8, 0, "the data stays 8-byte aligned");
+}
+
+#[test]
 fn an_f64_checkpoint_loads_into_f32_rounded() {
     let net = random_net::<f64>(4, EdgeMlpConfig::default());
     let bytes = net.to_safetensors().expect("serialises");

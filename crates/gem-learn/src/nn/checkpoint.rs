@@ -15,6 +15,33 @@ use super::error::NnError;
 use super::float::Float;
 use super::mlp::{EdgeMlp, EdgeMlpConfig};
 
+/// The same safetensors file with its JSON header's keys sorted (and padded to 8 bytes as the
+/// crate pads it). Why: the crate writes the metadata from a `HashMap`, whose order changes
+/// from one call to the next, and a checkpoint must be the same bytes for the same network.
+fn sorted_header(bytes: Vec<u8>) -> Result<Vec<u8>, NnError> {
+    let malformed = |what: &str| NnError::InvalidConfig(format!("safetensors output: {what}"));
+    let length_bytes: [u8; 8] = bytes
+        .get(..8)
+        .and_then(|b| b.try_into().ok())
+        .ok_or_else(|| malformed("no header length"))?;
+    let header_end = usize::try_from(u64::from_le_bytes(length_bytes))
+        .ok()
+        .and_then(|n| n.checked_add(8))
+        .filter(|&end| end <= bytes.len())
+        .ok_or_else(|| malformed("header length past the end"))?;
+    // serde_json's map is ordered by key, so a parse and a write sort the header.
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..header_end])
+        .map_err(|e| malformed(&format!("header is not JSON ({e})")))?;
+    let mut sorted = serde_json::to_vec(&header)
+        .map_err(|e| malformed(&format!("header cannot be written ({e})")))?;
+    sorted.resize(sorted.len().next_multiple_of(8), b' ');
+    let mut out = Vec::with_capacity(8 + sorted.len() + bytes.len() - header_end);
+    out.extend_from_slice(&(sorted.len() as u64).to_le_bytes());
+    out.extend_from_slice(&sorted);
+    out.extend_from_slice(&bytes[header_end..]);
+    Ok(out)
+}
+
 /// State-dict name of linear layer `layer`'s weight.
 pub fn weight_name(layer: usize) -> String {
     format!("{}.weight", 2 * layer)
@@ -66,7 +93,7 @@ impl<T: Float> EdgeMlp<T> {
             ),
             ("input".to_string(), config.input.name().to_string()),
         ]);
-        Ok(safetensors::serialize(views, &Some(metadata))?)
+        sorted_header(safetensors::serialize(views, &Some(metadata))?)
     }
 
     /// A network from safetensors bytes. The shape is read from the tensors: `0.weight` must
