@@ -7,7 +7,7 @@
 //! like the others, so that every method has a curve of the same length.
 
 use anyhow::{Context, Result};
-use gem_learn::evaluation::{GraphReward, TestReward};
+use gem_learn::evaluation::{self, Evaluation, GoalSearchConfig, GraphReward, TestReward};
 use gem_learn::gem::{GemConfig, GemLoop, GemState, Method};
 use gem_learn::graph::Graph;
 use gem_learn::nn::{EdgeInput, EdgeMlp};
@@ -17,7 +17,7 @@ use gem_learn::seed::Seeds;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
-use watchmove::{Demonstration, Scenario, State};
+use watchmove::{Demonstration, Goal, Scenario, State};
 
 /// A method of the benchmark, by its command-line name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -343,6 +343,37 @@ impl Learner {
             Learner::Gem(gem) => gem.goal_reward(),
             Learner::Request(request) => Box::new(request.test_reward()),
         }
+    }
+
+    /// The method's own test in every layout of `scenario`, but with `hypothesis` (the
+    /// experimenter's true graph and mappings) fitted from R0 on the method's evidence, as its
+    /// test choice is refitted; the goal search draws from the run's
+    /// [`evaluation::TRUE_HYPOTHESIS_STREAM`]. `None` for a method that holds no hypothesis of its own to
+    /// swap (`mairl` never learns, ReQueST has no graph).
+    pub fn evaluate_hypothesis(
+        &self,
+        hypothesis: &Graph,
+        r0: Option<&EdgeMlp<f32>>,
+        scenario: &Scenario,
+        goal: &Goal,
+        search: &GoalSearchConfig,
+        seeds: &Seeds,
+    ) -> Result<Option<Evaluation>> {
+        let Learner::Gem(gem) = self else {
+            return Ok(None);
+        };
+        let net = gem
+            .fit_hypothesis(hypothesis, needed(r0)?)
+            .with_context(|| format!("cannot fit the hypothesis {hypothesis}"))?;
+        let reward = gem.goal_reward_of(hypothesis, &net);
+        Ok(Some(evaluation::evaluate(
+            scenario,
+            goal,
+            reward.as_ref(),
+            search,
+            1,
+            &mut seeds.substream(evaluation::TRUE_HYPOTHESIS_STREAM, 0),
+        )))
     }
 
     /// The graph (with its mappings) the method uses at test time; `None` for a method that

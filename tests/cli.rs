@@ -1,7 +1,7 @@
 //! The `gem` binary end to end: every command of the foundation, its `--json` output, and the
 //! exit code 2 with one clear line for bad input.
 
-use serde_json::Value;
+use serde_json::{json, Value};
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -260,12 +260,35 @@ fn run_writes_a_run_directory_and_is_deterministic() {
         assert!(run_dir.join(file).exists(), "{file} missing");
     }
     assert!(a.path().join("task9/mairl/seed0/r0.safetensors").exists());
-    // The same seed gives the same metrics, apart from wall time.
-    quick_run(b.path(), &[]);
+    // The experimenter's true hypothesis of close(0, 1), fitted on the run's evidence.
+    let with_truth = &summary["true_hypothesis"];
+    assert_eq!(with_truth["graph"], json!([[0, 1]]));
+    assert_eq!(with_truth["mappings"], json!({"0-1": ["rotation"]}));
+    assert!(with_truth["r_eval"]
+        .as_f64()
+        .expect("its R_eval")
+        .is_finite());
+    // The same seed gives the same metrics, apart from wall time, and the same files.
+    let again = quick_run(b.path(), &[]);
+    assert_eq!(again["true_hypothesis"], summary["true_hypothesis"]);
+    let other_dir = b.path().join("task9/gem/seed0");
     assert_eq!(
         metrics_without_wall_time(&run_dir),
-        metrics_without_wall_time(&b.path().join("task9/gem/seed0"))
+        metrics_without_wall_time(&other_dir)
     );
+    for (one, other) in [
+        (
+            run_dir.join("accepted.safetensors"),
+            other_dir.join("accepted.safetensors"),
+        ),
+        (
+            a.path().join("task9/mairl/seed0/r0.safetensors"),
+            b.path().join("task9/mairl/seed0/r0.safetensors"),
+        ),
+    ] {
+        let read = |path: &Path| std::fs::read(path).expect("checkpoint");
+        assert!(read(&one) == read(&other), "{} differs", one.display());
+    }
     // A second run into the same directory must be asked for.
     let runs = a.path().to_string_lossy().into_owned();
     assert_bad_input(

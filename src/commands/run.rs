@@ -18,7 +18,7 @@ use gem_learn::evaluation::{self, GoalSearchConfig, OracleLine, OracleLineConfig
 use gem_learn::gem::GemConfig;
 use gem_learn::graph::Graph;
 use gem_learn::mairl::MairlConfig;
-use gem_learn::nn::EdgeInput;
+use gem_learn::nn::{EdgeInput, EdgeMlp};
 use gem_learn::oracle::{Answer, SimulatedOracle};
 use gem_learn::request::RequestConfig;
 use gem_learn::seed::Seeds;
@@ -412,6 +412,7 @@ fn execute(run: ResolvedRun, resume: bool, json: bool) -> Result<()> {
         &config,
         &history,
         oracle_r_eval,
+        r0.as_ref(),
         json,
     )
 }
@@ -614,6 +615,7 @@ fn finish(
     config: &RunConfig,
     history: &[Metrics],
     oracle_r_eval: f64,
+    r0: Option<&EdgeMlp<f32>>,
     json: bool,
 ) -> Result<()> {
     for (name, bytes) in learner.checkpoints()? {
@@ -664,26 +666,33 @@ fn finish(
         write_atomic(&path, &render_png(&scene, PICTURE_PX)?)?;
     }
     let last = history.last().cloned();
-    let mappings = graph.map(|graph| {
-        graph
-            .edges_with_mappings()
-            .filter(|(_, m)| !m.is_empty())
-            .map(|((a, b), m)| (format!("{a}-{b}"), json!(m.names())))
-            .collect::<serde_json::Map<String, serde_json::Value>>()
-    });
+    let hypothesis = evaluation::true_hypothesis(goal, scenario.objects.len())
+        .context("the task's goal names an object it does not have")?;
+    let seeds = Seeds::new(config.seed);
+    let with_true_hypothesis = learner
+        .evaluate_hypothesis(&hypothesis, r0, scenario, goal, &config.goal_search, &seeds)?
+        .map(|e| {
+            json!({
+                "graph": edges_json(&hypothesis),
+                "mappings": mappings_json(&hypothesis),
+                "r_eval": e.r_eval,
+                "success": e.success_rate == 1.0,
+            })
+        });
     let summary = json!({
         "task": config.task,
         "method": config.method,
         "seed": config.seed,
         "queries": history.len(),
         "accepted": accepted_count(history),
-        "graph": graph.map(|g| g.edges().map(|(a, b)| [a, b]).collect::<Vec<_>>()),
-        "mappings": mappings,
+        "graph": graph.map(edges_json),
+        "mappings": graph.map(mappings_json),
         "r_eval": last.as_ref().map(|m| m.r_eval),
         "success": last.as_ref().map(|m| m.success),
         "lenient_success": last.as_ref().map(|m| m.lenient_success),
         "displacement": last.as_ref().map(|m| m.displacement),
         "oracle_r_eval": oracle_r_eval,
+        "true_hypothesis": with_true_hypothesis,
         "wall_s": last.as_ref().map(|m| m.wall_s),
         "goal_state": evaluation.trials.first().map(|t| state_json(&t.choice.state)),
         "curve": history.iter().map(|m| json!({"queries": m.queries, "r_eval": m.r_eval, "success": m.success})).collect::<Vec<_>>(),
@@ -710,7 +719,28 @@ fn finish(
                 m.r_eval, oracle_r_eval, m.success, m.lenient_success, m.displacement, m.wall_s
             );
         }
+        if let Some(line) = &with_true_hypothesis {
+            println!(
+                "with the true hypothesis {hypothesis}: R_eval {:+.3}, success {}",
+                line["r_eval"].as_f64().unwrap_or(f64::NAN),
+                line["success"]
+            );
+        }
         println!("run directory: {}", dir.root.display());
     }
     Ok(())
+}
+
+/// A graph's edges as `[[a, b], ...]`.
+fn edges_json(graph: &Graph) -> Vec<[usize; 2]> {
+    graph.edges().map(|(a, b)| [a, b]).collect()
+}
+
+/// A graph's mapping flags as `{"a-b": ["rotation", "scale"]}`, edges without flags left out.
+fn mappings_json(graph: &Graph) -> serde_json::Map<String, serde_json::Value> {
+    graph
+        .edges_with_mappings()
+        .filter(|(_, m)| !m.is_empty())
+        .map(|((a, b), m)| (format!("{a}-{b}"), json!(m.names())))
+        .collect()
 }

@@ -10,21 +10,26 @@
 //! Score (experimenter side): R_eval = 1[goal holds, strict] − 0.02 · displacement of the same
 //! chosen state, with lenient success and the displacement reported beside it. Oracle line:
 //! the best R_eval achievable, max over goal-satisfying feasible states of 1 − 0.02 ·
-//! displacement, found by sampling with the true relations and refining locally.
+//! displacement, found by sampling with the true relations and refining locally. True
+//! hypothesis: the goal's graph with every mapping its relations admit — what the experimenter
+//! hands the learner's own pipeline to see how close to the oracle line it could come had
+//! the loop found it.
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use watchmove::sampler::perturb_many;
-use watchmove::{Feasibility, Goal, ObjectSpec, Scenario, State};
+use watchmove::{Feasibility, Goal, ObjectSpec, RelationKind, Scenario, State};
 
 use crate::gem::rewards;
-use crate::graph::Graph;
+use crate::graph::{Graph, GraphError, Mappings};
 use crate::nn::EdgeMlp;
 
 /// Stream of the goal choice's candidates (the caller indexes it, e.g. by iteration).
 pub const GOAL_STREAM: &str = "eval.goal";
 /// Stream of the oracle line's search.
 pub const ORACLE_LINE_STREAM: &str = "eval.oracle_line";
+/// Stream of the goal search with the true hypothesis.
+pub const TRUE_HYPOTHESIS_STREAM: &str = "eval.true_hypothesis";
 
 /// How the search around the argmax refines it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -480,4 +485,44 @@ pub fn oracle_line<R: Rng + ?Sized>(
         state,
         displacement,
     })
+}
+
+/// The mappings under which a pair satisfying `kind` keeps satisfying it, whatever the draw:
+/// rotation keeps the distance of the two centres (close, distance, farther than), scaling
+/// keeps the direction (right of, left of, above, below, diagonal).
+pub fn admitted_mappings(kind: RelationKind) -> Mappings {
+    let distance_only = matches!(
+        kind,
+        RelationKind::Close | RelationKind::Distance(_) | RelationKind::FartherThan(_)
+    );
+    Mappings {
+        rotation: distance_only,
+        scale: !distance_only,
+    }
+}
+
+/// The true hypothesis of `goal` (experimenter side: it reads the goal): the goal's edges,
+/// each with the mappings every relation on that pair admits (none when a pair carries both
+/// a direction and a distance).
+pub fn true_hypothesis(goal: &Goal, num_objects: usize) -> Result<Graph, GraphError> {
+    let mut graph = Graph::from_edges(num_objects, goal.edges())?;
+    for (a, b) in goal.edges() {
+        let admitted = goal
+            .relations()
+            .iter()
+            .filter(|r| (r.a.min(r.b), r.a.max(r.b)) == (a, b))
+            .map(|r| admitted_mappings(r.kind))
+            .fold(
+                Mappings {
+                    rotation: true,
+                    scale: true,
+                },
+                |all, m| Mappings {
+                    rotation: all.rotation && m.rotation,
+                    scale: all.scale && m.scale,
+                },
+            );
+        graph.set_mappings(a, b, admitted);
+    }
+    Ok(graph)
 }

@@ -3,8 +3,9 @@
 mod gem_support;
 
 use gem_learn::evaluation::{
-    choose_goal, evaluate, objects_with_edges, oracle_line, score, GoalSearchConfig, GraphReward,
-    OracleLineConfig, Progress, ProgressReward, Refinement, TestReward,
+    choose_goal, evaluate, objects_with_edges, oracle_line, score, true_hypothesis,
+    GoalSearchConfig, GraphReward, OracleLineConfig, Progress, ProgressReward, Refinement,
+    TestReward,
 };
 use gem_learn::gem::rewards;
 use gem_learn::graph::Graph;
@@ -240,4 +241,21 @@ fn evaluate_scores_every_layout_and_draw() {
         assert_eq!(trial.score, score(&goal, layout, &trial.choice.state, 0.02));
     }
     assert!((0.0..=1.0).contains(&evaluation.success_rate));
+}
+
+#[test]
+fn the_true_hypothesis_is_the_goal_graph_with_the_mappings_its_relations_admit() {
+    let hypothesis = |task: &str| {
+        let (scenario, goal) = watchmove::task::builtin(task)
+            .expect("a built-in task")
+            .into_parts();
+        true_hypothesis(&goal, scenario.objects.len())
+            .expect("the goal's objects exist")
+            .to_string()
+    };
+    // distance(0, 1, 5.5) turns freely; right_of(3, 2) keeps its direction at any length.
+    assert_eq!(hypothesis("task6"), "{0-1 rot, 2-3 scale}");
+    // right_of(2, 1) and close(1, 2) on one pair: neither mapping keeps both.
+    assert_eq!(hypothesis("task5"), "{0-2 scale, 1-2}");
+    assert_eq!(hypothesis("task9"), "{0-1 rot}");
 }

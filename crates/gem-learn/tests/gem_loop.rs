@@ -427,3 +427,26 @@ fn the_goal_reward_is_the_test_networks_progress_capped_where_the_config_says() 
     };
     assert!(bad.validate().is_err());
 }
+
+#[test]
+fn a_hypothesis_from_outside_is_fitted_like_the_test_refit_and_changes_nothing() {
+    let (scenario, goal, demo) = task("task1");
+    let r0 = stand_in_r0(&scenario, &demo);
+    let (mut gem, _) = new_loop("task1", GemConfig::default(), 4);
+    run(&mut gem, &mut SimulatedOracle::new(goal), 3);
+    let before = serde_json::to_string(gem.state()).expect("state");
+    let hypothesis = Graph::from_edges(3, [(0, 1)]).expect("graph");
+    let fitted = gem.fit_hypothesis(&hypothesis, &r0).expect("fit");
+    let again = gem.fit_hypothesis(&hypothesis, &r0).expect("fit");
+    assert!(
+        fitted.params() == again.params(),
+        "same evidence, same stream, same network"
+    );
+    assert!(fitted.params() != r0.params(), "the refit trains");
+    assert_eq!(serde_json::to_string(gem.state()).expect("state"), before);
+    let on_four = Graph::from_edges(4, [(0, 1)]).expect("graph");
+    assert!(matches!(
+        gem.fit_hypothesis(&on_four, &r0),
+        Err(GemError::Mismatch(_))
+    ));
+}

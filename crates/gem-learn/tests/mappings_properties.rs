@@ -1,5 +1,6 @@
 //! Properties of the equivalence mappings Φ and of the edge-feature layout.
 
+use gem_learn::evaluation::admitted_mappings;
 use gem_learn::graph::{Graph, Mappings};
 use gem_learn::mappings::{
     edge_features, edge_features_len, mapped_edge_features, transform_pair, MappingConfig,
@@ -11,7 +12,7 @@ use proptest::sample::select;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use watchmove::{Color, ObjectSpec, Pose, Shape, State, OBS_PER_OBJECT};
+use watchmove::{Color, ObjectSpec, Pose, Relation, RelationKind, Shape, State, OBS_PER_OBJECT};
 
 const NONE: Mappings = Mappings::NONE;
 const ROTATION: Mappings = Mappings {
@@ -363,4 +364,83 @@ fn a_wrong_buffer_size_is_refused() {
     let (state, objects) = three_objects();
     let mut out = vec![0.0; EDGE_FEATURES];
     edge_features(&[state], &objects, &Graph::full(3), &mut out);
+}
+
+/// A relation kind with an offset of the subject from the reference at which it holds: the
+/// direction and length drawn inside the region of that kind, so that no draw is wasted.
+fn satisfied_relation() -> impl Strategy<Value = (RelationKind, [f64; 2])> {
+    let kinds = select(vec![
+        RelationKind::RightOf,
+        RelationKind::LeftOf,
+        RelationKind::Above,
+        RelationKind::Below,
+        RelationKind::Close,
+        RelationKind::Distance(4.5),
+        RelationKind::Distance(5.5),
+        RelationKind::FartherThan(5.0),
+        RelationKind::Diagonal,
+    ]);
+    (kinds, 0.0..1.0f64, 0.0..1.0f64).prop_map(|(kind, u, v)| {
+        let within = |centre: f64| centre + 0.3 * (2.0 * u - 1.0);
+        let (direction, length) = match kind {
+            RelationKind::RightOf => (within(0.0), 0.1 + 15.0 * v),
+            RelationKind::LeftOf => (within(PI), 0.1 + 15.0 * v),
+            RelationKind::Above => (within(PI / 2.0), 0.1 + 15.0 * v),
+            RelationKind::Below => (within(-PI / 2.0), 0.1 + 15.0 * v),
+            RelationKind::Close => (2.0 * PI * u, 0.01 + 2.48 * v),
+            RelationKind::Distance(x) => (2.0 * PI * u, x - 0.49 + 0.98 * v),
+            RelationKind::FartherThan(x) => (2.0 * PI * u, x + 0.01 + 10.0 * v),
+            RelationKind::Diagonal => (0.01 + (PI / 2.0 - 0.02) * u, 0.1 + 15.0 * v),
+        };
+        (kind, [length * direction.cos(), length * direction.sin()])
+    })
+}
+
+/// Whether `kind` holds with object 0 at `a` and object 1 at `b`.
+fn holds(kind: RelationKind, a: [f64; 2], b: [f64; 2]) -> bool {
+    let state = State::new(vec![Pose::new(a[0], a[1], 0.0), Pose::new(b[0], b[1], 0.0)]);
+    Relation::new(kind, 0, 1).holds(&state)
+}
+
+proptest! {
+    // The true hypothesis gives each goal edge these flags, so they must never break a goal:
+    // a satisfying pair stays satisfying under every draw, mapped from either end.
+    #[test]
+    fn the_admitted_mappings_keep_a_relation_that_holds(
+        (kind, offset) in satisfied_relation(),
+        anchor in point(),
+        draw in draw(),
+    ) {
+        let (a, b) = ([anchor[0] + offset[0], anchor[1] + offset[1]], anchor);
+        prop_assert!(holds(kind, a, b), "the strategy drew a pair where {kind:?} fails");
+        let admitted = admitted_mappings(kind);
+        prop_assert!(!admitted.is_empty());
+        let config = MappingConfig::default();
+        let (moved_a, shifted_b) = transform_pair(a, b, admitted, &draw, &config);
+        prop_assert!(holds(kind, moved_a, shifted_b), "{kind:?} broken moving the subject");
+        let (moved_b, shifted_a) = transform_pair(b, a, admitted, &draw, &config);
+        prop_assert!(holds(kind, shifted_a, moved_b), "{kind:?} broken moving the reference");
+    }
+}
+
+#[test]
+fn the_mappings_left_out_can_break_their_relation() {
+    let config = MappingConfig::default();
+    let quarter_turn = MappingDraw {
+        angle: PI / 2.0,
+        ..MappingDraw::IDENTITY
+    };
+    let tenfold = MappingDraw {
+        scale: 10.0,
+        ..MappingDraw::IDENTITY
+    };
+    // Rotation turns "right of" into "above"; scaling pulls a close pair 20 apart.
+    let (a, b) = ([2.0, 0.0], [0.0, 0.0]);
+    assert!(holds(RelationKind::RightOf, a, b) && holds(RelationKind::Close, a, b));
+    let (turned, anchor) = transform_pair(a, b, ROTATION, &quarter_turn, &config);
+    assert!(!holds(RelationKind::RightOf, turned, anchor));
+    let (stretched, anchor) = transform_pair(a, b, SCALE, &tenfold, &config);
+    assert!(!holds(RelationKind::Close, stretched, anchor));
+    assert_eq!(admitted_mappings(RelationKind::RightOf), SCALE);
+    assert_eq!(admitted_mappings(RelationKind::Close), ROTATION);
 }

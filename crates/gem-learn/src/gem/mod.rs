@@ -76,6 +76,8 @@ pub const SELECT_STREAM: &str = "gem.select";
 pub const VERIFY_STREAM: &str = "gem.verify";
 /// Stream of the background layouts (substream 0).
 pub const BACKGROUND_STREAM: &str = "gem.background";
+/// Stream of [`GemLoop::fit_hypothesis`].
+pub const HYPOTHESIS_FIT_STREAM: &str = "gem.hypothesis_fit";
 
 /// Which loop: the paper's exactly as written, or the default with the measured remedies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -723,6 +725,16 @@ impl GemLoop {
     /// [`GemConfig::progress_rewards`] is on.
     pub fn goal_reward(&self) -> Box<dyn TestReward + '_> {
         let (graph, net) = self.test_reward();
+        self.goal_reward_of(graph, net)
+    }
+
+    /// The goal search's reward for any hypothesis and network, read as [`GemLoop::goal_reward`]
+    /// reads the test hypothesis'.
+    pub fn goal_reward_of<'a>(
+        &'a self,
+        graph: &'a Graph,
+        net: &'a EdgeMlp<f32>,
+    ) -> Box<dyn TestReward + 'a> {
         let reward = GraphReward { net, graph };
         if self.config.progress_rewards {
             Box::new(ProgressReward {
@@ -735,6 +747,32 @@ impl GemLoop {
         } else {
             Box::new(reward)
         }
+    }
+
+    /// `start` fine-tuned under `graph` on all the evidence so far, exactly as the test
+    /// choice refits its hypothesis' network (same plan, same steps), from a stream of its own.
+    ///
+    /// Why it exists: a hypothesis handed in from outside — the experimenter's true graph and
+    /// mappings, with R0 as `start` — shows what this reward and goal search could reach had
+    /// the loop found that hypothesis, which separates the loop's misses from the network's.
+    pub fn fit_hypothesis(
+        &self,
+        graph: &Graph,
+        start: &EdgeMlp<f32>,
+    ) -> Result<EdgeMlp<f32>, GemError> {
+        if graph.num_objects() != self.objects.len() {
+            return Err(GemError::Mismatch(format!(
+                "a hypothesis on {} objects for a scenario of {}",
+                graph.num_objects(),
+                self.objects.len()
+            )));
+        }
+        let plan =
+            selection::refit_plan(&self.config.selection, &self.plan(), &self.state.evidence);
+        let mut net = start.clone();
+        let mut rng = self.seeds.substream(HYPOTHESIS_FIT_STREAM, 0);
+        fine_tune(&mut net, graph, &self.observed(), &plan, &mut rng)?;
+        Ok(net)
     }
 
     /// R0's scale along the demonstration.

@@ -126,6 +126,21 @@ pub(crate) struct ChoiceInputs<'a> {
     pub base_plan: Plan,
 }
 
+/// The plan of a refit: `base` (batch sizes, optimiser, mappings) with the refit's own steps,
+/// hinge margin and regression of S− toward the demo's first reward.
+pub(crate) fn refit_plan(config: &SelectionConfig, base: &Plan, evidence: &Evidence) -> Plan {
+    Plan {
+        steps: config.refit_steps,
+        negative_regression: config.negative_regression_batch,
+        negative_target: evidence.initial_target,
+        finetune: crate::nn::FineTuneConfig {
+            ranking_margin: config.refit_margin * evidence.reward_scale(),
+            ..base.finetune
+        },
+        ..*base
+    }
+}
+
 pub(crate) fn choose<R: Rng + ?Sized>(
     hypotheses: &mut [Hypothesis],
     inputs: &ChoiceInputs<'_>,
@@ -172,16 +187,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
             .then(b.cmp(&a))
     });
 
-    let refit_plan = Plan {
-        steps: config.refit_steps,
-        negative_regression: config.negative_regression_batch,
-        negative_target,
-        finetune: crate::nn::FineTuneConfig {
-            ranking_margin: margin,
-            ..inputs.base_plan.finetune
-        },
-        ..inputs.base_plan
-    };
+    let refit_plan = refit_plan(config, &inputs.base_plan, inputs.evidence);
     let can_refit = config.refit && config.refit_steps > 0;
     let (mut refits_run, mut refits_kept, mut last_losses) = (0, 0, None);
     let mut refit = |h: &mut Hypothesis, fit: &mut EvidenceFit| -> Result<(), NnError> {
