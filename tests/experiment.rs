@@ -86,7 +86,7 @@ fn every_method_runs_and_the_results_come_out_once() {
         lines.next(),
         Some(
             "task,method,seed,queries,r_eval,success,lenient_success,displacement,graph,\
-             mappings,wall_s,oracle_r_eval"
+             mappings,wall_s,oracle_r_eval,true_hypothesis_r_eval,true_hypothesis_success"
         )
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
@@ -104,6 +104,12 @@ fn every_method_runs_and_the_results_come_out_once() {
     assert!(rows
         .iter()
         .all(|r| r[11].parse::<f64>().expect("oracle") > 0.5));
+    // The true hypothesis replaces a hypothesis: GEM's loops hold one, mairl and ReQueST none.
+    for r in &rows {
+        let holds_hypotheses = !matches!(r[1], "mairl" | "request");
+        assert_eq!(r[12].parse::<f64>().is_ok(), holds_hypotheses, "{r:?}");
+        assert_eq!(r[13].parse::<bool>().is_ok(), holds_hypotheses, "{r:?}");
+    }
 
     let table = read(&runs.path().join("results.md"));
     let header = table
@@ -114,6 +120,7 @@ fn every_method_runs_and_the_results_come_out_once() {
         assert!(header.contains(&format!(" {method} |")), "{header}");
     }
     assert!(table.lines().any(|l| l.starts_with("| task9 |")), "{table}");
+    assert!(table.contains("## With the true hypothesis"), "{table}");
     assert_eq!(
         &std::fs::read(runs.path().join("figure.png")).expect("png")[1..4],
         b"PNG"

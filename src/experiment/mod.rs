@@ -42,13 +42,22 @@ pub fn write_outputs(dir: &Path, rows: &[Row]) -> Result<Outputs> {
 /// `results.csv`; returns their paths.
 pub fn write_summaries(dir: &Path, rows: &[Row]) -> Result<(PathBuf, PathBuf, PathBuf)> {
     let table_path = dir.join("results.md");
-    let text = format!(
+    let mut text = format!(
         "# Results\n\nR_eval at the final query: mean ± standard error over seeds; in brackets, \
          the seeds whose final goal choice satisfies the goal (strict relations). `oracle` is the \
          best achievable R_eval (mean over the runs of the task). Made by `gem experiment` (or \
          `gem plot`) from `results.csv`.\n\n{}\n![R_eval against queries](figure.png)\n",
         results::markdown_table(rows)
     );
+    if let Some(table) = results::true_hypothesis_table(rows) {
+        text.push_str(&format!(
+            "\n## With the true hypothesis\n\nThe same final test, with the experimenter's true \
+             hypothesis (the goal's graph, each edge with the mappings its relations admit) fitted \
+             from R0 on each run's evidence in place of the method's own choice: what the \
+             method's reward and goal search reach when the hypothesis is not what is missing.\n\n\
+             {table}"
+        ));
+    }
     write_atomic(&table_path, text.as_bytes())?;
     let (svg, png) = figure::write(dir, &results::curves(rows))?;
     Ok((table_path, png, svg))

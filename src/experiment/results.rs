@@ -13,7 +13,11 @@ use std::path::{Path, PathBuf};
 
 /// The header of `results.csv`.
 pub const CSV_HEADER: &str = "task,method,seed,queries,r_eval,success,lenient_success,\
-displacement,graph,mappings,wall_s,oracle_r_eval";
+displacement,graph,mappings,wall_s,oracle_r_eval,true_hypothesis_r_eval,true_hypothesis_success";
+
+/// The header of `results.csv` before the true-hypothesis columns; such files still load.
+const HEADER_BEFORE_TRUE_HYPOTHESIS: &str = "task,method,seed,queries,r_eval,success,\
+lenient_success,displacement,graph,mappings,wall_s,oracle_r_eval";
 
 /// One evaluation point of one run.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,6 +46,18 @@ pub struct Row {
     pub wall_s: f64,
     /// The run's oracle line (the best achievable R_eval; NaN when none was found).
     pub oracle_r_eval: f64,
+    /// The final test with the true hypothesis in place of the method's (R_eval, success);
+    /// `None` for a method without hypotheses.
+    pub true_hypothesis: Option<TrueHypothesisScore>,
+}
+
+/// The final test of a run with the experimenter's true hypothesis fitted on its evidence.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrueHypothesisScore {
+    /// Its R_eval.
+    pub r_eval: f64,
+    /// Whether its goal choice satisfied the goal.
+    pub success: bool,
 }
 
 /// `graph` and `mappings` columns of a test graph.
@@ -123,6 +139,11 @@ fn rows_of_run(dir: &Path) -> Result<Option<Vec<Row>>> {
         return Ok(None);
     }
     let oracle_r_eval = summary["oracle_r_eval"].as_f64().unwrap_or(f64::NAN);
+    let with_truth = &summary["true_hypothesis"];
+    let true_hypothesis = with_truth["r_eval"]
+        .as_f64()
+        .zip(with_truth["success"].as_bool())
+        .map(|(r_eval, success)| TrueHypothesisScore { r_eval, success });
     let log_path = dir.join("queries.jsonl");
     let rows = read_text(&log_path)?
         .lines()
@@ -143,6 +164,7 @@ fn rows_of_run(dir: &Path) -> Result<Option<Vec<Row>>> {
                 mappings,
                 wall_s: m.wall_s,
                 oracle_r_eval,
+                true_hypothesis,
             })
         })
         .collect::<Result<Vec<Row>, serde_json::Error>>()
@@ -183,7 +205,7 @@ pub fn to_csv(rows: &[Row]) -> String {
     out.push('\n');
     for r in rows {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{:.3},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{}\n",
             r.task,
             r.method,
             r.seed,
@@ -195,7 +217,11 @@ pub fn to_csv(rows: &[Row]) -> String {
             r.graph,
             r.mappings,
             r.wall_s,
-            r.oracle_r_eval
+            r.oracle_r_eval,
+            r.true_hypothesis
+                .map_or_else(String::new, |t| t.r_eval.to_string()),
+            r.true_hypothesis
+                .map_or_else(String::new, |t| t.success.to_string()),
         ));
     }
     out
@@ -204,7 +230,9 @@ pub fn to_csv(rows: &[Row]) -> String {
 /// The rows of a `results.csv` text; `origin` names it in errors.
 pub fn from_csv(text: &str, origin: &str) -> Result<Vec<Row>> {
     let mut lines = text.lines();
-    if lines.next().map(str::trim) != Some(CSV_HEADER) {
+    let header = lines.next().map(str::trim);
+    let with_true_hypothesis = header == Some(CSV_HEADER);
+    if !with_true_hypothesis && header != Some(HEADER_BEFORE_TRUE_HYPOTHESIS) {
         return Err(bad_input(format!(
             "{origin}: not a results.csv (its first line must be `{CSV_HEADER}`)"
         )));
@@ -213,7 +241,7 @@ pub fn from_csv(text: &str, origin: &str) -> Result<Vec<Row>> {
         .enumerate()
         .filter(|(_, line)| !line.trim().is_empty())
         .map(|(i, line)| {
-            parse_row(line)
+            parse_row(line, with_true_hypothesis)
                 .ok_or_else(|| bad_input(format!("{origin} line {}: not a row of results", i + 2)))
         })
         .collect::<Result<_>>()?;
@@ -221,11 +249,18 @@ pub fn from_csv(text: &str, origin: &str) -> Result<Vec<Row>> {
     Ok(rows)
 }
 
-fn parse_row(line: &str) -> Option<Row> {
+/// One row; `with_true_hypothesis` when the header has the true-hypothesis columns.
+fn parse_row(line: &str, with_true_hypothesis: bool) -> Option<Row> {
     let f: Vec<&str> = line.split(',').collect();
-    if f.len() != 12 {
-        return None;
-    }
+    let true_hypothesis = match (with_true_hypothesis, f.len()) {
+        (false, 12) => None,
+        (true, 14) if f[12].is_empty() && f[13].is_empty() => None,
+        (true, 14) => Some(TrueHypothesisScore {
+            r_eval: f[12].parse().ok()?,
+            success: f[13].parse().ok()?,
+        }),
+        _ => return None,
+    };
     Some(Row {
         task: f[0].to_string(),
         method: f[1].to_string(),
@@ -239,6 +274,7 @@ fn parse_row(line: &str) -> Option<Row> {
         mappings: f[9].to_string(),
         wall_s: f[10].parse().ok()?,
         oracle_r_eval: f[11].parse().ok()?,
+        true_hypothesis,
     })
 }
 
@@ -348,8 +384,15 @@ pub struct FinalCell {
     pub seeds: usize,
 }
 
-/// The final (largest-queries) row of every run, per task and method.
-fn final_cells(rows: &[Row]) -> BTreeMap<(u64, String), BTreeMap<(usize, String), FinalCell>> {
+/// A run's final score: R_eval and whether the goal held.
+type Scored = fn(&Row) -> Option<(f64, bool)>;
+
+/// Per task and method, the final (largest-queries) row of every run scored by `scored`; runs
+/// it gives no score are left out, and so are methods left with none.
+fn final_cells(
+    rows: &[Row],
+    scored: Scored,
+) -> BTreeMap<(u64, String), BTreeMap<(usize, String), FinalCell>> {
     let mut last: BTreeMap<(String, String, u64), &Row> = BTreeMap::new();
     for row in rows {
         let key = (row.task.clone(), row.method.clone(), row.seed);
@@ -362,16 +405,17 @@ fn final_cells(rows: &[Row]) -> BTreeMap<(u64, String), BTreeMap<(usize, String)
         .map(|(task, methods)| {
             let cells = methods
                 .into_iter()
-                .map(|(method, rows)| {
-                    let values: Vec<f64> = rows.iter().map(|r| r.r_eval).collect();
+                .filter_map(|(method, rows)| {
+                    let scores: Vec<(f64, bool)> = rows.iter().filter_map(|r| scored(r)).collect();
+                    let values: Vec<f64> = scores.iter().map(|&(r_eval, _)| r_eval).collect();
                     let (mean, se) = mean_se(&values);
                     let cell = FinalCell {
                         mean,
                         se,
-                        successes: rows.iter().filter(|r| r.success).count(),
-                        seeds: rows.len(),
+                        successes: scores.iter().filter(|&&(_, success)| success).count(),
+                        seeds: scores.len(),
                     };
-                    (method, cell)
+                    (!scores.is_empty()).then_some((method, cell))
                 })
                 .collect();
             (task, cells)
@@ -383,7 +427,20 @@ fn final_cells(rows: &[Row]) -> BTreeMap<(u64, String), BTreeMap<(usize, String)
 /// over seeds and the seeds that succeeded, with the oracle line beside; a last row counts the
 /// successes over all tasks.
 pub fn markdown_table(rows: &[Row]) -> String {
-    let cells = final_cells(rows);
+    table(rows, |r| Some((r.r_eval, r.success)))
+}
+
+/// The same table for the final test with the experimenter's true hypothesis fitted on each
+/// run's evidence (the methods that hold hypotheses); `None` when no run has one.
+pub fn true_hypothesis_table(rows: &[Row]) -> Option<String> {
+    let scored: Scored = |r| r.true_hypothesis.map(|t| (t.r_eval, t.success));
+    rows.iter()
+        .any(|r| scored(r).is_some())
+        .then(|| table(rows, scored))
+}
+
+fn table(rows: &[Row], scored: Scored) -> String {
+    let cells = final_cells(rows, scored);
     let oracles: BTreeMap<String, f64> = curves(rows)
         .into_iter()
         .map(|c| (c.task, c.oracle))
@@ -455,6 +512,10 @@ mod tests {
             mappings: "0-1:rotation+scale".into(),
             wall_s: 1.5,
             oracle_r_eval: 0.9,
+            true_hypothesis: (method != "mairl").then_some(TrueHypothesisScore {
+                r_eval: 0.85,
+                success: true,
+            }),
         }
     }
 
@@ -513,5 +574,25 @@ mod tests {
         assert_eq!((gem.1[0].seeds, gem.1[1].seeds), (1, 2));
         assert!((gem.1[1].mean - 0.8).abs() < 1e-12);
         assert!((curves[0].oracle - 0.9).abs() < 1e-12);
+        // mairl holds no hypothesis: its column is left out of the true-hypothesis table.
+        let with_truth = true_hypothesis_table(&rows).expect("gem has the line");
+        let lines: Vec<&str> = with_truth.lines().collect();
+        assert_eq!(lines[0], "| task | oracle | gem |");
+        assert_eq!(lines[2], "| task1 | 0.90 | 0.85 ± 0.00 (2/2) |");
+        let mairl_only: Vec<Row> = rows.into_iter().filter(|r| r.method == "mairl").collect();
+        assert_eq!(true_hypothesis_table(&mairl_only), None);
+    }
+
+    #[test]
+    fn a_results_csv_from_before_the_true_hypothesis_still_loads() {
+        let old = format!(
+            "{HEADER_BEFORE_TRUE_HYPOTHESIS}\ntask1,gem,0,1,0.5,true,true,2,0-1,,1.000,0.9\n"
+        );
+        let rows = from_csv(&old, "old").expect("loads");
+        assert_eq!(rows[0].true_hypothesis, None);
+        assert!((rows[0].oracle_r_eval - 0.9).abs() < 1e-12);
+        // A row must have the columns its header names.
+        let mixed = format!("{CSV_HEADER}\ntask1,gem,0,1,0.5,true,true,2,0-1,,1.000,0.9\n");
+        assert!(from_csv(&mixed, "mixed").is_err());
     }
 }
