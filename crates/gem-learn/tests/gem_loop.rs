@@ -429,7 +429,7 @@ fn the_goal_reward_is_the_test_networks_progress_capped_where_the_config_says() 
 }
 
 #[test]
-fn a_hypothesis_from_outside_is_fitted_like_the_test_refit_and_changes_nothing() {
+fn a_hypothesis_from_outside_is_fitted_on_the_evidence_and_changes_nothing() {
     let (scenario, goal, demo) = task("task1");
     let r0 = stand_in_r0(&scenario, &demo);
     let (mut gem, _) = new_loop("task1", GemConfig::default(), 4);
@@ -442,7 +442,7 @@ fn a_hypothesis_from_outside_is_fitted_like_the_test_refit_and_changes_nothing()
         fitted.params() == again.params(),
         "same evidence, same stream, same network"
     );
-    assert!(fitted.params() != r0.params(), "the refit trains");
+    assert!(fitted.params() != r0.params(), "the fine-tune trains");
     assert_eq!(serde_json::to_string(gem.state()).expect("state"), before);
     let on_four = Graph::from_edges(4, [(0, 1)]).expect("graph");
     assert!(matches!(

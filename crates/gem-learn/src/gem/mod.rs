@@ -78,6 +78,12 @@ pub const VERIFY_STREAM: &str = "gem.verify";
 pub const BACKGROUND_STREAM: &str = "gem.background";
 /// Stream of [`GemLoop::fit_hypothesis`].
 pub const HYPOTHESIS_FIT_STREAM: &str = "gem.hypothesis_fit";
+/// Adam steps of [`GemLoop::fit_hypothesis`]: the paper's fine-tune length. A network the loop
+/// tests has had 1000 steps per accepted proposal on a warm start; from R0, the refit's own
+/// 1000 steps leave the reward short of the demonstration's end (task 6 seed 0: its best is
+/// 0.92 of it, and the goal search stops the pair 4.4–4.95 m apart where `distance(0, 1, 5.5)`
+/// asks for 5–6 m), and 5000 do not (docs/results.md).
+pub const HYPOTHESIS_FIT_STEPS: usize = 5000;
 
 /// Which loop: the paper's exactly as written, or the default with the measured remedies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -749,8 +755,8 @@ impl GemLoop {
         }
     }
 
-    /// `start` fine-tuned under `graph` on all the evidence so far, exactly as the test
-    /// choice refits its hypothesis' network (same plan, same steps), from a stream of its own.
+    /// `start` fine-tuned under `graph` on all the evidence so far with the test choice's
+    /// refit losses for [`HYPOTHESIS_FIT_STEPS`] steps, from a stream of its own.
     ///
     /// Why it exists: a hypothesis handed in from outside — the experimenter's true graph and
     /// mappings, with R0 as `start` — shows what this reward and goal search could reach had
@@ -767,8 +773,10 @@ impl GemLoop {
                 self.objects.len()
             )));
         }
-        let plan =
-            selection::refit_plan(&self.config.selection, &self.plan(), &self.state.evidence);
+        let plan = Plan {
+            steps: HYPOTHESIS_FIT_STEPS,
+            ..selection::refit_plan(&self.config.selection, &self.plan(), &self.state.evidence)
+        };
         let mut net = start.clone();
         let mut rng = self.seeds.substream(HYPOTHESIS_FIT_STREAM, 0);
         fine_tune(&mut net, graph, &self.observed(), &plan, &mut rng)?;
