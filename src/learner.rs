@@ -346,10 +346,10 @@ impl Learner {
     }
 
     /// The method's own test in every layout of `scenario`, but with `hypothesis` (the
-    /// experimenter's true graph and mappings) fitted from R0 on the method's evidence, as its
-    /// test choice is refitted; the goal search draws from the run's
-    /// [`evaluation::TRUE_HYPOTHESIS_STREAM`]. `None` for a method that holds no hypothesis of its own to
-    /// swap (`mairl` never learns, ReQueST has no graph).
+    /// experimenter's true graph and mappings) fitted from R0 on the method's evidence
+    /// ([`GemLoop::fit_hypothesis`]); the goal search draws from the run's
+    /// [`evaluation::TRUE_HYPOTHESIS_STREAM`]. `None` for a method that holds no hypothesis of
+    /// its own to swap (`mairl` never learns, ReQueST has no graph).
     pub fn evaluate_hypothesis(
         &self,
         hypothesis: &Graph,

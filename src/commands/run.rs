@@ -669,16 +669,17 @@ fn finish(
     let hypothesis = evaluation::true_hypothesis(goal, scenario.objects.len())
         .context("the task's goal names an object it does not have")?;
     let seeds = Seeds::new(config.seed);
-    let with_true_hypothesis = learner
+    let true_line = learner
         .evaluate_hypothesis(&hypothesis, r0, scenario, goal, &config.goal_search, &seeds)?
-        .map(|e| {
-            json!({
-                "graph": edges_json(&hypothesis),
-                "mappings": mappings_json(&hypothesis),
-                "r_eval": e.r_eval,
-                "success": e.success_rate == 1.0,
-            })
-        });
+        .map(|e| (e.r_eval, e.success_rate == 1.0));
+    let with_true_hypothesis = true_line.map(|(r_eval, success)| {
+        json!({
+            "graph": edges_json(&hypothesis),
+            "mappings": mappings_json(&hypothesis),
+            "r_eval": r_eval,
+            "success": success,
+        })
+    });
     let summary = json!({
         "task": config.task,
         "method": config.method,
@@ -719,11 +720,9 @@ fn finish(
                 m.r_eval, oracle_r_eval, m.success, m.lenient_success, m.displacement, m.wall_s
             );
         }
-        if let Some(line) = &with_true_hypothesis {
+        if let Some((r_eval, success)) = true_line {
             println!(
-                "with the true hypothesis {hypothesis}: R_eval {:+.3}, success {}",
-                line["r_eval"].as_f64().unwrap_or(f64::NAN),
-                line["success"]
+                "with the true hypothesis {hypothesis}: R_eval {r_eval:+.3}, success {success}"
             );
         }
         println!("run directory: {}", dir.root.display());

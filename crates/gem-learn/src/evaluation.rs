@@ -507,21 +507,16 @@ pub fn admitted_mappings(kind: RelationKind) -> Mappings {
 pub fn true_hypothesis(goal: &Goal, num_objects: usize) -> Result<Graph, GraphError> {
     let mut graph = Graph::from_edges(num_objects, goal.edges())?;
     for (a, b) in goal.edges() {
-        let admitted = goal
+        let on_pair: Vec<Mappings> = goal
             .relations()
             .iter()
             .filter(|r| (r.a.min(r.b), r.a.max(r.b)) == (a, b))
             .map(|r| admitted_mappings(r.kind))
-            .fold(
-                Mappings {
-                    rotation: true,
-                    scale: true,
-                },
-                |all, m| Mappings {
-                    rotation: all.rotation && m.rotation,
-                    scale: all.scale && m.scale,
-                },
-            );
+            .collect();
+        let admitted = Mappings {
+            rotation: on_pair.iter().all(|m| m.rotation),
+            scale: on_pair.iter().all(|m| m.scale),
+        };
         graph.set_mappings(a, b, admitted);
     }
     Ok(graph)
