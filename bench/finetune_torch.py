@@ -11,8 +11,10 @@ network's and the optimiser's, as on our side.
     python3 bench/finetune_torch.py [--json] [--threads T] [--reps N] [--updates U]
 
 Prints one JSON object with `finetune5k_dense_s` and `finetune5k_one_edge_s` (the median over
-the repetitions, in seconds per 5000 updates: with `--updates U` the time of U updates is scaled
-by 5000/U), or `{"skipped": reason}` when torch cannot be imported.
+the repetitions of the process's CPU time, in seconds per 5000 updates: with `--updates U` the
+time of U updates is scaled by 5000/U), the same in wall time as `finetune5k_dense_wall_s` and
+`finetune5k_one_edge_wall_s`, or `{"skipped": reason}` when torch cannot be imported. `gem bench`
+compares CPU time with its own CPU time and wall time with its own wall time.
 """
 
 import argparse
@@ -76,7 +78,7 @@ def finetune_seconds(torch, pairs, updates, seed):
     ]
     targets = torch.rand(STATES_PER_GROUP, generator=generator)
     count = len(pairs)
-    start = time.perf_counter()
+    start_cpu, start_wall = time.process_time(), time.perf_counter()
     for step in range(updates):
         features = pool[step % BATCH_POOL]
         rewards = net(features).reshape(states, count).mean(dim=1)
@@ -90,7 +92,7 @@ def finetune_seconds(torch, pairs, updates, seed):
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
         optimiser.step()
-    return time.perf_counter() - start
+    return time.process_time() - start_cpu, time.perf_counter() - start_wall
 
 
 def main():
@@ -116,7 +118,9 @@ def main():
     }
     for label, pairs in (("dense", dense_pairs(OBJECTS)), ("one_edge", [(0, 1), (1, 0)])):
         times = [finetune_seconds(torch, pairs, args.updates, seed) for seed in range(args.reps)]
-        result[f"finetune5k_{label}_s"] = statistics.median(times) * 5000 / args.updates
+        scale = 5000 / args.updates
+        result[f"finetune5k_{label}_s"] = statistics.median(t[0] for t in times) * scale
+        result[f"finetune5k_{label}_wall_s"] = statistics.median(t[1] for t in times) * scale
         if not args.json:
             print(f"{label}: {result[f'finetune5k_{label}_s']:.3f} s", file=sys.stderr)
     print(json.dumps(result))

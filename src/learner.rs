@@ -7,12 +7,14 @@
 //! like the others, so that every method has a curve of the same length.
 
 use anyhow::{Context, Result};
-use gem_learn::evaluation::{self, Evaluation, GoalSearchConfig, GraphReward, TestReward};
 use gem_learn::gem::{GemConfig, GemLoop, GemState, Method};
+use gem_learn::goal_search::GoalSearchConfig;
 use gem_learn::graph::Graph;
 use gem_learn::nn::{EdgeInput, EdgeMlp};
 use gem_learn::oracle::{Answer, Oracle, Query};
 use gem_learn::request::{RequestConfig, RequestLoop, RequestState};
+use gem_learn::reward::{GraphReward, TestReward};
+use gem_learn::scoring::{self, Evaluation};
 use gem_learn::seed::Seeds;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -31,7 +33,7 @@ pub enum MethodName {
 }
 
 impl MethodName {
-    /// Every method, in the spec's order (what `--methods all` means).
+    /// Every method, in the benchmark's order (what `--methods all` means).
     pub const ALL: [MethodName; 8] = [
         MethodName::Mairl,
         MethodName::Gem(Method::Gem),
@@ -50,6 +52,11 @@ impl MethodName {
             MethodName::Gem(method) => method.name(),
             MethodName::Request => "request",
         }
+    }
+
+    /// Whether the method asks queries (`mairl` only counts its budget down).
+    pub fn asks_queries(self) -> bool {
+        self != MethodName::Mairl
     }
 
     /// Whether the method starts from phase 1's R0 (ReQueST pre-trains on the demo instead).
@@ -142,6 +149,15 @@ impl MethodConfig {
         match self {
             MethodConfig::Request(config) => Some(*config),
             _ => None,
+        }
+    }
+
+    /// The test-time goal search the method's goals are chosen (and scored) with: a GEM
+    /// method's own (the paper's plain argmax for `gem-paper`), the default for the others.
+    pub fn goal_search(&self) -> GoalSearchConfig {
+        match self {
+            MethodConfig::Gem(config) => config.goal_search,
+            _ => GoalSearchConfig::default(),
         }
     }
 }
@@ -348,7 +364,7 @@ impl Learner {
     /// The method's own test in every layout of `scenario`, but with `hypothesis` (the
     /// experimenter's true graph and mappings) fitted from R0 on the method's evidence
     /// ([`GemLoop::fit_hypothesis`]); the goal search draws from the run's
-    /// [`evaluation::TRUE_HYPOTHESIS_STREAM`]. `None` for a method that holds no hypothesis of
+    /// [`scoring::TRUE_HYPOTHESIS_STREAM`]. `None` for a method that holds no hypothesis of
     /// its own to swap (`mairl` never learns, ReQueST has no graph).
     pub fn evaluate_hypothesis(
         &self,
@@ -366,13 +382,13 @@ impl Learner {
             .fit_hypothesis(hypothesis, needed(r0)?)
             .with_context(|| format!("cannot fit the hypothesis {hypothesis}"))?;
         let reward = gem.goal_reward_of(hypothesis, &net);
-        Ok(Some(evaluation::evaluate(
+        Ok(Some(scoring::evaluate(
             scenario,
             goal,
             reward.as_ref(),
             search,
             1,
-            &mut seeds.substream(evaluation::TRUE_HYPOTHESIS_STREAM, 0),
+            &mut seeds.substream(scoring::TRUE_HYPOTHESIS_STREAM, 0),
         )))
     }
 
@@ -416,8 +432,8 @@ fn needed(r0: Option<&EdgeMlp<f32>>) -> Result<&EdgeMlp<f32>> {
     r0.context("this method starts from R0, and none was given")
 }
 
-/// Parses `--edge-input`: `absolute` (the spec's network), `relative` (offsets), `offset`
-/// (offsets, without orientations) or `bounded` (those offsets capped in length).
+/// Parses `--edge-input`: `bounded` (the default: the centres' offset, capped in length, no
+/// orientations) or `absolute` (the paper's network).
 pub fn parse_edge_input(s: &str) -> Result<EdgeInput, String> {
     EdgeInput::from_name(s).ok_or_else(|| {
         format!(

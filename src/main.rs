@@ -4,6 +4,7 @@
 //! environment (`watchmove`) to the learning code (`gem-learn`).
 
 mod commands;
+mod driver;
 mod error;
 mod experiment;
 mod files;

@@ -305,25 +305,25 @@ fn run_writes_a_run_directory_and_is_deterministic() {
 }
 
 #[test]
-fn a_relative_edge_input_reaches_phase_1_and_is_deterministic() {
+fn the_absolute_edge_input_reaches_phase_1_and_is_deterministic() {
     let (a, b) = (
         tempfile::tempdir().expect("dir"),
         tempfile::tempdir().expect("dir"),
     );
-    let relative = ["--edge-input", "relative"];
-    quick_run(a.path(), &relative);
-    quick_run(b.path(), &relative);
+    let absolute = ["--edge-input", "absolute"];
+    quick_run(a.path(), &absolute);
+    quick_run(b.path(), &absolute);
     let run_dir = a.path().join("task9/gem/seed0");
     let config = std::fs::read_to_string(run_dir.join("config.toml")).expect("config.toml");
     assert!(
-        config.contains("input = \"relative\""),
+        config.contains("input = \"absolute\""),
         "config.toml records the input:\n{config}"
     );
     assert_eq!(
         metrics_without_wall_time(&run_dir),
         metrics_without_wall_time(&b.path().join("task9/gem/seed0"))
     );
-    // The cached R0 of a relative network is not reused for the default (bounded) one.
+    // The cached R0 of an absolute network is not reused for the default (bounded) one.
     let default = quick_run(a.path(), &["--method", "mairl"]);
     assert_eq!(default["method"], "mairl");
     let record =

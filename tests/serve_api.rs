@@ -146,8 +146,14 @@ fn a_session_answered_by_a_script() {
             .collect()
     };
     assert_eq!(r_evals(&summary["curve"]), r_evals(&run["curve"]));
-    let curve_file = std::fs::read_to_string(server.run_dir.join("curve.jsonl")).expect("curve");
-    assert_eq!(curve_file.lines().count(), 3);
+    // The same run driver: the session's logs are `gem run`'s, point for point.
+    let metrics = std::fs::read_to_string(server.run_dir.join("metrics.csv")).expect("metrics");
+    assert_eq!(metrics.lines().count(), 4, "a header and a line per answer");
+    let simulated = runs.path().join("task9/gem/seed0/metrics.csv");
+    assert_eq!(
+        without_wall_times(&metrics),
+        without_wall_times(&std::fs::read_to_string(simulated).expect("gem run's metrics"))
+    );
 }
 
 #[test]
@@ -182,8 +188,30 @@ fn bad_submissions_are_refused_and_change_nothing() {
         assert!(message.contains(fragment), "{body}: {message}");
         assert_eq!(snapshot(&server), before, "{body} changed something");
     }
+    // Another site's page open in the annotator's browser cannot answer; the server's own can.
+    let body = r#"{"query_id": 0, "answer": "accept"}"#;
+    for foreign in ["http://evil.example", "http://evil.example:8080", "null"] {
+        let (got, _, response) = serve_support::request_sending(
+            server.addr,
+            "POST",
+            "/api/answer",
+            Some(body),
+            &[("Origin", foreign)],
+        );
+        assert_eq!(got, 403, "{foreign}: {response}");
+        assert_eq!(snapshot(&server), before, "{foreign} changed something");
+    }
+    let own = format!("http://{}", server.addr);
+    let (got, _, _) = serve_support::request_sending(
+        server.addr,
+        "POST",
+        "/api/answer",
+        Some(r#"{"query_id": 0, "answer": "skip"}"#),
+        &[("Origin", &own)],
+    );
+    assert_eq!(got, 200, "the page's own origin answers");
+    server.wait_for_query(1);
     // Once it is answered, query 0 is stale.
-    assert_eq!(server.answer(0, "skip").0, 200);
     let (status, _) = server.answer(0, "accept");
     assert_eq!(status, 409);
     let log = server.answers();
@@ -204,7 +232,7 @@ fn a_restarted_server_resumes_exactly() {
     }
     reference.wait_until("the end", |s| s["status"] == "done");
     let expected = reference.answers();
-    let expected_curve = std::fs::read_to_string(reference.run_dir.join("curve.jsonl"));
+    let expected_metrics = std::fs::read_to_string(reference.run_dir.join("metrics.csv"));
     reference.kill();
 
     // Killed while query 1 waits: the restart shows that very query again.
@@ -238,10 +266,10 @@ fn a_restarted_server_resumes_exactly() {
             assert_eq!(got[field], want[field], "{field}");
         }
     }
-    let curve = std::fs::read_to_string(run_dir.join("curve.jsonl"));
+    let metrics = std::fs::read_to_string(run_dir.join("metrics.csv"));
     assert_eq!(
-        curve.expect("curve"),
-        expected_curve.expect("reference curve")
+        without_wall_times(&metrics.expect("metrics")),
+        without_wall_times(&expected_metrics.expect("reference metrics"))
     );
 }
 
@@ -296,4 +324,11 @@ fn a_restart_with_other_options_is_refused() {
         .output()
         .expect("gem runs");
     assert_eq!(output.status.code(), Some(2));
+}
+
+/// `metrics.csv` without its last column (wall time, which differs from session to session).
+fn without_wall_times(csv: &str) -> Vec<String> {
+    csv.lines()
+        .map(|line| line.rsplit_once(',').map_or(line, |(rest, _)| rest).to_string())
+        .collect()
 }

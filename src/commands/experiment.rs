@@ -63,9 +63,9 @@ pub struct Args {
     #[arg(long)]
     finetune_steps: Option<usize>,
     /// What the reward networks' first layer reads of two objects' centres, for every run:
-    /// `bounded` (their offset capped at 10 m, and no orientation: the default), `offset` (the
-    /// same uncapped), `relative` (their offset and the orientations) or `absolute` (everything
-    /// as it is: the spec's network).
+    /// `bounded` (their offset capped at 10 m, no orientation: the default) or `absolute`
+    /// (everything as it is: the paper's network, to reproduce its measurement in
+    /// docs/results.md).
     #[arg(long, value_name = "INPUT", value_parser = parse_edge_input)]
     edge_input: Option<EdgeInput>,
     /// Print one JSON summary on stdout (no progress display).

@@ -11,6 +11,8 @@ pub mod show;
 pub mod tasks;
 pub mod trace;
 
+pub use crate::driver::state_json;
+
 use crate::error::bad_input;
 use crate::files::read_text;
 use anyhow::{Context, Result};
@@ -55,15 +57,4 @@ pub fn read_state(path: &Path, scenario: &Scenario) -> Result<State> {
         .check(&state)
         .with_context(|| format!("{}: infeasible state", path.display()))?;
     Ok(state)
-}
-
-/// A state as JSON: a list of `[x, y, angle]`.
-pub fn state_json(state: &State) -> serde_json::Value {
-    serde_json::Value::from(
-        state
-            .poses
-            .iter()
-            .map(|p| vec![p.x, p.y, p.angle])
-            .collect::<Vec<_>>(),
-    )
 }

@@ -1,7 +1,7 @@
 //! `gem serve`: the human-oracle web app (see `crate::serve` and docs/serve.md).
 
+use crate::driver::{resolve, RunSpec};
 use crate::error::bad_input;
-use crate::learner::MethodName;
 use crate::serve;
 use crate::task_arg::TaskArg;
 use anyhow::Result;
@@ -51,18 +51,19 @@ pub struct Args {
 
 /// Runs `gem serve`.
 pub fn run(args: Args) -> Result<()> {
-    let method: MethodName = args.method.parse().map_err(bad_input)?;
-    let (scenario, goal) = args.task.load()?.into_parts();
-    serve::run(serve::Options {
-        scenario,
-        goal,
-        method,
+    let spec = RunSpec {
+        task: args.task.task,
+        task_file: args.task.task_file,
+        method: args.method.parse().map_err(bad_input)?,
         seed: args.seed,
         queries: args.queries,
-        addr: SocketAddr::new(args.bind, args.port),
         runs_dir: args.runs_dir,
-        annotator: args.annotator,
         mairl_steps: args.mairl_steps,
         finetune_steps: args.finetune_steps,
+        edge_input: None,
+    };
+    serve::run(serve::Options {
+        run: resolve(&spec)?.for_annotator(&args.annotator)?,
+        addr: SocketAddr::new(args.bind, args.port),
     })
 }

@@ -1,55 +1,11 @@
 //! The manifest of an experiment: one fully resolved run per line (JSON Lines), so that any
 //! scheduler can run line K with `gem run --manifest FILE --index K`.
 
+use crate::driver::RunSpec;
 use crate::error::bad_input;
 use crate::files::{read_text, write_atomic};
-use crate::learner::MethodName;
-use crate::task_arg::TaskArg;
 use anyhow::Result;
-use gem_learn::nn::EdgeInput;
-use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
-
-/// One run, fully described: what `gem run`'s flags say, or one line of a manifest (where the
-/// budget is always resolved).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunSpec {
-    /// A built-in task (`task1` … `task9`); `None` with a task file.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub task: Option<String>,
-    /// A task file instead of a built-in task.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub task_file: Option<PathBuf>,
-    /// The method.
-    pub method: MethodName,
-    /// The run seed.
-    pub seed: u64,
-    /// Number of queries; `None` = the task's budget.
-    pub queries: Option<usize>,
-    /// Root of the run directories (relative paths are taken from the working directory).
-    pub runs_dir: PathBuf,
-    /// Generator steps of phase 1, when not the default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mairl_steps: Option<usize>,
-    /// Fine-tune (GEM) or pre-training (ReQueST) updates, when not the default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub finetune_steps: Option<usize>,
-    /// What the reward networks' first layer reads of the two centres, when not the default.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub edge_input: Option<EdgeInput>,
-}
-
-impl RunSpec {
-    /// The task argument this spec names.
-    pub fn task_arg(&self) -> Result<TaskArg> {
-        match (&self.task, &self.task_file) {
-            (_, Some(path)) => Ok(TaskArg::file(path.clone())),
-            (Some(name), None) => Ok(TaskArg::named(name)),
-            (None, None) => Err(bad_input("a run names no task (`task` or `task_file`)")),
-        }
-    }
-}
+use std::path::Path;
 
 /// Writes `runs` as a manifest, one JSON object per line.
 pub fn write(path: &Path, runs: &[RunSpec]) -> Result<()> {
@@ -96,6 +52,7 @@ pub fn entry(path: &Path, index: usize) -> Result<RunSpec> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learner::MethodName;
 
     #[test]
     fn a_manifest_round_trips_and_names_bad_lines() {

@@ -1,8 +1,7 @@
 //! Which runs an experiment is made of: task and method lists from the command line, expanded
 //! into fully resolved run specs, ordered so that phase 1 is trained once per task × seed.
 
-use super::manifest::RunSpec;
-use crate::commands::run::DEFAULT_BUDGET;
+use crate::driver::{RunSpec, DEFAULT_BUDGET};
 use crate::error::bad_input;
 use crate::learner::MethodName;
 use anyhow::Result;

@@ -2,7 +2,7 @@
 //! directories into `results.csv`, and their summaries — curves of mean ± standard error over
 //! seeds, and the markdown table of the final query.
 
-use crate::commands::run::{Metrics, RunConfig};
+use crate::driver::{Metrics, RunConfig};
 use crate::error::bad_input;
 use crate::files::read_text;
 use crate::learner::MethodName;
@@ -178,7 +178,7 @@ fn task_key(task: &str) -> (u64, String) {
     (digits.parse().unwrap_or(u64::MAX), task.to_string())
 }
 
-/// Methods in the spec's order, other names after them.
+/// Methods in the benchmark's order, other names after them.
 fn method_key(method: &str) -> (usize, String) {
     let position = MethodName::ALL
         .iter()
@@ -310,7 +310,7 @@ pub struct CurvePoint {
 pub struct TaskCurves {
     /// The task.
     pub task: String,
-    /// One curve per method, in the spec's order.
+    /// One curve per method, in the benchmark's order.
     pub methods: Vec<(String, Vec<CurvePoint>)>,
     /// Mean over its runs of the oracle line (NaN when none).
     pub oracle: f64,

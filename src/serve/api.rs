@@ -10,17 +10,22 @@
 //! | `POST /api/answer` | `{"query_id": k, "answer": "accept" \| "reject" \| "skip"}` |
 //! | `GET /api/demo/{first.svg, last.svg, animation.gif}` | the demonstration |
 //! | `GET /api/result/{graph.svg, test<i>.svg}` | the outcome, once done |
+//!
+//! `POST /api/answer` refuses a request whose `Origin` header names another site than this
+//! server (403): another page open in the annotator's browser must not be able to answer. A
+//! request without an `Origin` (a script, `curl`) is taken.
 
 use super::pictures::{self, DemoPictures};
 use super::session::{Refusal, Session};
 use axum::body::Bytes;
 use axum::extract::{Path, State};
-use axum::http::{header, HeaderValue, StatusCode};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use gem_learn::oracle::Answer;
 use serde_json::{json, Value};
+use std::net::{IpAddr, SocketAddr};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use watchmove::render::Frame;
 use watchmove::Scenario;
@@ -39,6 +44,48 @@ pub struct Shared {
     pub demo: DemoPictures,
     /// `GET /api/info`.
     pub info: Value,
+    /// The origins whose pages may post answers.
+    pub origins: Origins,
+}
+
+/// The origins of this server's own page: `http://HOST:PORT` with the port it listens on and a
+/// host that reaches it — the address it is bound to, a loopback address or `localhost` (any
+/// IP address when bound to all of them). Host names other than `localhost` are refused, so
+/// that a page elsewhere cannot pass for this one by pointing its own name at this machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Origins {
+    local: SocketAddr,
+}
+
+impl Origins {
+    /// The origins of a server listening on `local`.
+    pub fn of(local: SocketAddr) -> Self {
+        Origins { local }
+    }
+
+    /// Whether a page of `origin` (an `Origin` header's value) is this server's own.
+    pub fn allows(&self, origin: &str) -> bool {
+        let Some(authority) = origin.strip_prefix("http://") else {
+            return false;
+        };
+        let Some((host, port)) = authority.rsplit_once(':') else {
+            return false;
+        };
+        if port.parse::<u16>().ok() != Some(self.local.port()) {
+            return false;
+        }
+        let host = host
+            .strip_prefix('[')
+            .and_then(|h| h.strip_suffix(']'))
+            .unwrap_or(host);
+        if host.eq_ignore_ascii_case("localhost") {
+            return true;
+        }
+        match host.parse::<IpAddr>() {
+            Ok(ip) => ip.is_loopback() || ip == self.local.ip() || self.local.ip().is_unspecified(),
+            Err(_) => false,
+        }
+    }
 }
 
 impl Shared {
@@ -156,7 +203,16 @@ fn parse_answer(body: &[u8]) -> Result<(usize, Answer), String> {
     Ok((query_id, answer))
 }
 
-async fn answer(State(shared): State<Arc<Shared>>, body: Bytes) -> Response {
+async fn answer(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Bytes) -> Response {
+    if let Some(origin) = headers.get(header::ORIGIN) {
+        let own = origin.to_str().is_ok_and(|o| shared.origins.allows(o));
+        if !own {
+            return error(
+                StatusCode::FORBIDDEN,
+                "answers are taken only from this server's own page".into(),
+            );
+        }
+    }
     let (query_id, answer) = match parse_answer(&body) {
         Ok(parsed) => parsed,
         Err(message) => return error(StatusCode::BAD_REQUEST, message),
@@ -214,6 +270,35 @@ async fn result_file(State(shared): State<Arc<Shared>>, Path(file): Path<String>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_servers_own_page_is_an_allowed_origin() {
+        let loopback = Origins::of("127.0.0.1:8080".parse().expect("address"));
+        for own in [
+            "http://127.0.0.1:8080",
+            "http://localhost:8080",
+            "http://LOCALHOST:8080",
+            "http://[::1]:8080",
+        ] {
+            assert!(loopback.allows(own), "{own}");
+        }
+        for other in [
+            "http://127.0.0.1:8081",
+            "https://127.0.0.1:8080",
+            "http://evil.example:8080",
+            "http://10.0.0.5:8080",
+            "null",
+            "http://127.0.0.1",
+            "",
+        ] {
+            assert!(!loopback.allows(other), "{other}");
+        }
+        let everywhere = Origins::of("0.0.0.0:9000".parse().expect("address"));
+        assert!(everywhere.allows("http://10.0.0.5:9000"));
+        assert!(!everywhere.allows("http://attacker.example:9000"));
+        let one = Origins::of("192.168.1.4:9000".parse().expect("address"));
+        assert!(one.allows("http://192.168.1.4:9000") && !one.allows("http://192.168.1.5:9000"));
+    }
 
     #[test]
     fn answer_bodies_are_checked() {

@@ -14,182 +14,86 @@
 mod answers;
 mod api;
 mod clock;
-mod curve;
-mod learner;
 mod pictures;
 mod session;
 
-use crate::commands::run::DEFAULT_BUDGET;
+use crate::driver::{Driver, ResolvedRun, Start};
 use crate::error::bad_input;
-use crate::files::{read_text, write_atomic};
-use crate::learner::{MethodConfig, MethodName};
-use crate::phase1;
 use answers::{AnswerLog, AnswerRecord};
 use anyhow::{anyhow, bail, Context, Result};
 use api::Shared;
-use curve::Curve;
-use gem_learn::evaluation::GoalSearchConfig;
-use gem_learn::gem::GemConfig;
-use gem_learn::mairl::MairlConfig;
 use gem_learn::oracle::Answer;
-use gem_learn::request::RequestConfig;
-use learner::HumanLearner;
-use serde::Serialize;
 use serde_json::json;
-use session::{Outcome, Session};
+use session::{Outcome, Session, ShownQuery};
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
-use watchmove::{planner, Demonstration, Goal, Scenario};
 
 /// Everything `gem serve` was asked for.
 pub struct Options {
-    /// The task's objects, room, layouts and demonstration.
-    pub scenario: Scenario,
-    /// The task's goal: only to score the learned goal for the experimenter (the learner and the
-    /// page never see it).
-    pub goal: Goal,
-    /// The method (one that asks queries).
-    pub method: MethodName,
-    /// The run seed.
-    pub seed: u64,
-    /// Number of queries; `None` = the task's budget ([`DEFAULT_BUDGET`] if it has none).
-    pub queries: Option<usize>,
+    /// The run, resolved for the annotator ([`ResolvedRun::for_annotator`]): its task, method,
+    /// settings and directory. Its goal only scores the learned goal for the experimenter (the
+    /// learner and the page never see it).
+    pub run: ResolvedRun,
     /// Where to listen.
     pub addr: SocketAddr,
-    /// Root of the run directories.
-    pub runs_dir: PathBuf,
-    /// Who answers (part of the run directory's name).
-    pub annotator: String,
-    /// Generator steps of phase 1, if not the default.
-    pub mairl_steps: Option<usize>,
-    /// Updates per proposal fine-tune (ReQueST: of its pre-training), if not the default.
-    pub finetune_steps: Option<usize>,
-}
-
-/// The resolved configuration of a session, written to `config.toml`; a restart must match it.
-#[derive(Debug, Serialize)]
-struct SessionConfig {
-    program_version: String,
-    task: String,
-    method: String,
-    seed: u64,
-    queries: usize,
-    annotator: String,
-    mairl: MairlConfig,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    gem: Option<GemConfig>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    request: Option<RequestConfig>,
-    goal_search: GoalSearchConfig,
-}
-
-/// The longest annotator name: it is part of a directory name.
-const MAX_ANNOTATOR_LEN: usize = 40;
-
-/// The run directory of a session: beside the simulated-oracle runs of the same method, never
-/// inside one, so that removing a simulated run cannot remove a person's answers.
-fn run_directory(
-    runs_dir: &Path,
-    task: &str,
-    method: MethodName,
-    annotator: &str,
-    seed: u64,
-) -> PathBuf {
-    runs_dir
-        .join(task)
-        .join(method.name())
-        .join(format!("human-{annotator}"))
-        .join(format!("seed{seed}"))
 }
 
 /// Runs the server until Ctrl-C (or until the learner fails).
 pub fn run(options: Options) -> Result<()> {
-    check_annotator(&options.annotator)?;
-    HumanLearner::check_method(options.method).map_err(bad_input)?;
-    let scenario = options.scenario;
-    let budget = options
-        .queries
-        .or(scenario.budget)
-        .unwrap_or(DEFAULT_BUDGET);
-    if budget == 0 {
+    let Options { run, addr } = options;
+    if !run.method.asks_queries() {
+        return Err(bad_input(format!(
+            "method `{}` asks no query: serve a method that learns from answers",
+            run.method
+        )));
+    }
+    if run.config.queries == 0 {
         return Err(bad_input("--queries must be at least 1"));
     }
-    let mut mairl = MairlConfig::default();
-    if let Some(steps) = options.mairl_steps {
-        mairl.generator_steps = steps;
-    }
-    let method_config = options.method.config(options.finetune_steps);
-    let config = SessionConfig {
-        program_version: env!("CARGO_PKG_VERSION").to_string(),
-        task: scenario.name.clone(),
-        method: options.method.name().to_string(),
-        seed: options.seed,
-        queries: budget,
-        annotator: options.annotator.clone(),
-        mairl,
-        gem: method_config.gem(),
-        request: method_config.request(),
-        goal_search: GoalSearchConfig::default(),
-    };
-    let dir = run_directory(
-        &options.runs_dir,
-        &scenario.name,
-        options.method,
-        &options.annotator,
-        options.seed,
-    );
-    let config_text = toml::to_string(&config).context("cannot write the configuration")?;
-    check_directory(&dir, &config_text)?;
+    let annotator = run
+        .config
+        .annotator
+        .clone()
+        .context("a served run names its annotator")?;
+    let listener = std::net::TcpListener::bind(addr)
+        .map_err(|e| anyhow!("cannot listen on {addr}: {e} (try another --port)"))?;
+    listener.set_nonblocking(true)?;
+    let local = listener.local_addr()?;
 
-    let demo = planner::demonstration(&scenario, options.seed)
-        .with_context(|| format!("cannot plan the demonstration of `{}`", scenario.name))?;
-    let log = AnswerLog::open(&dir.join("answers.jsonl"))?;
-    let checkpoint_path = dir.join("state.json");
-    let checkpoint = checkpoint_path
-        .exists()
-        .then(|| read_text(&checkpoint_path))
-        .transpose()?;
+    let log = AnswerLog::open(&run.path("answers.jsonl"))?;
     let resumed_answers = log.records().len();
+    let budget = run.config.queries;
+    // Opening the run plans the demonstration and trains R0 when it is not cached yet (about
+    // ten seconds, once per task and seed), before the page is served.
+    let driver = Driver::open(run, Start::Resume, true)?;
 
     let (answers_tx, answers_rx) = mpsc::channel();
+    let scenario = driver.run.scenario.clone();
+    let config = &driver.run.config;
     let shared = Arc::new(Shared {
-        session: Mutex::new(Session::new(
-            log,
-            answers_tx,
-            options.annotator.clone(),
-            budget,
-        )),
-        demo: pictures::DemoPictures::new(&scenario, &demo)?,
+        session: Mutex::new(Session::new(log, answers_tx, annotator.clone(), budget)),
+        demo: pictures::DemoPictures::new(&scenario, &driver.demo)?,
         info: json!({
             "task": scenario.name,
             "description": scenario.description,
             "method": config.method,
             "seed": config.seed,
-            "annotator": config.annotator,
+            "annotator": annotator,
             "queries_total": budget,
-            "demo_length": demo.len(),
+            "demo_length": driver.demo.len(),
             "objects": scenario.objects.len(),
             "tests": scenario.tests.len(),
             "legend": pictures::legend(),
         }),
-        scenario: scenario.clone(),
+        scenario,
+        origins: api::Origins::of(local),
     });
-
-    let listener = std::net::TcpListener::bind(options.addr).map_err(|e| {
-        anyhow!(
-            "cannot listen on {}: {e} (try another --port)",
-            options.addr
-        )
-    })?;
-    listener.set_nonblocking(true)?;
-    let local = listener.local_addr()?;
     println!(
-        "gem serve: {} with {}, {budget} queries, annotator {}",
-        scenario.name, config.method, config.annotator
+        "gem serve: {} with {}, {budget} queries, annotator {annotator}",
+        config.task, config.method
     );
-    println!("run directory: {}", dir.display());
+    println!("run directory: {}", driver.run.dir.display());
     if resumed_answers > 0 {
         println!("resuming after {resumed_answers} answers");
     }
@@ -199,15 +103,7 @@ pub fn run(options: Options) -> Result<()> {
     let (failure_tx, failure_rx) = tokio::sync::oneshot::channel::<anyhow::Error>();
     let job = LearnerJob {
         shared: Arc::clone(&shared),
-        scenario,
-        goal: options.goal,
-        demo,
-        config,
-        method: options.method,
-        method_config,
-        runs_dir: options.runs_dir,
-        dir,
-        checkpoint,
+        driver,
         answers: answers_rx,
     };
     std::thread::Builder::new()
@@ -255,128 +151,58 @@ fn serve_until_stopped(
     })
 }
 
-fn check_annotator(name: &str) -> Result<()> {
-    let allowed = |c: char| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.');
-    if name.is_empty()
-        || name.len() > MAX_ANNOTATOR_LEN
-        || name.starts_with('.')
-        || !name.chars().all(allowed)
-    {
-        return Err(bad_input(format!(
-            "--annotator {name:?}: use 1 to {MAX_ANNOTATOR_LEN} letters, digits, `-`, `_` or `.` \
-             (it names the run directory), not starting with `.`"
-        )));
-    }
-    Ok(())
-}
-
-/// A new session writes its configuration; a restarted one must have the same.
-fn check_directory(dir: &Path, config_text: &str) -> Result<()> {
-    let config_path = dir.join("config.toml");
-    if !config_path.exists() {
-        return write_atomic(&config_path, config_text.as_bytes());
-    }
-    if read_text(&config_path)? != config_text {
-        return Err(bad_input(format!(
-            "{} holds a session with another configuration (queries, steps or version): \
-             resume it with the same options, or pick another --annotator or --runs-dir",
-            dir.display()
-        )));
-    }
-    Ok(())
-}
-
 /// The learner's side of a session, run on its own thread.
 struct LearnerJob {
     shared: Arc<Shared>,
-    scenario: Scenario,
-    goal: Goal,
-    demo: Demonstration,
-    config: SessionConfig,
-    method: MethodName,
-    method_config: MethodConfig,
-    runs_dir: PathBuf,
-    dir: PathBuf,
-    checkpoint: Option<String>,
+    driver: Driver,
     answers: Receiver<Answer>,
 }
 
 impl LearnerJob {
-    fn run(self) -> Result<()> {
-        let mut learner = self.learner()?;
-        let mut curve = Curve::open(&self.dir.join("curve.jsonl"), learner.answered())?;
-        self.replay(&mut learner, &mut curve)?;
-        let budget = self.config.queries;
-        while learner.answered() < budget {
+    fn run(mut self) -> Result<()> {
+        self.replay()?;
+        let budget = self.driver.budget();
+        while !self.driver.done() {
             self.shared.session().think(format!(
                 "computing query {} of {budget}",
-                learner.answered() + 1
+                self.driver.answered() + 1
             ));
-            let query = learner.prepare()?;
+            let query = self.prepare()?;
             // Checkpointed with the query pending, so that a restart asks this very query.
-            self.checkpoint(&learner)?;
+            self.driver.checkpoint()?;
             self.shared.session().ask(query);
             let Ok(answer) = self.answers.recv() else {
                 // The server is shutting down.
                 return Ok(());
             };
-            self.resolve(&mut learner, &mut curve, answer)?;
+            self.driver.resolve(answer)?;
         }
         self.shared
             .session()
             .think("choosing the learned goal in the test layouts");
-        let outcome = self.outcome(&learner, &curve)?;
+        let outcome = self.outcome()?;
         self.shared.session().finish(outcome);
         Ok(())
     }
 
-    /// The learner restored from its checkpoint, or a new one after phase 1.
-    fn learner(&self) -> Result<HumanLearner> {
-        if let Some(text) = &self.checkpoint {
-            self.shared.session().think("restoring the session");
-            return HumanLearner::restore(&self.method_config, &self.scenario, text)
-                .with_context(|| format!("{} is damaged", self.dir.join("state.json").display()));
-        }
-        if !self.shared.session().logged().is_empty() {
-            bail!(
-                "{} has answers but no state.json beside it: the run directory is incomplete",
-                self.dir.display()
-            );
-        }
-        let r0 = if self.method.uses_r0() {
-            self.shared.session().think(
-                "training the initial reward from the demonstration (once per task and seed)",
-            );
-            Some(phase1::reward(
-                &self.runs_dir,
-                &self.scenario,
-                &self.demo,
-                self.config.seed,
-                &self.config.mairl,
-                true,
-            )?)
-        } else {
-            None
-        };
-        self.shared.session().think("starting the learner");
-        HumanLearner::start(
-            &self.method_config,
-            &self.scenario,
-            &self.demo,
-            r0.as_ref(),
-            self.config.seed,
-        )
+    fn prepare(&mut self) -> Result<ShownQuery> {
+        let query = self
+            .driver
+            .prepare()?
+            .context("this method asks no query")?;
+        Ok(ShownQuery::of(query))
     }
 
     /// Applies the answers logged after the checkpoint: the server stopped between logging an
     /// answer and checkpointing its effect.
-    fn replay(&self, learner: &mut HumanLearner, curve: &mut Curve) -> Result<()> {
+    fn replay(&mut self) -> Result<()> {
         let logged: Vec<AnswerRecord> = self.shared.session().logged().to_vec();
-        let done = learner.answered();
+        let done = self.driver.answered();
+        let log_path = self.driver.run.path("answers.jsonl");
         if done > logged.len() {
             bail!(
-                "{}: the learner has {done} answers, answers.jsonl only {}",
-                self.dir.display(),
+                "{}: the learner has {done} answers, the log only {}",
+                log_path.display(),
                 logged.len()
             );
         }
@@ -384,59 +210,29 @@ impl LearnerJob {
             self.shared
                 .session()
                 .think(format!("replaying answer {}", record.query_id + 1));
-            let query = learner.prepare()?;
+            let query = self.prepare()?;
             if query.iteration != record.query_id
-                || crate::commands::state_json(&query.state) != record.state
+                || crate::driver::state_json(&query.state) != record.state
             {
                 bail!(
                     "{}: answer {} is to another query than the learner's",
-                    self.dir.join("answers.jsonl").display(),
+                    log_path.display(),
                     record.query_id + 1
                 );
             }
-            self.resolve(learner, curve, record.answer)?;
+            self.driver.resolve(record.answer)?;
         }
         Ok(())
     }
 
-    /// Applies `answer`, scores the learned goal for the curve, and checkpoints — in this
-    /// order, so that a checkpoint never holds an answer whose curve point is missing.
-    fn resolve(&self, learner: &mut HumanLearner, curve: &mut Curve, answer: Answer) -> Result<()> {
-        learner.resolve(answer)?;
-        let evaluation = learner.evaluate(
-            &self.scenario,
-            &self.goal,
-            &self.config.goal_search,
-            self.config.seed,
-        );
-        curve.record(
-            learner.answered(),
-            answer,
-            &evaluation,
-            learner.inferred_graph(),
-        )?;
-        self.checkpoint(learner)
-    }
-
-    fn checkpoint(&self, learner: &HumanLearner) -> Result<()> {
-        write_atomic(
-            &self.dir.join("state.json"),
-            learner.checkpoint()?.as_bytes(),
-        )
-    }
-
-    /// The learned goal in every test layout and the inferred graph: pictures for the page and
-    /// the run directory, and `summary.json` with the experimenter's scores and the curve.
-    fn outcome(&self, learner: &HumanLearner, curve: &Curve) -> Result<Outcome> {
-        let scenario = &self.scenario;
-        let evaluation = learner.evaluate(
-            scenario,
-            &self.goal,
-            &self.config.goal_search,
-            self.config.seed,
-        );
-        let graph = learner.inferred_graph();
-        let test_svgs = evaluation
+    /// The learned goal in every test layout and the inferred graph as pictures for the page
+    /// (the run directory gets the driver's PNGs and `summary.json`).
+    fn outcome(&self) -> Result<Outcome> {
+        let finished = self.driver.finish()?;
+        let scenario = &self.driver.run.scenario;
+        let graph = self.driver.learner().inferred_graph();
+        let test_svgs = finished
+            .evaluation
             .trials
             .iter()
             .map(|trial| {
@@ -450,47 +246,10 @@ impl LearnerJob {
             })
             .collect::<Result<Vec<_>>>()?;
         let graph_svg = graph
-            .map(|g| pictures::graph_svg(scenario, &self.demo, g))
+            .map(|g| pictures::graph_svg(scenario, &self.driver.demo, g))
             .transpose()?;
-        for (i, picture) in test_svgs.iter().enumerate() {
-            write_atomic(
-                &self.dir.join(format!("pictures/test{i}_goal.svg")),
-                picture.as_bytes(),
-            )?;
-        }
-        if let Some(picture) = &graph_svg {
-            write_atomic(&self.dir.join("pictures/graph.svg"), picture.as_bytes())?;
-        }
-        let logged = self.shared.session().logged().to_vec();
-        let count = |answer: Answer| logged.iter().filter(|r| r.answer == answer).count();
-        let summary = json!({
-            "task": self.config.task,
-            "method": self.config.method,
-            "seed": self.config.seed,
-            "annotator": self.config.annotator,
-            "queries": logged.len(),
-            "accepted": count(Answer::Accept),
-            "rejected": count(Answer::Reject),
-            "skipped": count(Answer::Skip),
-            "graph": graph,
-            "graph_text": graph.map(ToString::to_string),
-            "r_eval": evaluation.r_eval,
-            "success_rate": evaluation.success_rate,
-            "lenient_success_rate": evaluation.lenient_success_rate,
-            "displacement": evaluation.displacement,
-            "goal_states": evaluation
-                .trials
-                .iter()
-                .map(|t| crate::commands::state_json(&t.choice.state))
-                .collect::<Vec<_>>(),
-            "curve": curve.points(),
-        });
-        write_atomic(
-            &self.dir.join("summary.json"),
-            serde_json::to_string_pretty(&summary)?.as_bytes(),
-        )?;
         Ok(Outcome {
-            graph: graph.map(ToString::to_string),
+            graph: finished.summary.graph_text,
             graph_svg,
             test_svgs,
         })

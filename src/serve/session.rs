@@ -7,15 +7,41 @@
 
 use super::answers::{AnswerLog, AnswerRecord};
 use super::clock::rfc3339;
-use super::learner::ShownQuery;
 use crate::commands::state_json;
 use anyhow::Result;
-use gem_learn::oracle::Answer;
+use gem_learn::oracle::{Answer, Query};
 use serde_json::{json, Value};
 use std::sync::mpsc::Sender;
 use std::time::SystemTime;
 use watchmove::demo::pose_from_slice;
 use watchmove::State;
+
+/// A query as the person sees it and as the answers log records it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShownQuery {
+    /// Index of the query in the run, from 0 (also its id in the API).
+    pub iteration: usize,
+    /// The state the person judges.
+    pub state: State,
+    /// What the query tests, as JSON for the log: the change in words, the current and the
+    /// proposed graph with their mappings. Never shown on the page, so as not to lead the person.
+    pub proposal: Value,
+}
+
+impl ShownQuery {
+    /// The learner's query as shown.
+    pub fn of(query: &Query) -> Self {
+        ShownQuery {
+            iteration: query.iteration,
+            state: query.state.clone(),
+            proposal: json!({
+                "change": query.proposal,
+                "current": query.current,
+                "proposed": query.proposed,
+            }),
+        }
+    }
+}
 
 /// The end of a session: what the learner concluded.
 #[derive(Debug, Clone)]

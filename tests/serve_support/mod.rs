@@ -194,13 +194,28 @@ pub fn request_with_headers(
     path: &str,
     body: Option<&str>,
 ) -> (u16, Vec<String>, String) {
+    request_sending(addr, method, path, body, &[])
+}
+
+/// [`request_with_headers`] with `extra` request headers (`("Origin", "http://…")`).
+pub fn request_sending(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    body: Option<&str>,
+    extra: &[(&str, &str)],
+) -> (u16, Vec<String>, String) {
     let mut stream = TcpStream::connect(addr).expect("connect");
     stream
         .set_read_timeout(Some(PATIENCE))
         .expect("read timeout");
     let body = body.unwrap_or("");
+    let extra: String = extra
+        .iter()
+        .map(|(name, value)| format!("{name}: {value}\r\n"))
+        .collect();
     let head = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n{extra}\
          Content-Type: application/json\r\nContent-Length: {}\r\n\r\n",
         body.len()
     );

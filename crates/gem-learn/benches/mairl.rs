@@ -4,7 +4,7 @@
 //! `cargo bench -p gem-learn --bench mairl`
 //!
 //! A short run is dominated by the first levels of the episode tree, which the cache serves
-//! well; the full 500 000-step budget is timed by `examples/mairl_task.rs`.
+//! well; the full 500 000-step budget is timed by `gem bench` (`mairl_phase_s`).
 
 use std::ops::ControlFlow;
 

@@ -3,7 +3,7 @@
 //!
 //! The reward of a state is the mean of the edge network over [`Graph::ordered_pairs`], so this
 //! type fixes the order in which pairs are evaluated. Flags of a removed edge are remembered and
-//! come back when the edge is re-added (the spec's "a removed edge keeps its mapping flags").
+//! come back when the edge is re-added ("a removed edge keeps its mapping flags").
 //! Equality, hashing and ordering look only at the hypothesis itself — the object count, the
 //! current edges and their flags — never at the remembered flags of absent edges.
 

@@ -36,7 +36,7 @@ pub struct ProposalConfig {
 }
 
 impl ProposalConfig {
-    /// The spec's settings for a scenario of `num_objects` objects.
+    /// The paper's settings for a scenario of `num_objects` objects.
     pub fn for_objects(num_objects: usize) -> Self {
         ProposalConfig {
             q_type: default_q_type(num_objects),
@@ -51,7 +51,7 @@ impl ProposalConfig {
     }
 }
 
-/// The spec's `q_type`: 0.2 for three objects (or fewer), 0.5 for four or more.
+/// The paper's `q_type`: 0.2 for three objects (or fewer), 0.5 for four or more.
 pub fn default_q_type(num_objects: usize) -> f64 {
     if num_objects <= 3 {
         0.2

@@ -2,14 +2,13 @@
 
 mod gem_support;
 
-use gem_learn::evaluation::{
-    choose_goal, evaluate, objects_with_edges, oracle_line, score, true_hypothesis,
-    GoalSearchConfig, GraphReward, OracleLineConfig, Progress, ProgressReward, Refinement,
-    TestReward,
-};
-use gem_learn::gem::rewards;
+use gem_learn::goal_search::{choose_goal, GoalSearchConfig, Refinement};
 use gem_learn::graph::Graph;
 use gem_learn::oracle::{Answer, Oracle, Query, Semantics, SimulatedOracle};
+use gem_learn::reward::{
+    objects_with_edges, rewards, GraphReward, Progress, ProgressReward, TestReward,
+};
+use gem_learn::scoring::{evaluate, oracle_line, score, true_hypothesis, OracleLineConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use watchmove::{Pose, State};

@@ -5,7 +5,8 @@
 mod gem_support;
 
 use gem_learn::gem::{
-    GemConfig, GemError, GemLoop, GemState, IterationRecord, Method, QueryMode, SelectionRule,
+    GemConfig, GemError, GemLoop, GemState, IterationRecord, Method, QueryKind, QueryMode,
+    SelectionRule,
 };
 use gem_learn::graph::Graph;
 use gem_learn::oracle::{Answer, Oracle, OracleError, Query, SimulatedOracle};
@@ -26,7 +27,7 @@ fn run(gem: &mut GemLoop, oracle: &mut dyn Oracle, queries: usize) -> Vec<Iterat
 }
 
 #[test]
-fn the_start_is_the_spec_setup() {
+fn the_start_is_algorithm_1s_setup() {
     let (scenario, _, demo) = task("task1");
     let r0 = stand_in_r0(&scenario, &demo);
     let gem = GemLoop::new(
@@ -127,7 +128,7 @@ fn queries_are_feasible_perturbations_of_the_centre() {
     for _ in 0..2 {
         let centre = gem.state().query_centre.clone();
         let record = gem.step(&mut oracle).expect("iteration");
-        assert!(!record.verification);
+        assert_eq!(record.kind, QueryKind::Proposal);
         assert!(feasibility.is_feasible(&record.query));
         // A perturbation (±6 per object and axis) of the centre translated as a whole: the
         // objects' moves differ by at most 12 on each axis.
@@ -161,7 +162,7 @@ fn queries_are_feasible_perturbations_of_the_centre() {
     );
     let (current, hypotheses) = (gem.current_graph().clone(), gem.state().hypotheses.len());
     let record = gem.step(&mut oracle).expect("verification");
-    assert!(record.verification && record.proposal.is_none());
+    assert!(record.kind == QueryKind::Verification && record.proposal.is_none());
     assert!(feasibility.is_feasible(&record.query));
     assert_eq!(record.losses.steps, 0, "no fine-tune for a verification");
     assert_eq!(
@@ -261,7 +262,7 @@ fn full_graph_ablation_never_changes_the_graph() {
     let mut accept_all = scripted(vec![], Answer::Accept);
     for record in run(&mut gem, &mut accept_all, 4) {
         assert!(record.accepted.is_full());
-        if record.verification {
+        if record.kind == QueryKind::Verification {
             continue;
         }
         assert!(matches!(
@@ -371,30 +372,35 @@ fn paper_rule_picks_the_sparsest_and_the_default_refits_on_rejections() {
     let stored = &paper.state().hypotheses[paper_choice.hypothesis].network;
     assert_eq!(paper.test_reward().1.params(), stored.params());
 
-    // Refitting after every answer: rejections reach the test network.
-    let mut always = GemConfig::default();
-    always.selection.refit_only_when_inconsistent = false;
-    let (mut gem, _) = new_loop("task1", always, 9);
-    let records = run(&mut gem, &mut scripted(answers.clone(), Answer::Reject), 3);
-    let choice = &records[2].test_choice;
-    assert!(
-        choice.refits_run >= 1,
-        "rejections reach the test network through a refit"
-    );
-    assert!(choice.refit_losses.is_some());
-
-    // The default refits only a network the evidence contradicts.
+    // The default refits the chosen hypothesis' network on all the evidence after every
+    // answer: rejections reach the test network.
     let (mut gem, _) = new_loop("task1", GemConfig::default(), 9);
-    for record in run(&mut gem, &mut scripted(answers, Answer::Reject), 3) {
+    let records = run(&mut gem, &mut scripted(answers.clone(), Answer::Reject), 3);
+    for record in &records {
         let choice = &record.test_choice;
-        if choice.refits_run == 0 {
-            assert!(!choice.refitted || choice.fit.violation_rate <= 0.05);
-        }
+        assert!(
+            choice.refits_run >= 1,
+            "query {}: every answer refits the chosen network",
+            record.iteration
+        );
+        assert!(choice.refit_losses.is_some());
         assert!(choice.refits_kept <= choice.refits_run);
         if choice.consistent {
             assert!(choice.fit.violation_rate <= 0.05);
         }
     }
+
+    // Without the refit, the test network is the one stored at the accept.
+    let mut stored_only = GemConfig::default();
+    stored_only.selection.refit = false;
+    let (mut gem, _) = new_loop("task1", stored_only, 9);
+    for record in run(&mut gem, &mut scripted(answers, Answer::Reject), 3) {
+        let choice = &record.test_choice;
+        assert_eq!((choice.refits_run, choice.refitted), (0, false));
+    }
+    let (_, stored) = gem.test_reward();
+    let chosen = &gem.state().hypotheses[gem.test_choice().hypothesis];
+    assert_eq!(stored.params(), chosen.network.params());
 }
 
 #[test]
@@ -411,7 +417,7 @@ fn the_goal_reward_is_the_test_networks_progress_capped_where_the_config_says() 
             0,
         );
         let (graph, net) = gem.test_reward();
-        let raw = gem_learn::gem::rewards(net, &scenario.objects, graph, states);
+        let raw = gem_learn::reward::rewards(net, &scenario.objects, graph, states);
         let read = gem.goal_reward().rewards(&scenario.objects, states);
         let progress = gem.progress();
         for (r, g) in raw.iter().zip(&read) {

@@ -1,12 +1,12 @@
 //! Properties of the equivalence mappings Φ and of the edge-feature layout.
 
-use gem_learn::evaluation::admitted_mappings;
 use gem_learn::graph::{Graph, Mappings};
 use gem_learn::mappings::{
     edge_features, edge_features_len, mapped_edge_features, transform_pair, MappingConfig,
     MappingDraw, ScaleSampling, SCALE_CHOICES,
 };
 use gem_learn::nn::EDGE_FEATURES;
+use gem_learn::scoring::admitted_mappings;
 use proptest::prelude::*;
 use proptest::sample::select;
 use rand::{Rng, SeedableRng};
@@ -265,7 +265,7 @@ fn worked_examples_of_rotation_and_scale() {
 }
 
 #[test]
-fn draws_cover_the_spec_ranges() {
+fn draws_cover_the_documented_ranges() {
     let config = MappingConfig::default();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let mut per_scale = [0usize; SCALE_CHOICES.len()];

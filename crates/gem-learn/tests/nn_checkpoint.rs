@@ -45,7 +45,7 @@ fn round_trip_is_bit_identical() {
     });
     // The first layer's reading is in the metadata.
     round_trip::<f32>(EdgeMlpConfig::with_input(
-        gem_learn::nn::EdgeInput::Relative,
+        gem_learn::nn::EdgeInput::BoundedOffset,
     ));
 }
 

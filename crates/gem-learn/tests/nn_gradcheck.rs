@@ -115,7 +115,7 @@ fn entry(config: &EdgeMlpConfig, index: usize) -> Entry {
         c if (c == half || c == half + 1) && input.reads_offset() => Entry::Tied {
             partner: index - half,
         },
-        c if (c == 2 || c == half + 2) && input.ignores_orientation() => Entry::Fixed,
+        c if (c == 2 || c == half + 2) && input.reads_offset() => Entry::Fixed,
         _ => Entry::Free,
     }
 }
@@ -217,18 +217,15 @@ fn ranking_gradients_match_finite_differences() {
 }
 
 #[test]
-fn relative_input_gradients_match_finite_differences() {
-    // The tied first-layer weights: a finite difference moves a weight and its partner.
-    let relative = EdgeMlpConfig::with_input(EdgeInput::Relative);
-    check(relative, KernelChoice::Auto, Objective::Regression, 71);
-    check(relative, KernelChoice::Gemm, RANKING, 81);
-    // Orientation weights held at zero too: they get no gradient.
-    let offset = EdgeMlpConfig::with_input(EdgeInput::Offset);
-    check(offset, KernelChoice::Auto, RANKING, 91);
-    // The offset capped at 8 m: most random rows lie farther apart, some nearer.
+fn bounded_offset_input_gradients_match_finite_differences() {
+    // The tied first-layer weights (a finite difference moves a weight and its partner),
+    // orientation weights held at zero (they get no gradient), and the offset capped at 10 m:
+    // most random rows lie farther apart, some nearer.
     let bounded = EdgeMlpConfig::with_input(EdgeInput::BoundedOffset);
     check(bounded, KernelChoice::Auto, RANKING, 101);
     check(bounded, KernelChoice::Gemm, Objective::Regression, 111);
+    check(bounded, KernelChoice::Auto, Objective::Regression, 71);
+    check(bounded, KernelChoice::Gemm, RANKING, 81);
 }
 
 #[test]
@@ -253,7 +250,7 @@ fn other_shapes_match_finite_differences() {
     let shallow = EdgeMlpConfig {
         width: 16,
         hidden_layers: 1,
-        input: EdgeInput::Relative,
+        input: EdgeInput::Absolute,
     };
     check(narrow, KernelChoice::Auto, Objective::Regression, 51);
     check(shallow, KernelChoice::Auto, RANKING, 61);

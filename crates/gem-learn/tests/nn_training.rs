@@ -196,14 +196,12 @@ fn offset_reading_networks_ignore_a_common_shift_before_and_after_training() {
     let observations = random_observations(&mut rng(25), 6, 3);
     let moved = shifted(&observations, 7.25, -3.5);
     let rotated = turned(&observations, 1.2);
-    // The spec's network reads positions and orientations as they are.
+    // The paper's network reads positions and orientations as they are.
     let absolute: EdgeMlp<f32> = random_net(24, EdgeMlpConfig::with_input(EdgeInput::Absolute));
     assert!(!same_rewards(&absolute, &observations, &moved));
-    for input in [
-        EdgeInput::Relative,
-        EdgeInput::Offset,
-        EdgeInput::BoundedOffset,
-    ] {
+    assert!(!same_rewards(&absolute, &observations, &rotated));
+    {
+        let input = EdgeInput::BoundedOffset;
         let mut net: EdgeMlp<f32> = random_net(24, EdgeMlpConfig::with_input(input));
         let batch = EdgeBatch::from_states(&observations, 3, &dense_pairs(3));
         let targets = [1.0f32, -1.0, 0.5, 0.0, 2.0, -0.5];
@@ -213,11 +211,8 @@ fn offset_reading_networks_ignore_a_common_shift_before_and_after_training() {
                 same_rewards(&net, &observations, &moved),
                 "{input:?}, step {step}"
             );
-            // Orientation is read by the relative network only.
-            let ignores_turns = input.ignores_orientation();
-            assert_eq!(
+            assert!(
                 same_rewards(&net, &observations, &rotated),
-                ignores_turns,
                 "{input:?}, step {step}"
             );
             tuner.step(&mut net, &batch, &targets, 0).expect("finite");
@@ -255,11 +250,11 @@ fn a_bounded_offset_network_reads_far_pairs_by_direction_only() {
 }
 
 #[test]
-fn untied_weights_are_refused_for_a_relative_network() {
+fn untied_weights_are_refused_for_an_offset_network() {
     let net: EdgeMlp<f32> = random_net(26, EdgeMlpConfig::with_input(EdgeInput::Absolute));
-    let relative = EdgeMlpConfig::with_input(EdgeInput::Relative);
+    let offset = EdgeMlpConfig::with_input(EdgeInput::BoundedOffset);
     assert!(matches!(
-        EdgeMlp::from_params(relative, net.params().to_vec()),
+        EdgeMlp::from_params(offset, net.params().to_vec()),
         Err(NnError::InvalidConfig(_))
     ));
 }

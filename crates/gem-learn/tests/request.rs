@@ -1,16 +1,16 @@
 //! The ReQueST baseline on a real built-in task with small budgets: pre-training on the demo,
-//! the four acquisition objectives in turn, labels and training rounds as the spec says,
+//! the four acquisition objectives in turn, labels and training rounds as the benchmark says,
 //! determinism and exact resumption, and its test reward.
 
 mod gem_support;
 
-use gem_learn::evaluation::TestReward;
 use gem_learn::oracle::{Answer, SimulatedOracle};
 use gem_learn::request::ensemble::member_probabilities;
 use gem_learn::request::{
     Objective, RequestConfig, RequestError, RequestLoop, RequestRecord, RequestState,
     RequestTimings, QUERY_STREAM,
 };
+use gem_learn::reward::TestReward;
 use gem_learn::seed::Seeds;
 use gem_support::{scripted, task};
 

@@ -107,6 +107,17 @@ pub fn write_observation(state: &State, objects: &[ObjectSpec], out: &mut [f32])
     }
 }
 
+/// The observations of `states` one after another: [`write_observation`] for a batch, the
+/// form the reward networks score.
+pub fn observations(states: &[State], objects: &[ObjectSpec]) -> Vec<f32> {
+    let state_len = objects.len() * OBS_PER_OBJECT;
+    let mut out = vec![0.0; states.len() * state_len];
+    for (state, chunk) in states.iter().zip(out.chunks_exact_mut(state_len.max(1))) {
+        write_observation(state, objects, chunk);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,68 +1,66 @@
-//! Phase 2 of GEM: active reward refinement with an oracle (the spec's Algorithm 1), and the
-//! ablations of the benchmark as switches on the same loop.
+//! Phase 2 of GEM: active reward refinement with an oracle (the paper's Algorithm 1), and the
+//! ablations of the benchmark as settings of the same loop.
 //!
-//! Setup: S_D = the demo states with targets R0(s_t); S+ = the last two demo states; S− = ∅; the
+//! Setup: S_D = the demo states with targets R0(s_t); S+ = the last demo states; S− = ∅; the
 //! current hypothesis is the full graph without mappings with network R0; the query centre is
-//! the final demo state. Each iteration (one query):
+//! the final demo state. Each iteration asks one query, of one of three kinds
+//! ([`QueryKind`], chosen once per iteration by [`GemLoop::next_query_kind`]):
 //!
-//! 1. propose a change of the current hypothesis ([`crate::proposal::propose`]);
-//! 2. fine-tune a copy of the current network under the proposal (regression on S_D, plus the
-//!    ranking hinge of S+ over S− once S− is not empty; the proposal's mappings applied to every
-//!    sampled state with fresh randomness);
-//! 3. search the query: among feasible perturbations of the query centre, the argmax of
-//!    R(s | G', θ') − λ·R(s | G, θ);
-//! 4. ask the oracle: accept → the proposal (graph, network, query centre) becomes current and
-//!    the query joins S_D (target r_T) and S+; reject → the query joins S−; skip → nothing.
+//! - a **proposal** query (`proposal_query`): propose a change of the current
+//!   hypothesis; fine-tune a copy of the current network under it (regression on S_D, the
+//!   ranking hinge of S+ over S− and the background, the proposal's mappings applied to every
+//!   sampled state); search the feasible perturbation of the query centre maximising
+//!   R(s | G', θ') − λ·R(s | G, θ). Accept → the proposal (graph, network, query centre) becomes
+//!   current and joins the archive of test-time candidates.
+//! - a **verification** query (`verification_query`, every
+//!   [`GemConfig::verify_every`]th): the test's own goal search in a random layout.
+//! - a **random** query (`random_query`, `random-query` only): a uniformly random
+//!   feasible state; after the answer the network is fine-tuned on the evidence.
 //!
-//! After every answer the loop picks the hypothesis used at test time (see
-//! [`selection`](SelectionRule)): the paper's rule under [`Variant::Paper`], the
-//! consistency-and-refit rule by default.
-//!
-//! The default variant departs from the paper's loop where a measured failure called for it
-//! (each a switch of [`GemConfig`], all off under [`Variant::Paper`]): rewards read as the
-//! demonstration's [`Progress`] in the query and goal objectives; rejected queries regressed
-//! toward r_0 in the proposal fine-tune; unlabelled random layouts ranked below the positives
-//! with a margin; query candidates drawn around translated copies of the query centre; the
-//! consistency-and-refit test-time choice; and every tenth query a verification query (the
-//! test's own goal search in a random layout, [`GemConfig::verify_every`]).
+//! Every answer labels the query: accept → S_D (target r_T) and S+, reject → S−, skip →
+//! nothing. After every answer the loop picks the hypothesis used at test time
+//! ([`selection`](SelectionRule)).
 //!
 //! The loop runs one query at a time — [`GemLoop::prepare`] computes the query,
 //! [`GemLoop::resolve`] takes the answer — so that a caller can show a query to a person, log,
 //! evaluate and checkpoint between queries; [`GemLoop::step`] does both with an [`Oracle`].
 //! [`GemState`] is the whole state (serde), and a loop restored from it continues exactly as
 //! the uninterrupted one: every random draw comes from a stream named after its stage and
-//! indexed by the iteration (`gem.proposal`, `gem.finetune`, `gem.query`, `gem.select`).
+//! indexed by the iteration.
 //!
 //! The loop never sees the goal: it gets the scenario's objects and room, the demonstration,
 //! R0 and an oracle.
 
+mod config;
+mod records;
 mod selection;
 mod serde_defs;
 mod training;
 
-use std::fmt;
-use std::str::FromStr;
 use std::time::Instant;
 
 use rand::Rng;
-use serde::{Deserialize, Serialize};
 use watchmove::sampler::{perturb_many, translate_within};
+use watchmove::state::observations;
 use watchmove::{Demonstration, Feasibility, ObjectSpec, Scenario, State};
 
-pub use selection::{SelectionConfig, SelectionRule, TestChoice};
-pub use training::{Evidence, EvidenceFit, LossSummary, Target};
-
-use crate::evaluation::{
-    choose_goal, GoalSearchConfig, GraphReward, Progress, ProgressReward, TestReward,
+pub use config::{GemConfig, Method, QueryMode};
+pub use records::{
+    GemState, Hypothesis, IterationRecord, PendingQuery, QueryKind, QueryScores, Timings,
 };
+pub use selection::{SelectionConfig, SelectionRule, TestChoice};
+pub use training::{
+    fine_tune, Evidence, EvidenceFit, FitPlan, LossSummary, ObservedEvidence, Target,
+};
+
+use crate::goal_search::choose_goal;
 use crate::graph::Graph;
-use crate::mappings::MappingConfig;
-use crate::nn::{EdgeMlp, FineTuneConfig, NnError, Workspace};
+use crate::nn::{EdgeMlp, NnError, Workspace};
 use crate::oracle::{Answer, Oracle, OracleError, Query};
-use crate::proposal::{propose, Proposal, ProposalConfig, ProposalScope};
+use crate::proposal::propose;
+use crate::reward::{rewards, GraphReward, Progress, ProgressReward, TestReward};
 use crate::seed::Seeds;
-use serde_defs::network;
-use training::{evidence_fit, fine_tune, observations, FitCache, Observed, Plan};
+use training::{evidence_fit, FitCache};
 
 /// Stream of the proposals (substream per iteration).
 pub const PROPOSAL_STREAM: &str = "gem.proposal";
@@ -78,304 +76,9 @@ pub const VERIFY_STREAM: &str = "gem.verify";
 pub const BACKGROUND_STREAM: &str = "gem.background";
 /// Stream of [`GemLoop::fit_hypothesis`].
 pub const HYPOTHESIS_FIT_STREAM: &str = "gem.hypothesis_fit";
-/// Adam steps of [`GemLoop::fit_hypothesis`]: the paper's fine-tune length. A network the loop
-/// tests has had 1000 steps per accepted proposal on a warm start; from R0, the refit's own
-/// 1000 steps leave the reward short of the demonstration's end (task 6 seed 0: its best is
-/// 0.92 of it, and the goal search stops the pair 4.4–4.95 m apart where `distance(0, 1, 5.5)`
-/// asks for 5–6 m), and 5000 do not (docs/results.md).
+/// Adam steps of [`GemLoop::fit_hypothesis`]: the paper's fine-tune length (from R0, the
+/// refit's 1000 leave the reward short of the demonstration's end; docs/results.md).
 pub const HYPOTHESIS_FIT_STEPS: usize = 5000;
-
-/// Which loop: the paper's exactly as written, or the default with the measured remedies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Variant {
-    /// The paper's loop with the consistency-and-refit test-time choice.
-    #[default]
-    Gem,
-    /// The paper's loop and test-time rule exactly as written.
-    Paper,
-}
-
-/// How queries are made.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum QueryMode {
-    /// Propose, fine-tune, search the query that separates new from old (GEM).
-    #[default]
-    Search,
-    /// A uniformly random feasible state; the hypothesis stays the full graph without mappings
-    /// and the network is fine-tuned on the evidence after every answer (`random-query`).
-    Random,
-}
-
-/// The methods of the benchmark that this loop runs (the spec's table).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    /// The default GEM.
-    Gem,
-    /// The paper's loop exactly (`--variant paper`).
-    GemPaper,
-    /// λ = 0 in the query objective.
-    GemNoPrev,
-    /// Only mapping proposals; the graph stays fully connected.
-    GemFullGraph,
-    /// Only graph proposals; no mapping flag is ever set (the global shift stays).
-    GemNoMappings,
-    /// Uniformly random queries, full graph, no mappings, same losses.
-    RandomQuery,
-}
-
-impl Method {
-    /// Every method, in the spec's order.
-    pub const ALL: [Method; 6] = [
-        Method::Gem,
-        Method::GemPaper,
-        Method::GemNoPrev,
-        Method::GemFullGraph,
-        Method::GemNoMappings,
-        Method::RandomQuery,
-    ];
-
-    /// The method's name on the command line and in run directories.
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Gem => "gem",
-            Method::GemPaper => "gem-paper",
-            Method::GemNoPrev => "gem-no-prev",
-            Method::GemFullGraph => "gem-full-graph",
-            Method::GemNoMappings => "gem-no-mappings",
-            Method::RandomQuery => "random-query",
-        }
-    }
-}
-
-impl fmt::Display for Method {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Method {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Method::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-                format!(
-                    "unknown method {s:?} (expected one of: {})",
-                    names.join(", ")
-                )
-            })
-    }
-}
-
-/// Settings of the loop; the defaults are the spec's numbers and the default variant.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct GemConfig {
-    /// Which loop (recorded for logs; the settings below are what acts).
-    pub variant: Variant,
-    /// Updates of each proposal's fine-tune (1000; the paper's 5000). Why fewer: the fine-tune
-    /// starts from the current network, the test network is refitted on all the evidence after
-    /// every answer anyway, and at 1000 the default with its test-time cap solved more seed-0
-    /// tasks than at 5000 with the old cap (7 of 8 against 5) at a fifth of the cost per query
-    /// (`docs/results.md`).
-    pub finetune_steps: usize,
-    /// Optimiser, clipping and ranking margin of the proposal fine-tune (lr 3e-4, clip 1, 0).
-    pub finetune: FineTuneConfig,
-    /// States from S_D per update (16).
-    pub regression_batch: usize,
-    /// Positives and negatives per update once S− is not empty (16 each).
-    pub ranking_batch: usize,
-    /// The equivalence mappings Φ.
-    pub mapping: MappingConfig,
-    /// Probability of a mapping toggle; `None` = the spec's (0.2 for ≤ 3 objects, else 0.5).
-    pub q_type: Option<f64>,
-    /// Probability of removing rather than adding an edge (0.5).
-    pub q_remove: f64,
-    /// Which kinds of change proposals make.
-    pub proposal_scope: ProposalScope,
-    /// How queries are made.
-    pub query_mode: QueryMode,
-    /// Feasible candidates per query search (1000).
-    pub query_candidates: usize,
-    /// Each object's centre moves by U(−r, r) per axis in a query candidate (6).
-    pub query_radius: f64,
-    /// Weight λ of the old reward in the query objective (0.2).
-    pub lambda: f64,
-    /// Whether each query candidate is drawn around a copy of the query centre translated as
-    /// a whole (GEM's global-shift equivalence, up to the mapping's `max_shift`, kept in the
-    /// room) rather than around the centre itself (the paper's). Why: every label then lands
-    /// in one corner of the room, and the network extrapolates wildly in the test layouts.
-    pub translate_queries: bool,
-    /// How many of the last demo states start S+ (2; the paper's text says 1).
-    pub initial_positives: usize,
-    /// Whether the query and goal objectives read rewards as the demonstration's
-    /// [`Progress`] (0 at its start, 1 at its end; capped at 1 in the query objective and at
-    /// [`GemConfig::goal_progress_cap`] in the goal search) rather than raw (the paper's).
-    pub progress_rewards: bool,
-    /// The progress the test-time goal search asks for before it stops trading reward for
-    /// displacement (1.5; the query objective keeps 1). Why not 1, the demo's own end: the
-    /// search takes the cheapest of 10 000+ candidates the reward rates a goal, so it lands
-    /// where the network errs on the generous side — just outside a narrow relation (a
-    /// direction at 26° where 18° is allowed) — and a state the network rates above the
-    /// demonstration's end lies deeper inside what it has learned, at the price of a little
-    /// more displacement.
-    pub goal_progress_cap: f32,
-    /// Rejected queries per proposal fine-tune update regressed toward R0 of the demo's first
-    /// state (0 in the paper: there S− enters only the ranking loss, and the network's values
-    /// on states like the rejected ones stay free to spike).
-    pub negative_regression_batch: usize,
-    /// Uniformly random feasible layouts drawn once per run as unlabelled background (0 in
-    /// the paper). Why: with labels only around the demonstration the network's values
-    /// elsewhere are free, and the test-time argmax finds states that score like goals while
-    /// breaking every relation; goals are a tiny fraction of the room (≈ 0.1 % of random
-    /// states), so ranking every positive above random states is nearly always right.
-    pub background_states: usize,
-    /// Of the [`GemConfig::ranking_batch`] pairs per update, how many rank a positive above
-    /// a background state rather than above a rejected query (all of them while S− is empty).
-    pub background_pairs: usize,
-    /// Margin of the ranking hinge, in units of |r_T − r_0| (0.5; the paper's fine-tune has
-    /// none, `finetune.ranking_margin` = 0, which is used when this is 0).
-    pub ranking_margin: f64,
-    /// Every how many queries one verifies the test-time reward instead of testing a proposal
-    /// (10; 0 = never, the paper's). Why: the goal search exploits wherever the reward is too
-    /// generous — it picks the cheapest state the reward calls a goal, usually at the blurred
-    /// edge of a relation, or one where a wrong graph's edges hold and the missing relation
-    /// does not — and no proposal query looks there, because proposals perturb a state that
-    /// already satisfies the goal. A verification query runs that very search in a random
-    /// layout and asks the oracle about its pick: a reject lands in S− exactly where the test
-    /// would fail (and makes a wrong graph inconsistent), an accept in S+ where the reward is
-    /// right. Measured on tasks 1–8 × seeds 0–2 (`docs/results.md`).
-    pub verify_every: usize,
-    /// The goal search of verification queries (the test's).
-    pub verification_search: GoalSearchConfig,
-    /// The test-time choice of hypothesis.
-    pub selection: SelectionConfig,
-}
-
-impl Default for GemConfig {
-    fn default() -> Self {
-        GemConfig {
-            variant: Variant::Gem,
-            finetune_steps: 1000,
-            finetune: FineTuneConfig::default(),
-            regression_batch: 16,
-            ranking_batch: 16,
-            mapping: MappingConfig::default(),
-            q_type: None,
-            q_remove: 0.5,
-            proposal_scope: ProposalScope::All,
-            query_mode: QueryMode::Search,
-            query_candidates: 1000,
-            query_radius: 6.0,
-            lambda: 0.2,
-            translate_queries: true,
-            initial_positives: 2,
-            progress_rewards: true,
-            goal_progress_cap: 1.5,
-            negative_regression_batch: 16,
-            background_states: 2000,
-            background_pairs: 8,
-            ranking_margin: 0.5,
-            verify_every: 10,
-            verification_search: GoalSearchConfig::default(),
-            selection: SelectionConfig::default(),
-        }
-    }
-}
-
-impl GemConfig {
-    /// The paper's loop and test-time rule exactly as written.
-    pub fn paper() -> Self {
-        GemConfig {
-            variant: Variant::Paper,
-            finetune_steps: 5000,
-            progress_rewards: false,
-            negative_regression_batch: 0,
-            translate_queries: false,
-            background_states: 0,
-            ranking_margin: 0.0,
-            verify_every: 0,
-            selection: SelectionConfig::paper(),
-            ..GemConfig::default()
-        }
-    }
-
-    /// The settings of `method`: the ablations are switches on the default loop.
-    pub fn for_method(method: Method) -> Self {
-        let default = GemConfig::default();
-        match method {
-            Method::Gem => default,
-            Method::GemPaper => GemConfig::paper(),
-            Method::GemNoPrev => GemConfig {
-                lambda: 0.0,
-                ..default
-            },
-            Method::GemFullGraph => GemConfig {
-                proposal_scope: ProposalScope::MappingsOnly,
-                ..default
-            },
-            Method::GemNoMappings => GemConfig {
-                proposal_scope: ProposalScope::GraphOnly,
-                ..default
-            },
-            // Its queries are all random: no verification query either.
-            Method::RandomQuery => GemConfig {
-                query_mode: QueryMode::Random,
-                verify_every: 0,
-                ..default
-            },
-        }
-    }
-
-    /// The proposal distribution for `num_objects` objects.
-    pub fn proposal_config(&self, num_objects: usize) -> ProposalConfig {
-        let mut config = ProposalConfig::for_objects(num_objects).with_scope(self.proposal_scope);
-        if let Some(q_type) = self.q_type {
-            config.q_type = q_type;
-        }
-        config.q_remove = self.q_remove;
-        config
-    }
-
-    /// Checks the settings.
-    pub fn validate(&self) -> Result<(), GemError> {
-        let bad = |what: &str| Err(GemError::InvalidConfig(what.to_string()));
-        let probability = |p: f64| (0.0..=1.0).contains(&p);
-        if self.regression_batch == 0 {
-            return bad("regression_batch must be positive");
-        }
-        if self.query_candidates == 0 {
-            return bad("query_candidates must be positive");
-        }
-        if !(self.query_radius.is_finite() && self.query_radius > 0.0) {
-            return bad("query_radius must be positive");
-        }
-        if !(self.goal_progress_cap.is_finite() && self.goal_progress_cap > 0.0) {
-            return bad("goal_progress_cap must be positive");
-        }
-        if !self.lambda.is_finite() {
-            return bad("lambda must be finite");
-        }
-        if !probability(self.q_remove) || !self.q_type.is_none_or(probability) {
-            return bad("q_type and q_remove are probabilities");
-        }
-        if self.initial_positives == 0 {
-            return bad("initial_positives must be at least 1");
-        }
-        let s = &self.selection;
-        if !(0.0..=1.0).contains(&s.max_violation_rate) {
-            return bad("selection.max_violation_rate is a fraction");
-        }
-        if !(s.refit_margin.is_finite() && s.refit_margin >= 0.0) {
-            return bad("selection.refit_margin must be non-negative");
-        }
-        Ok(())
-    }
-}
 
 /// Why the loop could not go on.
 #[derive(Debug, thiserror::Error)]
@@ -395,154 +98,6 @@ pub enum GemError {
     /// [`GemLoop::resolve`] without a prepared query.
     #[error("no query is waiting for an answer")]
     NoPendingQuery,
-}
-
-/// An accepted hypothesis with its networks.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Hypothesis {
-    /// Graph and mappings.
-    pub graph: Graph,
-    /// The query whose accept added it; `None` for the initial full graph with R0.
-    pub accepted_at: Option<usize>,
-    /// The latest query that accepted it (several when duplicates are merged).
-    pub last_accepted_at: Option<usize>,
-    /// How many queries accepted it.
-    pub accepts: usize,
-    /// The network fine-tuned under it when it was accepted (R0 for the initial one); with
-    /// merged duplicates, the accept's network that explained the evidence best.
-    #[serde(with = "network")]
-    pub network: EdgeMlp<f32>,
-    /// The latest refit on the evidence that explained it at least as well (default variant).
-    #[serde(with = "network::option")]
-    pub refit: Option<EdgeMlp<f32>>,
-    /// Labels (|S_D| + |S−|) its test network was last fitted on.
-    pub fitted_on: usize,
-}
-
-impl Hypothesis {
-    /// The network used at test time: the refit if there is one, else the stored network.
-    pub fn test_network(&self) -> &EdgeMlp<f32> {
-        self.refit.as_ref().unwrap_or(&self.network)
-    }
-}
-
-/// The query search's scores of the chosen query.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct QueryScores {
-    /// R(s | G', θ') of the query.
-    pub new_reward: f32,
-    /// R(s | G, θ) of the query.
-    pub old_reward: f32,
-    /// The objective new − λ·old.
-    pub objective: f32,
-    /// Feasible candidates the search compared.
-    pub candidates: usize,
-}
-
-/// Wall-clock seconds spent in each stage of an iteration.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Timings {
-    /// Proposal fine-tune (for random queries: the fine-tune after the answer).
-    pub finetune_s: f64,
-    /// Candidate sampling and scoring.
-    pub query_s: f64,
-    /// The test-time choice, refits included.
-    pub selection_s: f64,
-    /// The whole iteration (the oracle's thinking time excluded).
-    pub total_s: f64,
-}
-
-/// A query computed and waiting for its answer.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct PendingQuery {
-    /// What the oracle is shown.
-    pub query: Query,
-    /// The change it tests (`None` for random and verification queries, or when no change
-    /// was possible).
-    pub proposal: Option<Proposal>,
-    /// Whether it verifies the test-time reward rather than testing a proposal.
-    #[serde(default)]
-    pub verification: bool,
-    /// The network fine-tuned under the proposal.
-    #[serde(with = "network")]
-    pub network: EdgeMlp<f32>,
-    /// Scores of the query.
-    pub scores: QueryScores,
-    /// Losses of the proposal's fine-tune.
-    pub losses: LossSummary,
-    /// Time spent so far.
-    pub timings: Timings,
-}
-
-/// Everything one iteration did, for `queries.jsonl`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct IterationRecord {
-    /// Index of the query, from 0.
-    pub iteration: usize,
-    /// The change tested.
-    pub proposal: Option<Proposal>,
-    /// Whether the query verified the test-time reward (its goal search in a random layout).
-    #[serde(default)]
-    pub verification: bool,
-    /// The current hypothesis before the answer.
-    pub previous: Graph,
-    /// The hypothesis the query tested.
-    pub proposed: Graph,
-    /// The query state.
-    pub query: State,
-    /// Its scores in the search.
-    pub scores: QueryScores,
-    /// The oracle's answer.
-    pub answer: Answer,
-    /// The current hypothesis after the answer (the accepted graph and mappings).
-    pub accepted: Graph,
-    /// Losses of the iteration's fine-tune.
-    pub losses: LossSummary,
-    /// The test-time choice after the answer.
-    pub test_choice: TestChoice,
-    /// |S+| after the answer.
-    pub positives: usize,
-    /// |S−| after the answer.
-    pub negatives: usize,
-    /// Accepted hypotheses after the answer (the initial one included).
-    pub hypotheses: usize,
-    /// Where the time went.
-    pub timings: Timings,
-}
-
-/// The whole state of a run's phase 2 (serde), from which [`GemLoop::from_state`] continues.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct GemState {
-    /// The run seed the streams derive from.
-    pub run_seed: u64,
-    /// Objects of the scenario (checked on restore).
-    pub num_objects: usize,
-    /// Queries answered (skips included).
-    pub iteration: usize,
-    /// The labelled states.
-    pub evidence: Evidence,
-    /// The current hypothesis (the loop's, which proposals change).
-    pub current_graph: Graph,
-    /// The current network.
-    #[serde(with = "network")]
-    pub current_network: EdgeMlp<f32>,
-    /// Every accepted hypothesis, the initial one first: the candidates of the test-time choice.
-    pub hypotheses: Vec<Hypothesis>,
-    /// The state query candidates are drawn around.
-    pub query_centre: State,
-    /// The state whose angles the background layouts keep (the demo's last), so that a
-    /// restored loop regenerates the very same background.
-    pub background_template: State,
-    /// The hypothesis used at test time.
-    pub test_choice: TestChoice,
-    /// A query computed and not answered yet.
-    pub pending: Option<PendingQuery>,
-}
-
-impl GemState {
-    fn labels(&self) -> usize {
-        self.evidence.regression.len() + self.evidence.negatives.len()
-    }
 }
 
 /// The GEM loop of one run.
@@ -648,28 +203,15 @@ impl GemLoop {
         Ok(gem)
     }
 
-    /// A run restored from its state (the scenario must be the run's).
+    /// A run restored from its state (the scenario must be the run's). A state whose parts
+    /// do not fit the scenario or one another (a hand-edited file) is an error.
     pub fn from_state(
         scenario: &Scenario,
         config: GemConfig,
         state: GemState,
     ) -> Result<Self, GemError> {
         config.validate()?;
-        if state.num_objects != scenario.objects.len() {
-            return Err(GemError::Mismatch(format!(
-                "the state is of {} objects, the scenario has {}",
-                state.num_objects,
-                scenario.objects.len()
-            )));
-        }
-        if state.hypotheses.is_empty()
-            || state.test_choice.hypothesis >= state.hypotheses.len()
-            || state.current_graph.num_objects() != state.num_objects
-        {
-            return Err(GemError::Mismatch(
-                "the state's hypotheses are inconsistent".into(),
-            ));
-        }
+        state.check(scenario.objects.len())?;
         let seeds = Seeds::new(state.run_seed);
         let feasibility = scenario.feasibility();
         let template = &state.background_template;
@@ -773,7 +315,7 @@ impl GemLoop {
                 self.objects.len()
             )));
         }
-        let plan = Plan {
+        let plan = FitPlan {
             steps: HYPOTHESIS_FIT_STEPS,
             ..selection::refit_plan(&self.config.selection, &self.plan(), &self.state.evidence)
         };
@@ -797,14 +339,30 @@ impl GemLoop {
         self.state.pending.as_ref()
     }
 
-    /// Computes the next query (proposal, fine-tune, search) unless one is already waiting,
-    /// and returns it.
+    /// Computes the next query unless one is already waiting, and returns it.
     pub fn prepare(&mut self) -> Result<&PendingQuery, GemError> {
-        if self.state.pending.is_none() {
-            let pending = self.compute_query()?;
-            self.state.pending = Some(pending);
+        let pending = match self.state.pending.take() {
+            Some(pending) => pending,
+            None => match self.next_query_kind() {
+                QueryKind::Proposal => self.proposal_query()?,
+                QueryKind::Verification => self.verification_query(),
+                QueryKind::Random => self.random_query(),
+            },
+        };
+        Ok(self.state.pending.insert(pending))
+    }
+
+    /// The kind of the next query: random for `random-query`; else a verification every
+    /// [`GemConfig::verify_every`]th query, a proposal otherwise.
+    pub fn next_query_kind(&self) -> QueryKind {
+        let verify = self.config.verify_every;
+        match self.config.query_mode {
+            QueryMode::Random => QueryKind::Random,
+            QueryMode::Search if verify > 0 && self.state.iteration % verify == verify - 1 => {
+                QueryKind::Verification
+            }
+            QueryMode::Search => QueryKind::Proposal,
         }
-        Ok(self.state.pending.as_ref().expect("just computed"))
     }
 
     /// Applies the answer to the waiting query, picks the test-time hypothesis again and
@@ -817,50 +375,20 @@ impl GemLoop {
         let query_state = pending.query.state.clone();
         let mut timings = pending.timings;
         let mut losses = pending.losses;
-        let evidence = &mut self.state.evidence;
-        match answer {
-            Answer::Accept => {
-                evidence.regression.push(Target {
-                    state: query_state.clone(),
-                    target: evidence.final_target,
-                });
-                evidence.positives.push(query_state.clone());
+        self.state.evidence.label(&query_state, answer);
+        match (pending.kind, answer) {
+            (QueryKind::Proposal, Answer::Accept) => {
+                self.state.current_graph = pending.query.proposed.clone();
+                self.state.current_network = pending.network.clone();
+                self.state.query_centre = query_state.clone();
+                self.archive_accept(iteration, pending.query.proposed.clone(), pending.network);
             }
-            Answer::Reject => evidence.negatives.push(query_state.clone()),
-            Answer::Skip => {}
-        }
-        let labels = self.state.labels();
-        match self.config.query_mode {
-            QueryMode::Search => {
-                if answer == Answer::Accept && !pending.verification {
-                    self.state.current_graph = pending.query.proposed.clone();
-                    self.state.current_network = pending.network.clone();
-                    self.state.query_centre = query_state.clone();
-                    self.archive_accept(iteration, pending.query.proposed.clone(), pending.network);
-                }
+            (QueryKind::Random, Answer::Accept | Answer::Reject) => {
+                let tuned_at = Instant::now();
+                losses = self.fit_current_network(iteration)?;
+                timings.finetune_s += tuned_at.elapsed().as_secs_f64();
             }
-            QueryMode::Random => {
-                if answer != Answer::Skip {
-                    let tuned_at = Instant::now();
-                    let mut net = self.state.current_network.clone();
-                    let observed = self.observed();
-                    let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
-                    losses = fine_tune(
-                        &mut net,
-                        &self.state.current_graph,
-                        &observed,
-                        &self.plan(),
-                        &mut rng,
-                    )?;
-                    // The graph never changes: the one archived hypothesis follows the network.
-                    let archived = &mut self.state.hypotheses[0];
-                    archived.network = net.clone();
-                    archived.refit = None;
-                    archived.fitted_on = labels;
-                    self.state.current_network = net;
-                    timings.finetune_s += tuned_at.elapsed().as_secs_f64();
-                }
-            }
+            _ => {}
         }
         self.state.iteration += 1;
         let selected_at = Instant::now();
@@ -872,7 +400,7 @@ impl GemLoop {
         Ok(IterationRecord {
             iteration,
             proposal: pending.proposal,
-            verification: pending.verification,
+            kind: pending.kind,
             previous,
             proposed: pending.query.proposed,
             query: query_state,
@@ -946,13 +474,13 @@ impl GemLoop {
         }
     }
 
-    fn plan(&self) -> Plan {
+    fn plan(&self) -> FitPlan {
         let mut finetune = self.config.finetune;
         if self.config.ranking_margin > 0.0 {
             finetune.ranking_margin =
                 self.config.ranking_margin * self.state.evidence.reward_scale();
         }
-        Plan {
+        FitPlan {
             steps: self.config.finetune_steps,
             regression: self.config.regression_batch,
             ranking: self.config.ranking_batch,
@@ -965,79 +493,150 @@ impl GemLoop {
     }
 
     /// The evidence as observations, with the background.
-    fn observed(&self) -> Observed {
-        Observed::new(&self.state.evidence, &self.objects).with_background(&self.background)
+    fn observed(&self) -> ObservedEvidence {
+        ObservedEvidence::new(&self.state.evidence, &self.objects).with_background(&self.background)
     }
 
-    fn compute_query(&self) -> Result<PendingQuery, GemError> {
+    /// A proposal query: propose a change of the current hypothesis, fine-tune a copy of the
+    /// current network under it, and search the query that tells the two apart.
+    fn proposal_query(&self) -> Result<PendingQuery, GemError> {
         let start = Instant::now();
         let iteration = self.state.iteration;
-        let verify = self.config.verify_every;
-        if self.config.query_mode == QueryMode::Search
-            && verify > 0
-            && iteration % verify == verify - 1
-        {
-            return Ok(self.verification_query(start));
-        }
-        let current_graph = &self.state.current_graph;
-        let (proposal, proposed, network, losses, finetune_s) = match self.config.query_mode {
-            QueryMode::Search => {
-                let mut rng = self.seeds.substream(PROPOSAL_STREAM, iteration as u64);
-                let proposal_config = self.config.proposal_config(self.objects.len());
-                let proposed = propose(current_graph, &proposal_config, &mut rng);
-                let (proposal, graph) = match proposed {
-                    Some(p) => (Some(p.change), p.graph),
-                    // Nothing can change (one edge of two objects, graph-only): re-test it.
-                    None => (None, current_graph.clone()),
-                };
-                let tuned_at = Instant::now();
-                let mut net = self.state.current_network.clone();
-                let observed = self.observed();
-                let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
-                let losses = fine_tune(&mut net, &graph, &observed, &self.plan(), &mut rng)?;
-                (
-                    proposal,
-                    graph,
-                    net,
-                    losses,
-                    tuned_at.elapsed().as_secs_f64(),
-                )
-            }
-            QueryMode::Random => (
-                None,
-                current_graph.clone(),
-                self.state.current_network.clone(),
-                LossSummary::default(),
-                0.0,
-            ),
+        let current = &self.state.current_graph;
+        let mut rng = self.seeds.substream(PROPOSAL_STREAM, iteration as u64);
+        let proposal_config = self.config.proposal_config(self.objects.len());
+        let (change, proposed) = match propose(current, &proposal_config, &mut rng) {
+            Some(p) => (Some(p.change), p.graph),
+            // Nothing can change (one edge of two objects, graph-only): re-test it.
+            None => (None, current.clone()),
         };
+        let tuned_at = Instant::now();
+        let mut network = self.state.current_network.clone();
+        let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
+        let losses = fine_tune(
+            &mut network,
+            &proposed,
+            &self.observed(),
+            &self.plan(),
+            &mut rng,
+        )?;
+        let finetune_s = tuned_at.elapsed().as_secs_f64();
         let searched_at = Instant::now();
         let mut rng = self.seeds.substream(QUERY_STREAM, iteration as u64);
-        let (state, scores) = match self.config.query_mode {
-            QueryMode::Search => self.search_query(&proposed, &network, &mut rng),
-            QueryMode::Random => (self.random_query(&mut rng), QueryScores::default()),
-        };
-        let query_s = searched_at.elapsed().as_secs_f64();
+        let (state, scores) = self.search_query(&proposed, &network, &mut rng);
         Ok(PendingQuery {
             query: Query {
                 iteration,
                 state,
-                proposal: proposal.map(|p| p.to_string()),
-                current: current_graph.clone(),
+                proposal: change.map(|p| p.to_string()),
+                current: current.clone(),
                 proposed,
             },
-            proposal,
-            verification: false,
+            proposal: change,
+            kind: QueryKind::Proposal,
             network,
             scores,
             losses,
             timings: Timings {
                 finetune_s,
-                query_s,
+                query_s: searched_at.elapsed().as_secs_f64(),
                 selection_s: 0.0,
                 total_s: start.elapsed().as_secs_f64(),
             },
         })
+    }
+
+    /// A verification query: the test-time goal search in a uniformly random layout; its pick
+    /// is the query.
+    fn verification_query(&self) -> PendingQuery {
+        let start = Instant::now();
+        let iteration = self.state.iteration;
+        let mut rng = self.seeds.substream(VERIFY_STREAM, iteration as u64);
+        let layout = self.random_layout(&mut rng);
+        let reward = self.goal_reward();
+        let choice = choose_goal(
+            reward.as_ref(),
+            &self.objects,
+            &self.feasibility,
+            &layout,
+            &self.config.goal_search,
+            &mut rng,
+        );
+        let graph = self.test_reward().0.clone();
+        let current = &self.state.current_graph;
+        PendingQuery {
+            query: Query {
+                iteration,
+                state: choice.state,
+                proposal: Some(format!("verify the test reward on {graph}")),
+                current: current.clone(),
+                proposed: current.clone(),
+            },
+            proposal: None,
+            kind: QueryKind::Verification,
+            network: self.state.current_network.clone(),
+            scores: QueryScores {
+                new_reward: choice.reward,
+                old_reward: choice.reward,
+                objective: choice.objective as f32,
+                candidates: choice.candidates,
+            },
+            losses: LossSummary::default(),
+            timings: Timings {
+                query_s: start.elapsed().as_secs_f64(),
+                total_s: start.elapsed().as_secs_f64(),
+                ..Timings::default()
+            },
+        }
+    }
+
+    /// A random query: a uniformly random feasible layout; the hypothesis does not change.
+    fn random_query(&self) -> PendingQuery {
+        let start = Instant::now();
+        let iteration = self.state.iteration;
+        let mut rng = self.seeds.substream(QUERY_STREAM, iteration as u64);
+        let state = self.random_layout(&mut rng);
+        let current = &self.state.current_graph;
+        PendingQuery {
+            query: Query {
+                iteration,
+                state,
+                proposal: None,
+                current: current.clone(),
+                proposed: current.clone(),
+            },
+            proposal: None,
+            kind: QueryKind::Random,
+            network: self.state.current_network.clone(),
+            scores: QueryScores::default(),
+            losses: LossSummary::default(),
+            timings: Timings {
+                query_s: start.elapsed().as_secs_f64(),
+                total_s: start.elapsed().as_secs_f64(),
+                ..Timings::default()
+            },
+        }
+    }
+
+    /// After a random query's answer: the current network fine-tuned on all the evidence
+    /// under the current (never changing) graph; the one archived hypothesis follows it.
+    fn fit_current_network(&mut self, iteration: usize) -> Result<LossSummary, GemError> {
+        let mut net = self.state.current_network.clone();
+        let mut rng = self.seeds.substream(FINETUNE_STREAM, iteration as u64);
+        let losses = fine_tune(
+            &mut net,
+            &self.state.current_graph,
+            &self.observed(),
+            &self.plan(),
+            &mut rng,
+        )?;
+        let labels = self.state.labels();
+        let archived = &mut self.state.hypotheses[0];
+        archived.network = net.clone();
+        archived.refit = None;
+        archived.fitted_on = labels;
+        self.state.current_network = net;
+        Ok(losses)
     }
 
     /// The argmax of R(s | G', θ') − λ·R(s | G, θ) over feasible perturbations of the query
@@ -1117,50 +716,8 @@ impl GemLoop {
         (candidates.swap_remove(best), scores)
     }
 
-    /// The test-time goal search in a uniformly random layout: its pick is the query.
-    fn verification_query(&self, start: Instant) -> PendingQuery {
-        let iteration = self.state.iteration;
-        let mut rng = self.seeds.substream(VERIFY_STREAM, iteration as u64);
-        let layout = self.random_query(&mut rng);
-        let reward = self.goal_reward();
-        let choice = choose_goal(
-            reward.as_ref(),
-            &self.objects,
-            &self.feasibility,
-            &layout,
-            &self.config.verification_search,
-            &mut rng,
-        );
-        let graph = self.test_reward().0.clone();
-        let current = &self.state.current_graph;
-        PendingQuery {
-            query: Query {
-                iteration,
-                state: choice.state,
-                proposal: Some(format!("verify the test reward on {graph}")),
-                current: current.clone(),
-                proposed: current.clone(),
-            },
-            proposal: None,
-            verification: true,
-            network: self.state.current_network.clone(),
-            scores: QueryScores {
-                new_reward: choice.reward,
-                old_reward: choice.reward,
-                objective: choice.objective as f32,
-                candidates: choice.candidates,
-            },
-            losses: LossSummary::default(),
-            timings: Timings {
-                query_s: start.elapsed().as_secs_f64(),
-                total_s: start.elapsed().as_secs_f64(),
-                ..Timings::default()
-            },
-        }
-    }
-
-    /// A uniformly random feasible layout (a perturbation of the centre if none is found).
-    fn random_query<R: Rng + ?Sized>(&self, rng: &mut R) -> State {
+    /// A uniformly random feasible layout (the query centre if none is found).
+    fn random_layout<R: Rng + ?Sized>(&self, rng: &mut R) -> State {
         let centre = &self.state.query_centre;
         watchmove::sampler::uniform(&self.feasibility, centre, rng)
             .unwrap_or_else(|| centre.clone())
@@ -1202,34 +759,3 @@ fn background(
         .collect();
     observations(&states, objects)
 }
-
-/// Rewards R(s | graph) of `states` under `net` (0 for a graph without edges). Large sets are
-/// scored on rayon's pool, with the same result as on one thread.
-pub fn rewards(
-    net: &EdgeMlp<f32>,
-    objects: &[ObjectSpec],
-    graph: &Graph,
-    states: &[State],
-) -> Vec<f32> {
-    let mut out = vec![0.0f32; states.len()];
-    let pairs: Vec<(usize, usize)> = graph.ordered_pairs().collect();
-    if pairs.is_empty() || states.is_empty() {
-        return out;
-    }
-    let observed = observations(states, objects);
-    if states.len() >= PARALLEL_SCORING_MIN_STATES {
-        net.score_states_parallel(&observed, objects.len(), &pairs, &mut out);
-    } else {
-        net.score_states(
-            &observed,
-            objects.len(),
-            &pairs,
-            &mut Workspace::new(),
-            &mut out,
-        );
-    }
-    out
-}
-
-/// Below this many states one thread scores faster than splitting the work.
-const PARALLEL_SCORING_MIN_STATES: usize = 2048;

@@ -2,19 +2,19 @@
 //!
 //! The paper's rule — the sparsest accepted graph, ties to most mapping flags, then to the most
 //! recent — is one-way: a single chance accept of a wrong sparse graph is final, and a rejected
-//! query never reaches the test network. The default rule ("consistent") is the remedy the
-//! spec's follow-up prototype measured to work: among the accepted hypotheses, the sparsest
-//! whose network ranks the labelled positives above the labelled negatives (at most
-//! [`SelectionConfig::max_violation_rate`] of the pairs the wrong way round), its network
-//! refitted on all the evidence (by default from the network stored at the accept) — and the
-//! refit is kept only when it explains the evidence at least as well as the hypothesis' test
-//! network so far.
+//! query never reaches the test network. The default rule ("consistent"): among the accepted
+//! hypotheses, the sparsest whose network ranks the labelled positives above the labelled
+//! negatives (at most [`SelectionConfig::max_violation_rate`] of the pairs the wrong way
+//! round), its network refitted on all the evidence from the network stored at the accept —
+//! and the refit kept only when it explains the evidence at least as well as the hypothesis'
+//! test network so far.
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::training::{
-    evidence_fit, fine_tune, Evidence, EvidenceFit, FitCache, LossSummary, Observed, Plan,
+    evidence_fit, fine_tune, Evidence, EvidenceFit, FitCache, FitPlan, LossSummary,
+    ObservedEvidence,
 };
 use super::Hypothesis;
 use crate::graph::Graph;
@@ -51,13 +51,6 @@ pub struct SelectionConfig {
     /// stale network of the right graph may only need one); the chosen hypothesis' own refit
     /// comes on top.
     pub max_rescue_refits: usize,
-    /// Whether a refit is tried only on a network that the evidence contradicts (more than
-    /// `max_violation_rate` of the pairs the wrong way round) and kept only if it reduces the
-    /// violations; otherwise every choice refits and keeps a refit that fits at least as well.
-    pub refit_only_when_inconsistent: bool,
-    /// Whether each refit starts from the network stored at the accept rather than from the
-    /// previous refit: chained refits (hundreds on a 300-query task) drift.
-    pub refit_from_stored: bool,
     /// Whether a graph accepted again keeps one archive entry (and the network that explains
     /// the evidence best) instead of a new entry that wins the "most recent" tie-break.
     pub merge_duplicates: bool,
@@ -73,8 +66,6 @@ impl Default for SelectionConfig {
             refit_margin: 0.5,
             negative_regression_batch: 16,
             max_rescue_refits: 1,
-            refit_only_when_inconsistent: false,
-            refit_from_stored: true,
             merge_duplicates: true,
         }
     }
@@ -119,17 +110,17 @@ pub struct TestChoice {
 /// What a choice needs besides the hypotheses.
 pub(crate) struct ChoiceInputs<'a> {
     pub evidence: &'a Evidence,
-    pub observed: &'a Observed,
+    pub observed: &'a ObservedEvidence,
     /// Labels so far (|S_D| + |S−|), to know whether a network has seen all of them.
     pub labels: usize,
     /// The fine-tune plan a refit starts from (batch sizes, optimiser, mappings).
-    pub base_plan: Plan,
+    pub base_plan: FitPlan,
 }
 
 /// The plan of a refit: `base` (batch sizes, optimiser, mappings) with the refit's own steps,
 /// hinge margin and regression of S− toward the demo's first reward.
-pub(crate) fn refit_plan(config: &SelectionConfig, base: &Plan, evidence: &Evidence) -> Plan {
-    Plan {
+pub(crate) fn refit_plan(config: &SelectionConfig, base: &FitPlan, evidence: &Evidence) -> FitPlan {
+    FitPlan {
         steps: config.refit_steps,
         negative_regression: config.negative_regression_batch,
         negative_target: evidence.initial_target,
@@ -191,11 +182,9 @@ pub(crate) fn choose<R: Rng + ?Sized>(
     let can_refit = config.refit && config.refit_steps > 0;
     let (mut refits_run, mut refits_kept, mut last_losses) = (0, 0, None);
     let mut refit = |h: &mut Hypothesis, fit: &mut EvidenceFit| -> Result<(), NnError> {
-        let mut net = if config.refit_from_stored {
-            h.network.clone()
-        } else {
-            h.test_network().clone()
-        };
+        // From the network stored at the accept: chained refits (hundreds on a 300-query
+        // task) drift.
+        let mut net = h.network.clone();
         let losses = fine_tune(&mut net, &h.graph, inputs.observed, &refit_plan, rng)?;
         refits_run += 1;
         last_losses = Some(losses);
@@ -208,12 +197,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
             &mut ws,
             cache,
         );
-        let better = if config.refit_only_when_inconsistent {
-            new_fit.violation_rate < fit.violation_rate
-        } else {
-            new_fit.at_least_as_good_as(fit)
-        };
-        if better {
+        if new_fit.at_least_as_good_as(fit) {
             refits_kept += 1;
             h.refit = Some(net);
             *fit = new_fit;
@@ -246,11 +230,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
             .min_by(|&&a, &&b| fits[a].violation_rate.total_cmp(&fits[b].violation_rate))
             .expect("at least one hypothesis")
     });
-    let contradicted = fits[index].violation_rate > config.max_violation_rate;
-    if can_refit
-        && hypotheses[index].fitted_on < inputs.labels
-        && (contradicted || !config.refit_only_when_inconsistent)
-    {
+    if can_refit && hypotheses[index].fitted_on < inputs.labels {
         refit(&mut hypotheses[index], &mut fits[index])?;
     }
     let is_consistent = consistent(&fits[index]);
@@ -369,12 +349,12 @@ mod tests {
             initial_target: 0.0,
             final_target: 1.0,
         };
-        let observed = Observed::new(&evidence, &objects);
+        let observed = ObservedEvidence::new(&evidence, &objects);
         let inputs = ChoiceInputs {
             evidence: &evidence,
             observed: &observed,
             labels: 0,
-            base_plan: Plan {
+            base_plan: FitPlan {
                 steps: 0,
                 regression: 16,
                 ranking: 16,

@@ -7,6 +7,7 @@ use std::hash::{Hash, Hasher};
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
+use watchmove::state::observations;
 use watchmove::{ObjectSpec, State, OBS_PER_OBJECT};
 
 use crate::graph::Graph;
@@ -14,6 +15,7 @@ use crate::mappings::{
     edge_features_len, mapped_observation_edge_features, MappingConfig, MappingDraw,
 };
 use crate::nn::{EdgeBatch, EdgeMlp, FineTuneConfig, FineTuner, NnError, Workspace};
+use crate::oracle::Answer;
 
 /// A state with the reward the regression loss pulls it toward.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,6 +42,22 @@ pub struct Evidence {
 }
 
 impl Evidence {
+    /// Records the oracle's answer on `state`: an accept joins S_D (target r_T) and S+, a
+    /// reject S−; a skip adds nothing.
+    pub fn label(&mut self, state: &State, answer: Answer) {
+        match answer {
+            Answer::Accept => {
+                self.regression.push(Target {
+                    state: state.clone(),
+                    target: self.final_target,
+                });
+                self.positives.push(state.clone());
+            }
+            Answer::Reject => self.negatives.push(state.clone()),
+            Answer::Skip => {}
+        }
+    }
+
     /// The scale of R0 along the demonstration, |r_T − r_0| (at least 1e-3), which the
     /// refit's margin is measured in, so that no setting depends on a task's reward scale.
     pub fn reward_scale(&self) -> f64 {
@@ -50,7 +68,7 @@ impl Evidence {
 }
 
 /// The evidence as observations, computed once per fine-tune instead of once per sample.
-pub(crate) struct Observed {
+pub struct ObservedEvidence {
     state_len: usize,
     regression: Vec<f32>,
     targets: Vec<f32>,
@@ -59,24 +77,15 @@ pub(crate) struct Observed {
     background: Vec<f32>,
 }
 
-/// Observations of `states`, one after another.
-pub(crate) fn observations(states: &[State], objects: &[ObjectSpec]) -> Vec<f32> {
-    let state_len = objects.len() * OBS_PER_OBJECT;
-    let mut out = vec![0.0; states.len() * state_len];
-    for (state, chunk) in states.iter().zip(out.chunks_exact_mut(state_len.max(1))) {
-        watchmove::state::write_observation(state, objects, chunk);
-    }
-    out
-}
-
-impl Observed {
-    pub(crate) fn new(evidence: &Evidence, objects: &[ObjectSpec]) -> Self {
+impl ObservedEvidence {
+    /// The observations of `evidence`'s states, for a scenario of `objects`.
+    pub fn new(evidence: &Evidence, objects: &[ObjectSpec]) -> Self {
         let states: Vec<State> = evidence
             .regression
             .iter()
             .map(|t| t.state.clone())
             .collect();
-        Observed {
+        ObservedEvidence {
             state_len: objects.len() * OBS_PER_OBJECT,
             regression: observations(&states, objects),
             targets: evidence.regression.iter().map(|t| t.target).collect(),
@@ -88,7 +97,7 @@ impl Observed {
 
     /// Adds unlabelled background states (observations, one after another): ranked below the
     /// positives in the fine-tune, as almost every state of the room is not a goal.
-    pub(crate) fn with_background(mut self, background: &[f32]) -> Self {
+    pub fn with_background(mut self, background: &[f32]) -> Self {
         self.background = background.to_vec();
         self
     }
@@ -108,7 +117,8 @@ impl Observed {
 
 /// How one fine-tune samples its batches.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Plan {
+pub struct FitPlan {
+    /// Adam updates.
     pub steps: usize,
     /// States drawn from S_D per update.
     pub regression: usize,
@@ -119,8 +129,11 @@ pub(crate) struct Plan {
     /// Of the ranking pairs, how many take their negative from the background (all of them
     /// while S− is empty; none without a background).
     pub background_pairs: usize,
+    /// The regression target of negatives (R0 of the demo's first state).
     pub negative_target: f32,
+    /// Optimiser, clipping and ranking margin.
     pub finetune: FineTuneConfig,
+    /// The equivalence mappings applied to every sampled state.
     pub mapping: MappingConfig,
 }
 
@@ -138,12 +151,14 @@ pub struct LossSummary {
 /// Updates averaged for [`LossSummary`].
 const LOSS_WINDOW: usize = 100;
 
-/// Fine-tunes `net` in place under `graph` on the evidence (fresh optimiser).
-pub(crate) fn fine_tune<R: Rng + ?Sized>(
+/// Fine-tunes `net` in place under `graph` on the evidence (fresh optimiser): every update
+/// draws its states from the pools `plan` names, maps each with a fresh draw of the graph's
+/// equivalence mappings, and takes one Adam step on the regression and ranking losses.
+pub fn fine_tune<R: Rng + ?Sized>(
     net: &mut EdgeMlp<f32>,
     graph: &Graph,
-    data: &Observed,
-    plan: &Plan,
+    data: &ObservedEvidence,
+    plan: &FitPlan,
     rng: &mut R,
 ) -> Result<LossSummary, NnError> {
     let pairs = graph.num_ordered_pairs();
@@ -277,7 +292,7 @@ impl FitCache {
         &mut self,
         net: &EdgeMlp<f32>,
         pairs: &[(usize, usize)],
-        data: &Observed,
+        data: &ObservedEvidence,
         ws: &mut Workspace<f32>,
     ) -> &CachedRewards {
         // A sample of the parameters tells networks apart (every one is checked in full below);
@@ -337,7 +352,7 @@ impl FitCache {
 pub(crate) fn evidence_fit(
     net: &EdgeMlp<f32>,
     graph: &Graph,
-    data: &Observed,
+    data: &ObservedEvidence,
     margin: f64,
     negative_target: f32,
     ws: &mut Workspace<f32>,
@@ -445,7 +460,7 @@ mod tests {
                 });
                 evidence.positives.push(state);
             }
-            let observed = Observed::new(&evidence, &objects);
+            let observed = ObservedEvidence::new(&evidence, &objects);
             for net in &nets {
                 for graph in &graphs {
                     let cached = evidence_fit(net, graph, &observed, 0.5, 0.0, &mut ws, &mut cache);

@@ -349,7 +349,7 @@ mod tests {
         let objects = objects();
         let pairs: Vec<_> = Graph::full(3).ordered_pairs().collect();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        // The spec's network: these hand-made batches (one object moving along a line) were
+        // The paper's network: these hand-made batches (one object moving along a line) were
         // chosen for it.
         let config = EdgeMlpConfig::with_input(EdgeInput::Absolute);
         let g = EdgeMlp::new(config, &mut rng).expect("network");

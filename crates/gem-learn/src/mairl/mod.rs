@@ -19,7 +19,7 @@
 //! `½·BCE(expert) + ½·BCE(generated)`, which with the default generated batch (as many
 //! transitions as the demonstration has) is the plain mean over the batch.
 //!
-//! One default goes beyond the spec, which names no gradient clipping for phase 1: each
+//! One default goes beyond the paper, which names no gradient clipping for phase 1: each
 //! network's gradient is clipped to norm 1.0 (see [`MairlConfig::max_grad_norm`] for why;
 //! `None` restores the unclipped optimiser).
 //!
@@ -77,7 +77,7 @@ pub const POLICY_STREAM: &str = "mairl.policy";
 /// Name of the stream of the discriminator's batch draws from the buffer.
 pub const BUFFER_STREAM: &str = "mairl.buffer";
 
-/// Settings of M-AIRL; the defaults are the spec's.
+/// Settings of M-AIRL; the defaults are the paper's unless a field says otherwise.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MairlConfig {
     /// Shape of g and h (4 × 32 hidden units).
@@ -105,7 +105,7 @@ pub struct MairlConfig {
     /// Clip each network's gradient (g's and h's separately) to this 2-norm before Adam;
     /// `None` = no clipping.
     ///
-    /// The spec names no clipping for phase 1; the default 1.0 (the value phase 2 uses) is a
+    /// The paper names no clipping for phase 1; the default 1.0 (the value phase 2 uses) is a
     /// measured choice: without it the discriminator, which sees the same few expert
     /// transitions thousands of times, learns a bump around the start state that makes R0 fall
     /// again along the second half of long demonstrations (task 5: Spearman of R0 with the demo's
@@ -574,7 +574,7 @@ mod tests {
     }
 
     #[test]
-    fn default_budget_makes_the_spec_rounds() {
+    fn default_budget_makes_the_papers_rounds() {
         let config = MairlConfig::default();
         assert_eq!(
             config.rounds(),

@@ -18,46 +18,25 @@ pub const ORIENTATIONS: [usize; 2] = [2, OBS_PER_OBJECT + 2];
 /// What the network's first layer reads of an edge row.
 ///
 /// The row itself is always `[x_i ‖ x_j]`; the choice is a constraint on the first layer's
-/// weights (and, for [`EdgeInput::BoundedOffset`], a cap the network applies to the row's
-/// centre offset before its first layer), so batches, mappings and kernels are the same for
-/// every choice. The network's
-/// default is [`EdgeInput::BoundedOffset`] (measured on tasks 1–8 × seeds 0–5,
-/// `docs/results.md`);
-/// `#[default]` here is what a file that does not say means.
+/// weights and, for [`EdgeInput::BoundedOffset`], a cap the network applies to the row's
+/// centre offset before its first layer, so batches, mappings and kernels are the same for
+/// both. `#[default]` here is what a file that does not say means (files written before the
+/// setting existed); [`super::EdgeMlpConfig::default`] is the bounded offset. Other inputs
+/// (the offset with orientations, the offset uncapped) were measured and deleted
+/// (docs/results.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EdgeInput {
-    /// Everything as it is: both centres and both orientations (the spec's and the paper's
-    /// network).
+    /// Everything as it is: both centres and both orientations (the paper's network; ReQueST's
+    /// classifiers keep it).
     #[default]
     Absolute,
-    /// Of the two centres only their offset p_i − p_j (orientations, colours and shapes as
-    /// they are): the weights on p_j are tied to minus those on p_i, so a reward is exactly
-    /// invariant to moving every object by the same vector (up to rounding).
-    ///
-    /// Why: every relation of a goal depends on offsets only, and GEM always applies a global
-    /// shift as an equivalence mapping to say so; with absolute centres the network learns that
-    /// invariance only approximately, from shifts of at most 10 m, and a relation's boundary
-    /// learnt around the demonstration lands elsewhere in a test layout whose objects sit
-    /// somewhere else in the room.
-    Relative,
-    /// [`EdgeInput::Relative`] that also ignores the two orientations (their first-layer
-    /// weights are held at zero): the offset, colours and shapes only.
-    ///
-    /// Why: query candidates keep the angles of the state they perturb, so every label carries
-    /// the orientations the demonstration left (task 2's trapezoid ends turned by 67°), and a
-    /// test layout's objects at angle 0 are read where no label ever was. No relation of a goal
-    /// reads an orientation.
-    Offset,
-    /// [`EdgeInput::Offset`] with the offset's length capped at [`OFFSET_BOUND`]: a pair
-    /// farther apart reads as `OFFSET_BOUND` apart in the same direction.
-    ///
-    /// Why: a ReLU network extrapolates linearly, so an edge value that rises toward the edge
-    /// of the labelled offsets keeps rising past it, and the goal search lands 12–19 m away
-    /// where no label ever was (task 6 seed 0's "right of"). No relation of a goal tells
-    /// distances apart beyond 6 m, so beyond the bound the edge value may depend on the
-    /// direction only. (A bound of 8 m instead of 10 was measured too: it loses the
-    /// demonstration's "farther than 5 m" on task 7, whose offsets run to 12 m.)
+    /// Of the two centres only their offset p_i − p_j, its length capped at [`OFFSET_BOUND`],
+    /// with the colours and shapes; no orientation. The weights on p_j are tied to minus those
+    /// on p_i (a reward is invariant to moving every object by the same vector) and those on
+    /// the orientations held at zero (no goal relation reads one, and labels carry only the
+    /// demonstration's angles); beyond the cap a pair reads by direction only, so a ReLU
+    /// network cannot climb past its labels (docs/results.md).
     #[serde(rename = "bounded")]
     BoundedOffset,
 }
@@ -69,24 +48,17 @@ pub const OFFSET_BOUND: f64 = 10.0;
 
 impl EdgeInput {
     /// Every choice.
-    pub const ALL: [EdgeInput; 4] = [
-        EdgeInput::Absolute,
-        EdgeInput::Relative,
-        EdgeInput::Offset,
-        EdgeInput::BoundedOffset,
-    ];
+    pub const ALL: [EdgeInput; 2] = [EdgeInput::Absolute, EdgeInput::BoundedOffset];
 
     /// The name in files and on the command line.
     pub fn name(self) -> &'static str {
         match self {
             EdgeInput::Absolute => "absolute",
-            EdgeInput::Relative => "relative",
-            EdgeInput::Offset => "offset",
             EdgeInput::BoundedOffset => "bounded",
         }
     }
 
-    /// Every name, for messages: `absolute, relative, offset, bounded`.
+    /// Every name, for messages: `absolute, bounded`.
     pub fn names() -> String {
         EdgeInput::ALL.map(EdgeInput::name).join(", ")
     }
@@ -98,22 +70,15 @@ impl EdgeInput {
             .find(|input| input.name() == name)
     }
 
-    /// Whether the weights on the second centre are tied to minus those on the first.
+    /// Whether the weights on the second centre are tied to minus those on the first, and
+    /// those on the orientations held at zero.
     pub fn reads_offset(self) -> bool {
-        matches!(
-            self,
-            EdgeInput::Relative | EdgeInput::Offset | EdgeInput::BoundedOffset
-        )
-    }
-
-    /// Whether the weights on the orientations are held at zero.
-    pub fn ignores_orientation(self) -> bool {
-        matches!(self, EdgeInput::Offset | EdgeInput::BoundedOffset)
+        self == EdgeInput::BoundedOffset
     }
 
     /// The length the offset of two centres is capped at, if any.
     pub fn offset_bound(self) -> Option<f64> {
-        (self == EdgeInput::BoundedOffset).then_some(OFFSET_BOUND)
+        self.reads_offset().then_some(OFFSET_BOUND)
     }
 }
 

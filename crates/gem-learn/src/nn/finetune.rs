@@ -10,7 +10,7 @@ use super::float::Float;
 use super::loss::{ranking_loss, regression_loss};
 use super::mlp::{EdgeMlp, Gradients, Workspace};
 
-/// Settings of the fine-tune update; the defaults are the spec's.
+/// Settings of the fine-tune update; the defaults are the paper's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FineTuneConfig {
     /// Optimiser settings (learning rate 3e-4).

@@ -22,7 +22,7 @@ pub fn regression_loss<T: Float>(rewards: &[T], targets: &[T], d_rewards: &mut [
 }
 
 /// Ranking hinge `mean(max(0, margin + R(s⁻) − R(s⁺)))` over pairs `(negatives[k],
-/// positives[k])`; `margin = 0` is the spec's fine-tune loss. Adds `±1/n` to the gradients of
+/// positives[k])`; `margin = 0` is the paper's fine-tune loss. Adds `±1/n` to the gradients of
 /// the pairs that violate the margin (none at the hinge itself, as PyTorch's ReLU).
 pub fn ranking_loss<T: Float>(
     negatives: &[T],

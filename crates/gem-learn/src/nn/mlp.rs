@@ -39,12 +39,12 @@ use super::kernels::{Fixed, Gemm, Kernels};
 /// Shape of an edge MLP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EdgeMlpConfig {
-    /// Units per hidden layer (the spec's default is 32).
+    /// Units per hidden layer (default 32).
     pub width: usize,
     /// Number of `Linear + ReLU` hidden layers before the final `Linear → 1` (default 4).
     pub hidden_layers: usize,
     /// What the first layer reads of an edge row (default: the two centres' offset capped at
-    /// 10 m, colours and shapes — [`EdgeInput::BoundedOffset`]; the spec's network reads
+    /// 10 m, colours and shapes — [`EdgeInput::BoundedOffset`]; the paper's network reads
     /// everything, [`EdgeInput::Absolute`], which is also what files written before this
     /// setting existed hold).
     #[serde(default)]
@@ -914,8 +914,6 @@ fn constrain_first_layer_row<T: Float>(input: EdgeInput, row: &mut [T]) {
         for (first, second) in FIRST_POSITION.into_iter().zip(SECOND_POSITION) {
             row[second] = -row[first];
         }
-    }
-    if input.ignores_orientation() {
         for column in ORIENTATIONS {
             row[column] = T::ZERO;
         }
@@ -936,8 +934,6 @@ fn constrain_first_layer_grad<T: Float>(input: EdgeInput, grad_w0t: &mut [T], wi
                 grad_w0t[second * width + o] = -tied;
             }
         }
-    }
-    if input.ignores_orientation() {
         for column in ORIENTATIONS {
             grad_w0t[column * width..(column + 1) * width].fill(T::ZERO);
         }

@@ -1,6 +1,6 @@
 //! ReQueST's reward model: an ensemble of graph classifiers over {neutral, good}.
 //!
-//! Each member is an edge network over the full graph. The spec's classifier is "sum-pooled edge
+//! Each member is an edge network over the full graph. The benchmark's classifier is "sum-pooled edge
 //! embeddings → Linear → softmax over {neutral, good}"; with two classes the softmax only sees
 //! the difference of the two logits, which is one linear function of the pooled embedding, so
 //! the classifier is `p(good | s) = σ(Σ_p w·e_p + c)` over the ordered pairs `p`. The edge MLP
@@ -12,12 +12,12 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 use watchmove::{ObjectSpec, State, OBS_PER_OBJECT};
 
-use crate::gem::rewards;
 use crate::graph::Graph;
 use crate::nn::{
     clip_grad_norm, Adam, AdamConfig, EdgeBatch, EdgeMlp, EdgeMlpConfig, Gradients, NnError,
     Workspace,
 };
+use crate::reward::rewards;
 
 /// A state with its label: `good` (a demo state or an accepted query) or neutral (rejected).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -35,7 +35,7 @@ pub struct TrainingConfig {
     pub adam: AdamConfig,
     /// Labelled states per member and update, drawn with replacement (32).
     pub batch: usize,
-    /// Gradient-norm clip; `None` = no clipping (the spec names none for ReQueST).
+    /// Gradient-norm clip; `None` = no clipping (the benchmark names none for ReQueST).
     pub max_grad_norm: Option<f64>,
 }
 

@@ -24,10 +24,10 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use watchmove::{Demonstration, Feasibility, ObjectSpec, Scenario, State};
 
-use crate::evaluation::TestReward;
 use crate::graph::Graph;
 use crate::nn::{EdgeInput, EdgeMlp, EdgeMlpConfig, NnError};
 use crate::oracle::{Answer, Oracle, OracleError, Query};
+use crate::reward::TestReward;
 use crate::seed::Seeds;
 use ensemble::{init_members, mean_and_variance, members, train, Labelled, TrainingConfig};
 
@@ -85,13 +85,13 @@ impl fmt::Display for Objective {
     }
 }
 
-/// Settings of the baseline; the defaults are the spec's numbers.
+/// Settings of the baseline; the defaults are the benchmark's numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RequestConfig {
     /// Members of the ensemble (4).
     pub ensemble: usize,
     /// Shape of each member's edge network (the reward network's: 4 × 32), reading edge rows
-    /// as the spec's network does ([`EdgeInput::Absolute`]): the bounded offset input that GEM's
+    /// as the paper's network does ([`EdgeInput::Absolute`]): the bounded offset input that GEM's
     /// reward uses by default was measured for GEM, not for this baseline.
     pub network: EdgeMlpConfig,
     /// Updates of the pre-training on the demonstration (1000).

@@ -3,9 +3,10 @@
 
 #![allow(dead_code)]
 
-use gem_learn::gem::{rewards, GemConfig, IterationRecord, Timings};
+use gem_learn::gem::{GemConfig, IterationRecord, Timings};
 use gem_learn::graph::Graph;
 use gem_learn::nn::{AdamConfig, EdgeBatch, EdgeMlp, EdgeMlpConfig, FineTuneConfig, FineTuner};
+use gem_learn::reward::rewards;
 use rand::SeedableRng;
 use watchmove::{Demonstration, Goal, Scenario};
 

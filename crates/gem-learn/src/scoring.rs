@@ -1,0 +1,268 @@
+//! The experimenter's side of test time: the score of a chosen goal state against the true
+//! goal, the oracle line (the best score achievable), and the true hypothesis. Everything here
+//! reads the task's [`Goal`]; the learner never calls it.
+//!
+//! R_eval = 1[goal holds, strict] − 0.02 · displacement of the chosen state, with lenient
+//! success and the displacement reported beside it. The oracle line is the best R_eval
+//! achievable: max over goal-satisfying feasible states of 1 − 0.02 · displacement, found by
+//! sampling with the true relations and refining locally. The true hypothesis is the goal's
+//! graph with every mapping its relations admit — handed to the learner's own pipeline, it
+//! shows how close to the oracle line the reward and goal search come when the hypothesis is
+//! not what is missing.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use watchmove::sampler::perturb_many;
+use watchmove::{Feasibility, Goal, RelationKind, Scenario, State};
+
+use crate::goal_search::{choose_goal, GoalChoice, GoalSearchConfig};
+use crate::graph::{Graph, GraphError, Mappings};
+use crate::reward::TestReward;
+
+/// Stream of the goal choices scored after each query (substream: the query's index, from 0).
+pub const EVALUATION_STREAM: &str = "evaluation";
+/// Stream of the oracle line's search (substream: the test layout's index).
+pub const ORACLE_LINE_STREAM: &str = "oracle-line";
+/// Stream of the goal search with the true hypothesis (substream 0).
+pub const TRUE_HYPOTHESIS_STREAM: &str = "eval.true_hypothesis";
+
+/// The experimenter's score of a chosen state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Score {
+    /// 1[goal holds, strict] − w · displacement.
+    pub r_eval: f64,
+    /// Whether the goal holds (strict relations).
+    pub success: bool,
+    /// Whether the goal holds with the lenient relations (reported, never the score).
+    pub lenient_success: bool,
+    /// Σ_i |p_i − p_i⁰| from the layout.
+    pub displacement: f64,
+}
+
+/// Scores `chosen` in `layout` against the true goal.
+pub fn score(goal: &Goal, layout: &State, chosen: &State, displacement_weight: f64) -> Score {
+    let success = goal.holds(chosen);
+    let displacement = chosen.displacement_from(layout);
+    Score {
+        r_eval: f64::from(u8::from(success)) - displacement_weight * displacement,
+        success,
+        lenient_success: goal.holds_lenient(chosen),
+        displacement,
+    }
+}
+
+/// One goal choice and its score.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trial {
+    /// Index of the test layout in the scenario.
+    pub layout: usize,
+    /// Index of the draw (independent candidate sets) for that layout.
+    pub draw: usize,
+    /// The learner's choice.
+    pub choice: GoalChoice,
+    /// Its score.
+    pub score: Score,
+}
+
+/// Goal choices and scores over every test layout and several draws, with their means.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Every trial, layout by layout, draw by draw.
+    pub trials: Vec<Trial>,
+    /// Mean R_eval over the trials.
+    pub r_eval: f64,
+    /// Fraction of trials in which the goal holds (strict).
+    pub success_rate: f64,
+    /// Fraction of trials in which the goal holds (lenient).
+    pub lenient_success_rate: f64,
+    /// Mean displacement.
+    pub displacement: f64,
+}
+
+/// Chooses and scores a goal state in every test layout of `scenario`, `draws` times each (at
+/// least once), drawing candidates from `rng` in that order.
+pub fn evaluate<R: Rng + ?Sized>(
+    scenario: &Scenario,
+    goal: &Goal,
+    reward: &dyn TestReward,
+    config: &GoalSearchConfig,
+    draws: usize,
+    rng: &mut R,
+) -> Evaluation {
+    let feasibility = scenario.feasibility();
+    let mut trials = Vec::new();
+    for (layout_index, layout) in scenario.tests.iter().enumerate() {
+        for draw in 0..draws.max(1) {
+            let choice = choose_goal(reward, &scenario.objects, &feasibility, layout, config, rng);
+            let score = score(goal, layout, &choice.state, config.displacement_weight);
+            trials.push(Trial {
+                layout: layout_index,
+                draw,
+                choice,
+                score,
+            });
+        }
+    }
+    let n = trials.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&Trial) -> f64| trials.iter().map(f).sum::<f64>() / n;
+    Evaluation {
+        r_eval: mean(&|t| t.score.r_eval),
+        success_rate: mean(&|t| f64::from(u8::from(t.score.success))),
+        lenient_success_rate: mean(&|t| f64::from(u8::from(t.score.lenient_success))),
+        displacement: mean(&|t| t.score.displacement),
+        trials,
+    }
+}
+
+/// Settings of the oracle-line search.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OracleLineConfig {
+    /// Candidates per subset of the goal's objects and per radius.
+    pub candidates: usize,
+    /// Radii of the first search (each object of the subset moves by U(−r, r) per axis).
+    pub radii: [f64; 4],
+    /// Rounds of local refinement around the best goal-satisfying state.
+    pub refine_rounds: usize,
+    /// Candidates per refinement round.
+    pub refine_candidates: usize,
+    /// Radius factor per round.
+    pub shrink: f64,
+    /// Weight of the displacement (0.02).
+    pub displacement_weight: f64,
+}
+
+impl Default for OracleLineConfig {
+    fn default() -> Self {
+        OracleLineConfig {
+            candidates: 2000,
+            radii: [2.5, 5.0, 10.0, 16.0],
+            refine_rounds: 10,
+            refine_candidates: 400,
+            shrink: 0.7,
+            displacement_weight: 0.02,
+        }
+    }
+}
+
+/// The best achievable R_eval in one layout, and the state that achieves it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OracleLine {
+    /// 1 − w · displacement of the best goal-satisfying state found.
+    pub r_eval: f64,
+    /// That state.
+    pub state: State,
+    /// Its displacement from the layout.
+    pub displacement: f64,
+}
+
+/// The oracle line of `layout`: the least-displacement goal-satisfying feasible state found by
+/// moving every non-empty subset of the goal's objects, then refining locally. `None` when no
+/// sampled state satisfies the goal. The layout itself counts when it already satisfies it.
+pub fn oracle_line<R: Rng + ?Sized>(
+    goal: &Goal,
+    feasibility: &Feasibility,
+    layout: &State,
+    config: &OracleLineConfig,
+    rng: &mut R,
+) -> Option<OracleLine> {
+    let objects = goal.objects();
+    let mut best: Option<(f64, State, Vec<usize>)> = None;
+    let consider =
+        |candidates: Vec<State>, movable: &[usize], best: &mut Option<(f64, State, Vec<usize>)>| {
+            for state in candidates {
+                if !goal.holds(&state) {
+                    continue;
+                }
+                let displacement = state.displacement_from(layout);
+                if best.as_ref().is_none_or(|(d, _, _)| displacement < *d) {
+                    *best = Some((displacement, state, movable.to_vec()));
+                }
+            }
+        };
+    if feasibility.is_feasible(layout) {
+        consider(vec![layout.clone()], &objects, &mut best);
+    }
+    // Subsets as bit masks over the goal's objects (at most four objects in the benchmark).
+    for mask in 1u32..(1 << objects.len().min(16)) {
+        let movable: Vec<usize> = objects
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| mask & (1 << k) != 0)
+            .map(|(_, &o)| o)
+            .collect();
+        for &radius in &config.radii {
+            let candidates = perturb_many(
+                feasibility,
+                layout,
+                &movable,
+                radius,
+                config.candidates,
+                rng,
+            );
+            consider(candidates, &movable, &mut best);
+        }
+    }
+    let (_, mut state, movable) = best.as_ref()?.clone();
+    let mut displacement = state.displacement_from(layout);
+    // Local refinement: around the best, from a radius on the order of its displacement.
+    let mut radius = (displacement / movable.len().max(1) as f64).max(0.5);
+    for _ in 0..config.refine_rounds {
+        let mut round = None;
+        let candidates = perturb_many(
+            feasibility,
+            &state,
+            &movable,
+            radius,
+            config.refine_candidates,
+            rng,
+        );
+        consider(candidates, &movable, &mut round);
+        if let Some((d, s, _)) = round {
+            if d < displacement {
+                displacement = d;
+                state = s;
+            }
+        }
+        radius *= config.shrink;
+    }
+    Some(OracleLine {
+        r_eval: 1.0 - config.displacement_weight * displacement,
+        state,
+        displacement,
+    })
+}
+
+/// The mappings under which a pair satisfying `kind` keeps satisfying it, whatever the draw:
+/// rotation keeps the distance of the two centres (close, distance, farther than), scaling
+/// keeps the direction (right of, left of, above, below, diagonal).
+pub fn admitted_mappings(kind: RelationKind) -> Mappings {
+    let distance_only = matches!(
+        kind,
+        RelationKind::Close | RelationKind::Distance(_) | RelationKind::FartherThan(_)
+    );
+    Mappings {
+        rotation: distance_only,
+        scale: !distance_only,
+    }
+}
+
+/// The true hypothesis of `goal` (experimenter side: it reads the goal): the goal's edges,
+/// each with the mappings every relation on that pair admits (none when a pair carries both
+/// a direction and a distance).
+pub fn true_hypothesis(goal: &Goal, num_objects: usize) -> Result<Graph, GraphError> {
+    let mut graph = Graph::from_edges(num_objects, goal.edges())?;
+    for (a, b) in goal.edges() {
+        let on_pair: Vec<Mappings> = goal
+            .relations()
+            .iter()
+            .filter(|r| (r.a.min(r.b), r.a.max(r.b)) == (a, b))
+            .map(|r| admitted_mappings(r.kind))
+            .collect();
+        let admitted = Mappings {
+            rotation: on_pair.iter().all(|m| m.rotation),
+            scale: on_pair.iter().all(|m| m.scale),
+        };
+        graph.set_mappings(a, b, admitted);
+    }
+    Ok(graph)
+}

@@ -1,0 +1,489 @@
+//! The one run driver: what `gem run`, `gem serve`, the experiment's runs and a manifest line
+//! share. A run goes through it in this order:
+//!
+//! 1. [`Driver::open`]: check the run directory against the resolved `config.toml`, plan the
+//!    demonstration, phase 1 (R0, cached per task × seed), and a new learner or the one in
+//!    `state.json`, with the logs cut to the queries it has answered;
+//! 2. per query, [`Driver::prepare`] (the learner computes it), then [`Driver::resolve`] with
+//!    the answer: the learner applies it, the experimenter's evaluation scores the learned goal
+//!    on the library's evaluation stream, the query's picture, `queries.jsonl`, `metrics.csv`
+//!    and last `state.json` are written, each atomically;
+//! 3. [`Driver::finish`]: the test networks, the pictures of the final goals, the oracle line,
+//!    the true hypothesis's score and `summary.json`.
+//!
+//! Who answers is the front end's business: the simulated oracle in `gem run`, a person in
+//! `gem serve`. A run killed at any point continues from its last completed query and ends
+//! exactly as an uninterrupted run would.
+
+mod spec;
+mod summary;
+
+pub use spec::{
+    logged_queries, resolve, ResolvedRun, RunConfig, RunSpec, RunStatus, DEFAULT_BUDGET,
+};
+pub use summary::{edges_json, mappings_json, state_json, Metrics, Summary, TrueHypothesisScore};
+
+use crate::error::bad_input;
+use crate::files::{read_text, write_atomic};
+use crate::learner::{Learner, Step};
+use crate::phase1;
+use anyhow::{Context, Result};
+use gem_learn::graph::Graph;
+use gem_learn::nn::EdgeMlp;
+use gem_learn::oracle::{Answer, Oracle, Query};
+use gem_learn::scoring::{self, Evaluation, OracleLine, OracleLineConfig};
+use gem_learn::seed::Seeds;
+use serde_json::json;
+use std::time::Instant;
+use watchmove::render::{render_png, EdgeMark, Frame, Scene};
+use watchmove::{planner, Demonstration};
+
+/// Width of the run's pictures, in pixels.
+const PICTURE_PX: u32 = 480;
+
+/// Whether a run directory that already holds a run may be continued.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// A new run: the directory must not hold one.
+    Fresh,
+    /// Continue the run in the directory if there is one (with the same configuration).
+    Resume,
+}
+
+/// A run in progress: its settings, its learner and its logs.
+pub struct Driver {
+    /// The run's settings and directory.
+    pub run: ResolvedRun,
+    /// The expert demonstration.
+    pub demo: Demonstration,
+    r0: Option<EdgeMlp<f32>>,
+    learner: Learner,
+    logs: Logs,
+    history: Vec<Metrics>,
+    /// Wall time of the earlier sessions of a resumed run, and when this one began.
+    wall: (f64, Instant),
+}
+
+/// What [`Driver::finish`] produced.
+pub struct Finished {
+    /// The summary, as written to `summary.json`.
+    pub summary: Summary,
+    /// The final goal choice in every test layout.
+    pub evaluation: Evaluation,
+}
+
+impl Driver {
+    /// Opens the run: the directory checked (a fresh run needs it free of a run; resuming
+    /// needs the same configuration), the demonstration, R0 (trained once per task × seed,
+    /// with a progress bar unless `quiet`), and the learner, restored from `state.json` when
+    /// the directory holds one.
+    pub fn open(run: ResolvedRun, start: Start, quiet: bool) -> Result<Self> {
+        let checkpoint = prepare_directory(&run, start)?;
+        let demo = planner::demonstration(&run.scenario, run.config.seed)
+            .with_context(|| format!("cannot plan the demonstration of `{}`", run.scenario.name))?;
+        let r0 = if run.method.uses_r0() {
+            Some(phase1::reward(
+                &run.runs_dir,
+                &run.scenario,
+                &demo,
+                run.config.seed,
+                &run.config.mairl,
+                quiet,
+            )?)
+        } else {
+            None
+        };
+        let learner = match &checkpoint {
+            Some(text) => Learner::restore(&run.method_config, &run.scenario, r0.as_ref(), text)
+                .with_context(|| format!("{} is damaged", run.path("state.json").display()))?,
+            None => Learner::new(
+                &run.method_config,
+                &run.scenario,
+                &demo,
+                r0.as_ref(),
+                Seeds::new(run.config.seed),
+            )?,
+        };
+        let logged = read_history(&run, learner.iteration())?;
+        let logs = Logs::of(&logged)?;
+        let history: Vec<Metrics> = logged.into_iter().map(|(_, m)| m).collect();
+        let previous_wall = history.last().map_or(0.0, |m| m.wall_s);
+        Ok(Driver {
+            run,
+            demo,
+            r0,
+            learner,
+            logs,
+            history,
+            wall: (previous_wall, Instant::now()),
+        })
+    }
+
+    /// The learner.
+    pub fn learner(&self) -> &Learner {
+        &self.learner
+    }
+
+    /// Queries answered so far (skips included).
+    pub fn answered(&self) -> usize {
+        self.learner.iteration()
+    }
+
+    /// The run's budget of queries.
+    pub fn budget(&self) -> usize {
+        self.run.config.queries
+    }
+
+    /// Whether the budget is used up.
+    pub fn done(&self) -> bool {
+        self.answered() >= self.budget()
+    }
+
+    /// The query waiting for an answer, computed first if none is waiting; `None` for a
+    /// method that asks nothing.
+    pub fn prepare(&mut self) -> Result<Option<&Query>> {
+        self.learner.prepare()
+    }
+
+    /// Writes the learner's whole state (with a pending query, if any) to `state.json`.
+    pub fn checkpoint(&self) -> Result<()> {
+        write_atomic(
+            &self.run.path("state.json"),
+            self.learner.checkpoint()?.as_bytes(),
+        )
+    }
+
+    /// Applies `answer` to the waiting query, scores the learned goal, and writes the query's
+    /// picture, the logs and the checkpoint — in this order, so that a checkpoint never holds
+    /// an answer whose log line is missing.
+    pub fn resolve(&mut self, answer: Answer) -> Result<&Metrics> {
+        let step = self.learner.resolve(answer)?;
+        self.record(&step)
+    }
+
+    /// One query with `oracle` answering: prepare, ask, resolve.
+    pub fn step(&mut self, oracle: &mut dyn Oracle) -> Result<&Metrics> {
+        let step = self.learner.step(oracle)?;
+        self.record(&step)
+    }
+
+    fn record(&mut self, step: &Step) -> Result<&Metrics> {
+        let evaluation = self.evaluate();
+        let accepted = self.history.last().map_or(0, |m| m.accepted)
+            + usize::from(step.answer == Some(Answer::Accept));
+        let metrics = Metrics {
+            queries: step.iteration + 1,
+            answer: step.answer,
+            accepted,
+            graph: step.current.to_string(),
+            test_graph: self.learner.inferred_graph().cloned(),
+            r_eval: evaluation.r_eval,
+            success: evaluation.success_rate == 1.0,
+            lenient_success: evaluation.lenient_success_rate == 1.0,
+            displacement: evaluation.displacement,
+            wall_s: self.wall.0 + self.wall.1.elapsed().as_secs_f64(),
+        };
+        self.write_query_picture(step)?;
+        self.logs.push(&step.record, &metrics)?;
+        self.logs.write(&self.run)?;
+        self.history.push(metrics);
+        // The learner's state last: a run killed before this line redoes this query on resume.
+        self.checkpoint()?;
+        Ok(self.history.last().expect("just pushed"))
+    }
+
+    /// The learned goal in every test layout, scored against the true goal: the experimenter's
+    /// evaluation after the latest answer, its candidates drawn from the run's
+    /// [`scoring::EVALUATION_STREAM`] indexed by the query.
+    pub fn evaluate(&self) -> Evaluation {
+        let index = self.answered().saturating_sub(1) as u64;
+        let mut rng = Seeds::new(self.run.config.seed).substream(scoring::EVALUATION_STREAM, index);
+        scoring::evaluate(
+            &self.run.scenario,
+            &self.run.goal,
+            self.learner.test_reward().as_ref(),
+            &self.run.config.goal_search,
+            1,
+            &mut rng,
+        )
+    }
+
+    /// Ends the run: writes the test networks, the pictures of the inferred graph and of the
+    /// final goal in every test layout, and `summary.json` with the oracle line and the true
+    /// hypothesis's score.
+    pub fn finish(&self) -> Result<Finished> {
+        let run = &self.run;
+        let scenario = &run.scenario;
+        for (name, bytes) in self.learner.checkpoints()? {
+            write_atomic(&run.path(&name), &bytes)?;
+        }
+        let graph = self.learner.inferred_graph();
+        let no_edges = Graph::empty(scenario.objects.len());
+        let drawn = graph.unwrap_or(&no_edges);
+        let caption = match graph {
+            Some(graph) => format!("{} inferred graph {}", scenario.name, graph),
+            None => format!(
+                "{} {}: no graph (every pair is read)",
+                scenario.name, run.config.method
+            ),
+        };
+        let graph_scene = Scene::new(&scenario.objects, &scenario.world, self.demo.last())
+            .with_edges(edge_marks(drawn))
+            .with_caption(caption);
+        write_atomic(
+            &run.path("pictures/graph.png"),
+            &render_png(&graph_scene, PICTURE_PX)?,
+        )?;
+        let evaluation = self.evaluate();
+        for trial in &evaluation.trials {
+            let layout = &scenario.tests[trial.layout];
+            let scene = Scene::new(&scenario.objects, &scenario.world, &trial.choice.state)
+                .with_ghost(layout)
+                .with_edges(edge_marks(drawn))
+                .with_frame(if trial.score.success {
+                    Frame::Accepted
+                } else {
+                    Frame::Rejected
+                })
+                .with_caption(format!(
+                    "test {}: R_eval {:+.3}",
+                    trial.layout, trial.score.r_eval
+                ));
+            let path = run.path(&format!("pictures/test{}_goal.png", trial.layout));
+            write_atomic(&path, &render_png(&scene, PICTURE_PX)?)?;
+        }
+        let oracle_lines = self.oracle_lines()?;
+        let count = |answer: Answer| {
+            self.history
+                .iter()
+                .filter(|m| m.answer == Some(answer))
+                .count()
+        };
+        let summary = Summary {
+            task: run.config.task.clone(),
+            method: run.config.method.clone(),
+            seed: run.config.seed,
+            annotator: run.config.annotator.clone(),
+            queries: self.history.len(),
+            accepted: count(Answer::Accept),
+            rejected: count(Answer::Reject),
+            skipped: count(Answer::Skip),
+            graph: graph.map(edges_json),
+            mappings: graph.map(mappings_json),
+            graph_text: graph.map(Graph::to_string),
+            r_eval: evaluation.r_eval,
+            success: evaluation.success_rate == 1.0,
+            success_rate: evaluation.success_rate,
+            lenient_success: evaluation.lenient_success_rate == 1.0,
+            lenient_success_rate: evaluation.lenient_success_rate,
+            displacement: evaluation.displacement,
+            oracle_r_eval: mean(oracle_lines.iter().map(|l| l.r_eval)),
+            true_hypothesis: self.true_hypothesis_score()?,
+            wall_s: self.history.last().map_or(0.0, |m| m.wall_s),
+            goal_states: evaluation
+                .trials
+                .iter()
+                .map(|t| state_json(&t.choice.state))
+                .collect(),
+            curve: Summary::curve_of(&self.history),
+        };
+        write_atomic(
+            &run.path("summary.json"),
+            serde_json::to_string_pretty(&summary)?.as_bytes(),
+        )?;
+        Ok(Finished {
+            summary,
+            evaluation,
+        })
+    }
+
+    /// The method's own final test with the experimenter's true hypothesis fitted from R0 on
+    /// the method's evidence in place of its own choice.
+    fn true_hypothesis_score(&self) -> Result<Option<TrueHypothesisScore>> {
+        let run = &self.run;
+        let hypothesis = scoring::true_hypothesis(&run.goal, run.scenario.objects.len())
+            .context("the task's goal names an object it does not have")?;
+        let evaluation = self.learner.evaluate_hypothesis(
+            &hypothesis,
+            self.r0.as_ref(),
+            &run.scenario,
+            &run.goal,
+            &run.config.goal_search,
+            &Seeds::new(run.config.seed),
+        )?;
+        Ok(evaluation.map(|e| TrueHypothesisScore {
+            graph: edges_json(&hypothesis),
+            mappings: mappings_json(&hypothesis),
+            graph_text: hypothesis.to_string(),
+            r_eval: e.r_eval,
+            success: e.success_rate == 1.0,
+        }))
+    }
+
+    /// The best achievable R_eval per test layout (the experimenter's reference), cached in
+    /// `oracle.json`.
+    fn oracle_lines(&self) -> Result<Vec<OracleLine>> {
+        let path = self.run.path("oracle.json");
+        if path.exists() {
+            return serde_json::from_str(&read_text(&path)?)
+                .with_context(|| format!("{} is damaged", path.display()));
+        }
+        let scenario = &self.run.scenario;
+        let feasibility = scenario.feasibility();
+        let seeds = Seeds::new(self.run.config.seed);
+        let lines: Vec<OracleLine> = scenario
+            .tests
+            .iter()
+            .enumerate()
+            .filter_map(|(i, layout)| {
+                let mut rng = seeds.substream(scoring::ORACLE_LINE_STREAM, i as u64);
+                scoring::oracle_line(
+                    &self.run.goal,
+                    &feasibility,
+                    layout,
+                    &OracleLineConfig::default(),
+                    &mut rng,
+                )
+            })
+            .collect();
+        write_atomic(&path, serde_json::to_string_pretty(&lines)?.as_bytes())?;
+        Ok(lines)
+    }
+
+    fn write_query_picture(&self, step: &Step) -> Result<()> {
+        let (Some(query), Some(answer)) = (&step.query, step.answer) else {
+            return Ok(());
+        };
+        let frame = match answer {
+            Answer::Accept => Frame::Accepted,
+            Answer::Reject => Frame::Rejected,
+            Answer::Skip => Frame::Pending,
+        };
+        let scenario = &self.run.scenario;
+        let scene = Scene::new(&scenario.objects, &scenario.world, query)
+            .with_edges(edge_marks(&step.tested))
+            .with_frame(frame)
+            .with_caption(format!("query {}: {}", step.iteration + 1, step.caption));
+        let path = self
+            .run
+            .path(&format!("pictures/query_{:03}.png", step.iteration + 1));
+        write_atomic(&path, &render_png(&scene, PICTURE_PX)?)
+    }
+}
+
+/// A graph's edges as the renderer marks them, coloured by their mappings.
+pub fn edge_marks(graph: &Graph) -> Vec<EdgeMark> {
+    graph
+        .edges_with_mappings()
+        .map(|((a, b), m)| EdgeMark::new(a, b, m.rotation, m.scale))
+        .collect()
+}
+
+/// Checks the run directory: a fresh run needs it free of a run; resuming needs the same
+/// configuration. Writes `config.toml` for a new run; returns the learner's checkpoint to
+/// resume from, if there is one.
+fn prepare_directory(run: &ResolvedRun, start: Start) -> Result<Option<String>> {
+    let config_path = run.path("config.toml");
+    if !config_path.exists() {
+        if run.path("state.json").exists() || run.path("answers.jsonl").exists() {
+            return Err(bad_input(format!(
+                "{} holds a run but no config.toml: the run directory is incomplete",
+                run.dir.display()
+            )));
+        }
+        write_atomic(&config_path, run.config_text.as_bytes())?;
+        return Ok(None);
+    }
+    if start == Start::Fresh {
+        return Err(bad_input(format!(
+            "{} already holds a run: pass --resume to continue it, or remove the directory",
+            run.dir.display()
+        )));
+    }
+    if read_text(&config_path)? != run.config_text {
+        return Err(bad_input(format!(
+            "{} holds a run of another configuration (queries, steps, method settings or \
+             version): continue it with the same options, or use another run directory",
+            run.dir.display()
+        )));
+    }
+    let state_path = run.path("state.json");
+    if !state_path.exists() {
+        return Ok(None);
+    }
+    Ok(Some(read_text(&state_path)?))
+}
+
+/// The queries already logged (the method's record and the metrics), cut to the learner's
+/// completed iterations.
+fn read_history(run: &ResolvedRun, completed: usize) -> Result<Vec<(serde_json::Value, Metrics)>> {
+    let path = run.path("queries.jsonl");
+    if completed == 0 || !path.exists() {
+        return Ok(Vec::new());
+    }
+    let logged: Vec<(serde_json::Value, Metrics)> = read_text(&path)?
+        .lines()
+        .take(completed)
+        .map(|line| {
+            let mut value: serde_json::Value = serde_json::from_str(line)?;
+            let metrics = serde_json::from_value(value["metrics"].take())?;
+            Ok((value["record"].take(), metrics))
+        })
+        .collect::<Result<_, serde_json::Error>>()
+        .with_context(|| format!("{} is damaged", path.display()))?;
+    if logged.len() < completed {
+        return Err(bad_input(format!(
+            "{}: state.json has {completed} answered queries, the log only {}",
+            path.display(),
+            logged.len()
+        )));
+    }
+    Ok(logged)
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n == 0 {
+        f64::NAN
+    } else {
+        sum / n as f64
+    }
+}
+
+/// `queries.jsonl` and `metrics.csv` as text, each query's lines rendered once when it is
+/// logged: both files are rewritten (atomically) after every query, and rendering all of a
+/// 300-query history again each time was a quadratic share of a run's time.
+struct Logs {
+    jsonl: String,
+    csv: String,
+}
+
+impl Logs {
+    /// The logs of `history`.
+    fn of(history: &[(serde_json::Value, Metrics)]) -> Result<Self> {
+        let mut logs = Logs {
+            jsonl: String::new(),
+            csv: format!("{}\n", Metrics::CSV_HEADER),
+        };
+        for (record, metrics) in history {
+            logs.push(record, metrics)?;
+        }
+        Ok(logs)
+    }
+
+    /// Adds one query's lines.
+    fn push(&mut self, record: &serde_json::Value, metrics: &Metrics) -> Result<()> {
+        self.jsonl.push_str(&serde_json::to_string(
+            &json!({ "record": record, "metrics": metrics }),
+        )?);
+        self.jsonl.push('\n');
+        self.csv.push_str(&metrics.csv_line());
+        Ok(())
+    }
+
+    /// Writes both files.
+    fn write(&self, run: &ResolvedRun) -> Result<()> {
+        write_atomic(&run.path("queries.jsonl"), self.jsonl.as_bytes())?;
+        write_atomic(&run.path("metrics.csv"), self.csv.as_bytes())
+    }
+}

@@ -1,0 +1,248 @@
+//! What a run is: its description ([`RunSpec`], what `gem run`'s flags or a manifest line
+//! say), resolved against its task into every setting ([`ResolvedRun`], with the
+//! `config.toml` it writes), and how far its directory is ([`RunStatus`]).
+
+use crate::error::bad_input;
+use crate::files::read_text;
+use crate::learner::{MethodConfig, MethodName};
+use crate::task_arg::TaskArg;
+use anyhow::{Context, Result};
+use gem_learn::gem::GemConfig;
+use gem_learn::goal_search::GoalSearchConfig;
+use gem_learn::mairl::MairlConfig;
+use gem_learn::nn::EdgeInput;
+use gem_learn::request::RequestConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use watchmove::{Goal, Scenario};
+
+/// Queries of a task whose file names no budget.
+pub const DEFAULT_BUDGET: usize = 30;
+
+/// The longest annotator name: it is part of a directory name.
+pub const MAX_ANNOTATOR_LEN: usize = 40;
+
+/// One run, fully described: what `gem run`'s flags say, or one line of a manifest (where the
+/// budget is always resolved).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// A built-in task (`task1` … `task9`); `None` with a task file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<String>,
+    /// A task file instead of a built-in task.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_file: Option<PathBuf>,
+    /// The method.
+    pub method: MethodName,
+    /// The run seed.
+    pub seed: u64,
+    /// Number of queries; `None` = the task's budget.
+    pub queries: Option<usize>,
+    /// Root of the run directories (relative paths are taken from the working directory).
+    pub runs_dir: PathBuf,
+    /// Generator steps of phase 1, when not the default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mairl_steps: Option<usize>,
+    /// Fine-tune (GEM) or pre-training (ReQueST) updates, when not the default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finetune_steps: Option<usize>,
+    /// What the reward networks' first layer reads of the two centres, when not the default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_input: Option<EdgeInput>,
+}
+
+impl RunSpec {
+    /// The task argument this spec names.
+    pub fn task_arg(&self) -> Result<TaskArg> {
+        match (&self.task, &self.task_file) {
+            (_, Some(path)) => Ok(TaskArg::file(path.clone())),
+            (Some(name), None) => Ok(TaskArg::named(name)),
+            (None, None) => Err(bad_input("a run names no task (`task` or `task_file`)")),
+        }
+    }
+}
+
+/// The resolved configuration, written to `config.toml`: a run resumes only with the same.
+#[derive(Debug, Serialize, Deserialize, PartialEq)]
+pub struct RunConfig {
+    /// The version of `gem` that made the run.
+    pub program_version: String,
+    /// The task's name.
+    pub task: String,
+    /// The method's name.
+    pub method: String,
+    /// The run seed.
+    pub seed: u64,
+    /// The budget of queries.
+    pub queries: usize,
+    /// Who answers, when a person does (`gem serve`); `None` for the simulated oracle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub annotator: Option<String>,
+    /// Phase 1.
+    pub mairl: MairlConfig,
+    /// The GEM loop's settings (GEM methods only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gem: Option<GemConfig>,
+    /// ReQueST's settings (`request` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub request: Option<RequestConfig>,
+    /// The test-time goal search the method's goals are chosen and scored with.
+    pub goal_search: GoalSearchConfig,
+}
+
+/// A run spec resolved against its task: everything needed to start, check or collect it.
+pub struct ResolvedRun {
+    /// The task's scenario (what the learner sees).
+    pub scenario: Scenario,
+    /// The task's goal (the oracle's and the scorer's side only).
+    pub goal: Goal,
+    /// The method.
+    pub method: MethodName,
+    /// Its settings.
+    pub method_config: MethodConfig,
+    /// What `config.toml` holds.
+    pub config: RunConfig,
+    /// `config.toml`'s exact text.
+    pub config_text: String,
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Root of the run directories (the phase-1 cache lives there too).
+    pub runs_dir: PathBuf,
+}
+
+/// How far a run directory is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunStatus {
+    /// Nothing there yet.
+    Fresh,
+    /// Started with this configuration; `done` queries logged.
+    Partial {
+        /// Queries logged so far.
+        done: usize,
+    },
+    /// Finished with this configuration.
+    Complete,
+    /// The directory holds a run of another configuration.
+    Conflict,
+}
+
+/// Resolves `spec`: loads the task, fixes the budget and every setting.
+pub fn resolve(spec: &RunSpec) -> Result<ResolvedRun> {
+    let task = spec.task_arg()?.load()?;
+    let (scenario, goal) = task.into_parts();
+    let budget = spec.queries.or(scenario.budget).unwrap_or(DEFAULT_BUDGET);
+    let mut mairl = MairlConfig::default();
+    if let Some(steps) = spec.mairl_steps {
+        mairl.generator_steps = steps;
+    }
+    let mut method_config = spec.method.config(spec.finetune_steps);
+    if let Some(input) = spec.edge_input {
+        mairl.network.input = input;
+        if let MethodConfig::Request(request) = &mut method_config {
+            request.network.input = input;
+        }
+    }
+    let config = RunConfig {
+        program_version: env!("CARGO_PKG_VERSION").to_string(),
+        task: scenario.name.clone(),
+        method: spec.method.name().to_string(),
+        seed: spec.seed,
+        queries: budget,
+        annotator: None,
+        mairl,
+        gem: method_config.gem(),
+        request: method_config.request(),
+        goal_search: method_config.goal_search(),
+    };
+    let dir = spec
+        .runs_dir
+        .join(&scenario.name)
+        .join(spec.method.name())
+        .join(format!("seed{}", spec.seed));
+    let mut run = ResolvedRun {
+        scenario,
+        goal,
+        method: spec.method,
+        method_config,
+        config,
+        config_text: String::new(),
+        dir,
+        runs_dir: spec.runs_dir.clone(),
+    };
+    run.config_text = run.render_config()?;
+    Ok(run)
+}
+
+impl ResolvedRun {
+    /// The same run answered by a person: `annotator` is recorded in `config.toml` and names
+    /// the directory, `RUNS/<task>/<method>/human-<annotator>/seed<S>/` — beside the
+    /// simulated-oracle runs, never inside one, so that removing a simulated run cannot remove
+    /// a person's answers.
+    pub fn for_annotator(mut self, annotator: &str) -> Result<Self> {
+        check_annotator(annotator)?;
+        self.dir = self
+            .runs_dir
+            .join(&self.config.task)
+            .join(self.method.name())
+            .join(format!("human-{annotator}"))
+            .join(format!("seed{}", self.config.seed));
+        self.config.annotator = Some(annotator.to_string());
+        self.config_text = self.render_config()?;
+        Ok(self)
+    }
+
+    fn render_config(&self) -> Result<String> {
+        toml::to_string(&self.config).context("cannot write the configuration")
+    }
+
+    /// A file of the run directory.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    /// How far its directory is.
+    pub fn status(&self) -> Result<RunStatus> {
+        let config_path = self.path("config.toml");
+        if !config_path.exists() {
+            return Ok(RunStatus::Fresh);
+        }
+        if read_text(&config_path)? != self.config_text {
+            return Ok(RunStatus::Conflict);
+        }
+        let summary_path = self.path("summary.json");
+        if summary_path.exists() {
+            let summary: serde_json::Value = serde_json::from_str(&read_text(&summary_path)?)
+                .with_context(|| format!("{} is damaged", summary_path.display()))?;
+            if summary["queries"].as_u64() == Some(self.config.queries as u64) {
+                return Ok(RunStatus::Complete);
+            }
+        }
+        Ok(RunStatus::Partial {
+            done: logged_queries(&self.dir),
+        })
+    }
+}
+
+/// Queries logged in a run directory so far (0 when it has no log).
+pub fn logged_queries(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .map(|text| text.lines().count().saturating_sub(1))
+        .unwrap_or(0)
+}
+
+/// An annotator name fit to name a directory.
+fn check_annotator(name: &str) -> Result<()> {
+    let allowed = |c: char| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.');
+    if name.is_empty()
+        || name.len() > MAX_ANNOTATOR_LEN
+        || name.starts_with('.')
+        || !name.chars().all(allowed)
+    {
+        return Err(bad_input(format!(
+            "--annotator {name:?}: use 1 to {MAX_ANNOTATOR_LEN} letters, digits, `-`, `_` or `.` \
+             (it names the run directory), not starting with `.`"
+        )));
+    }
+    Ok(())
+}
