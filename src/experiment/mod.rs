@@ -1,8 +1,10 @@
 //! The paper's experiment: every task × method × seed as separate runs, their results merged
 //! into one CSV, a markdown table and a figure.
 
+pub mod axes;
 pub mod canvas;
 pub mod figure;
+pub mod font;
 pub mod manifest;
 pub mod plan;
 pub mod results;
