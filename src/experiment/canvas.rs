@@ -254,15 +254,10 @@ fn path_through(points: &[[f32; 2]], closed: bool) -> Option<tiny_skia::Path> {
     builder.finish()
 }
 
-/// A coordinate as SVG text: two decimals at most, so that the file stays small and exact.
+/// A coordinate as SVG text, to a hundredth of a pixel: the file stays small and the same
+/// picture gives the same text. (Display prints the shortest form; `+ 0.0` turns −0 into 0.)
 fn svg_number(value: f32) -> String {
-    let text = format!("{value:.2}");
-    let text = text.trim_end_matches('0').trim_end_matches('.');
-    if text == "-0" {
-        "0".to_string()
-    } else {
-        text.to_string()
-    }
+    ((value * 100.0).round() / 100.0 + 0.0).to_string()
 }
 
 fn svg_points(points: &[[f32; 2]]) -> String {
@@ -345,6 +340,8 @@ mod tests {
             svg.contains("font-family=\"DejaVu Sans, sans-serif\""),
             "{svg}"
         );
+        let numbers: Vec<String> = [50.8449, -0.001, 3.0, 0.125].map(svg_number).into();
+        assert_eq!(numbers, ["50.84", "0", "3", "0.13"]);
 
         let fonts = Fonts::embedded().expect("fonts");
         let png = canvas.to_png(&fonts).expect("png");

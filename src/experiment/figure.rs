@@ -133,15 +133,11 @@ struct Column {
 
 /// The methods of the curves, in the spec's order (the curves' own order).
 fn methods_of(curves: &[TaskCurves]) -> Vec<String> {
-    let mut methods: Vec<(Option<usize>, String)> = curves
+    let spec_place = |m: &str| MethodName::ALL.iter().position(|k| k.name() == m);
+    let mut methods: Vec<(usize, String)> = curves
         .iter()
         .flat_map(|t| t.methods.iter())
-        .map(|(m, _)| {
-            (
-                MethodName::ALL.iter().position(|k| k.name() == m),
-                m.clone(),
-            )
-        })
+        .map(|(m, _)| (spec_place(m).unwrap_or(usize::MAX), m.clone()))
         .collect();
     methods.sort();
     methods.dedup();
@@ -653,10 +649,10 @@ mod tests {
             .collect();
         assert_eq!(samples, [32.0, 28.0, 31.0, 29.0, 24.0]);
         // Only what ran: GEM and R0 make one column; an unknown method gets its own.
-        let few = columns(&[task("task1", &["mairl", "gem", "mine"])]);
+        let few = columns(&[task("task1", &["mairl", "gem", "mine", "another"])]);
         let titles: Vec<&str> = few.iter().map(|c| c.title.as_str()).collect();
         assert_eq!(titles, ["GEM vs the baselines", "other methods"]);
-        assert_eq!(few[1].methods, ["gem", "mine"]);
+        assert_eq!(few[1].methods, ["gem", "another", "mine"]);
         assert_eq!(columns(&[task("task1", &["gem"])])[0].methods, ["gem"]);
     }
 
