@@ -329,6 +329,10 @@ fn a_restart_with_other_options_is_refused() {
 /// `metrics.csv` without its last column (wall time, which differs from session to session).
 fn without_wall_times(csv: &str) -> Vec<String> {
     csv.lines()
-        .map(|line| line.rsplit_once(',').map_or(line, |(rest, _)| rest).to_string())
+        .map(|line| {
+            line.rsplit_once(',')
+                .map_or(line, |(rest, _)| rest)
+                .to_string()
+        })
         .collect()
 }

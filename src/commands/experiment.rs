@@ -2,13 +2,12 @@
 //! at a time), planned for a scheduler (`--plan`), or collected from finished run directories
 //! (`--collect`); then `results.csv`, `results.md` and the figure.
 
+use super::options::TuningOptions;
 use crate::error::bad_input;
 use crate::experiment::plan::{self, Sweep};
 use crate::experiment::{manifest, results, runner, write_outputs};
 use crate::files::print_json;
-use crate::learner::parse_edge_input;
 use anyhow::Result;
-use gem_learn::nn::EdgeInput;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -55,19 +54,8 @@ pub struct Args {
                               "mairl_steps", "finetune_steps", "edge_input"]
     )]
     collect: Option<PathBuf>,
-    /// Generator steps of phase 1 for every run (default 500 000; smaller for quick looks).
-    #[arg(long)]
-    mairl_steps: Option<usize>,
-    /// Fine-tune (GEM) / pre-training (ReQueST) updates for every run (smaller for quick
-    /// looks).
-    #[arg(long)]
-    finetune_steps: Option<usize>,
-    /// What the reward networks' first layer reads of two objects' centres, for every run:
-    /// `bounded` (their offset capped at 10 m, no orientation: the default) or `absolute`
-    /// (everything as it is: the paper's network, to reproduce its measurement in
-    /// docs/results.md).
-    #[arg(long, value_name = "INPUT", value_parser = parse_edge_input)]
-    edge_input: Option<EdgeInput>,
+    #[command(flatten)]
+    tuning: TuningOptions,
     /// Print one JSON summary on stdout (no progress display).
     #[arg(long)]
     json: bool,
@@ -90,9 +78,9 @@ pub fn run(args: Args) -> Result<()> {
         seeds: &seeds,
         queries: args.queries,
         runs_dir: &args.runs_dir,
-        mairl_steps: args.mairl_steps,
-        finetune_steps: args.finetune_steps,
-        edge_input: args.edge_input,
+        mairl_steps: args.tuning.mairl_steps,
+        finetune_steps: args.tuning.finetune_steps,
+        edge_input: args.tuning.edge_input,
     })?;
     if let Some(path) = &args.plan {
         manifest::write(path, &plan.runs)?;

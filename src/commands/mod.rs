@@ -4,6 +4,7 @@ pub mod bench;
 pub mod demo;
 pub mod experiment;
 pub mod judge;
+pub mod options;
 pub mod plot;
 pub mod run;
 pub mod serve;

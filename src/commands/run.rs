@@ -7,13 +7,11 @@
 //! is there and does nothing when the run is already complete, so a scheduler may start it
 //! again after any failure.
 
-use crate::driver::{resolve, Driver, Finished, ResolvedRun, RunSpec, RunStatus, Start};
-use crate::error::bad_input;
+use super::options::{RunOptions, TuningOptions};
+use crate::driver::{resolve, Driver, Finished, ResolvedRun, RunStatus, Start};
 use crate::experiment::manifest;
 use crate::files::{print_json, read_text};
-use crate::learner::parse_edge_input;
 use anyhow::{Context, Result};
-use gem_learn::nn::EdgeInput;
 use gem_learn::oracle::SimulatedOracle;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -35,34 +33,13 @@ pub struct Args {
     /// A task file (TOML, see docs/task-format.md) instead of a built-in task.
     #[arg(long, value_name = "PATH", conflicts_with = "task")]
     task_file: Option<PathBuf>,
-    /// The method: mairl, gem, gem-paper, gem-no-prev, gem-full-graph, gem-no-mappings,
-    /// random-query, request.
-    #[arg(long, default_value = "gem")]
-    method: String,
-    /// The run seed (it determines everything).
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Number of queries (default: the task's budget).
-    #[arg(long)]
-    queries: Option<usize>,
-    /// Root of the run directories.
-    #[arg(long, default_value = "runs")]
-    runs_dir: PathBuf,
+    #[command(flatten)]
+    run: RunOptions,
     /// Continue the run in its directory from its last completed query.
     #[arg(long)]
     resume: bool,
-    /// Generator steps of phase 1 (default 500 000; smaller for quick looks).
-    #[arg(long)]
-    mairl_steps: Option<usize>,
-    /// Adam updates per proposal fine-tune (GEM: default 1000, gem-paper 5000) or of
-    /// ReQueST's pre-training (default 1000); smaller for quick looks.
-    #[arg(long)]
-    finetune_steps: Option<usize>,
-    /// What the reward networks' first layer reads of two objects' centres: `bounded` (their
-    /// offset capped at 10 m, no orientation: the default) or `absolute` (everything as it is:
-    /// the paper's network, to reproduce its measurement in docs/results.md).
-    #[arg(long, value_name = "INPUT", value_parser = parse_edge_input)]
-    edge_input: Option<EdgeInput>,
+    #[command(flatten)]
+    tuning: TuningOptions,
     /// Run line K (from 0) of a manifest written by `gem experiment --plan`; the line says
     /// everything else. A complete run is left as it is, an interrupted one resumed.
     #[arg(
@@ -93,17 +70,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         return execute(resolved, Start::Resume, args.json);
     }
-    let spec = RunSpec {
-        task: args.task,
-        task_file: args.task_file,
-        method: args.method.parse().map_err(bad_input)?,
-        seed: args.seed,
-        queries: args.queries,
-        runs_dir: args.runs_dir,
-        mairl_steps: args.mairl_steps,
-        finetune_steps: args.finetune_steps,
-        edge_input: args.edge_input,
-    };
+    let spec = args.run.spec(args.task, args.task_file, args.tuning)?;
     let start = if args.resume {
         Start::Resume
     } else {

@@ -1,12 +1,11 @@
 //! `gem serve`: the human-oracle web app (see `crate::serve` and docs/serve.md).
 
-use crate::driver::{resolve, RunSpec};
-use crate::error::bad_input;
+use super::options::{RunOptions, TuningOptions};
+use crate::driver::resolve;
 use crate::serve;
 use crate::task_arg::TaskArg;
 use anyhow::Result;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
-use std::path::PathBuf;
 
 /// Be the oracle yourself: a local web page shows the demonstration, then each query state,
 /// and takes your accept / reject / skip.
@@ -17,16 +16,8 @@ use std::path::PathBuf;
 pub struct Args {
     #[command(flatten)]
     task: TaskArg,
-    /// The method: gem, gem-paper, gem-no-prev, gem-full-graph, gem-no-mappings, random-query,
-    /// request.
-    #[arg(long, default_value = "gem")]
-    method: String,
-    /// The run seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Number of queries (default: the task's budget).
-    #[arg(long)]
-    queries: Option<usize>,
+    #[command(flatten)]
+    run: RunOptions,
     /// Port to listen on (0: any free port; the URL printed says which).
     #[arg(long, default_value_t = 8080)]
     port: u16,
@@ -34,34 +25,18 @@ pub struct Args {
     /// anyone who reaches it answer.
     #[arg(long, default_value_t = IpAddr::V4(Ipv4Addr::LOCALHOST))]
     bind: IpAddr,
-    /// Root of the run directories.
-    #[arg(long, default_value = "runs")]
-    runs_dir: PathBuf,
     /// Who answers: recorded with every answer and part of the run directory's name.
     #[arg(long, default_value = "anonymous")]
     annotator: String,
-    /// Generator steps of phase 1 (default 500 000; smaller for quick looks).
-    #[arg(long)]
-    mairl_steps: Option<usize>,
-    /// Adam updates per proposal fine-tune (default 1000, gem-paper 5000), or of ReQueST's
-    /// pre-training (default 1000); smaller for quick looks.
-    #[arg(long)]
-    finetune_steps: Option<usize>,
+    #[command(flatten)]
+    tuning: TuningOptions,
 }
 
 /// Runs `gem serve`.
 pub fn run(args: Args) -> Result<()> {
-    let spec = RunSpec {
-        task: args.task.task,
-        task_file: args.task.task_file,
-        method: args.method.parse().map_err(bad_input)?,
-        seed: args.seed,
-        queries: args.queries,
-        runs_dir: args.runs_dir,
-        mairl_steps: args.mairl_steps,
-        finetune_steps: args.finetune_steps,
-        edge_input: None,
-    };
+    let spec = args
+        .run
+        .spec(args.task.task, args.task.task_file, args.tuning)?;
     serve::run(serve::Options {
         run: resolve(&spec)?.for_annotator(&args.annotator)?,
         addr: SocketAddr::new(args.bind, args.port),

@@ -32,18 +32,27 @@ pub(super) fn bench(reps: &Repetitions, quick: bool, report: &mut Report) -> Res
         "mairl_round_ms",
         seconds / ROUNDS as f64 * 1e3,
         None,
-        "one M-AIRL round (256 steps + 4 updates), mean of the first 8, task 5",
+        "one M-AIRL round (256 steps + 4 updates), mean of the first 8 (cold cache), task 5",
     );
     if quick {
         report.skip("mairl_phase_s", "--quick");
         return Ok(());
     }
-    let seconds = timed(1, || train(&MairlConfig::default()))?;
+    let full = MairlConfig::default();
+    let seconds = timed(1, || train(&full))?;
     report.add(
         "mairl_phase_s",
         seconds,
         Some(60.0),
         "the M-AIRL phase, 500 000 steps, task 5",
+    );
+    // The first rounds fill the successor cache; later ones mostly read it, so the phase's mean
+    // round is cheaper than the first rounds' and the two figures do not multiply up.
+    report.add(
+        "mairl_phase_round_ms",
+        seconds / full.rounds() as f64 * 1e3,
+        None,
+        "the same phase's mean round (phase time / 1954 rounds)",
     );
     Ok(())
 }

@@ -55,12 +55,12 @@ pub use training::{
 
 use crate::goal_search::choose_goal;
 use crate::graph::Graph;
-use crate::nn::{EdgeMlp, NnError, Workspace};
+use crate::nn::{EdgeMlp, NnError};
 use crate::oracle::{Answer, Oracle, OracleError, Query};
 use crate::proposal::propose;
 use crate::reward::{rewards, GraphReward, Progress, ProgressReward, TestReward};
 use crate::seed::Seeds;
-use training::{evidence_fit, FitCache};
+use training::{FitCache, FitMeter};
 
 /// Stream of the proposals (substream per iteration).
 pub const PROPOSAL_STREAM: &str = "gem.proposal";
@@ -450,21 +450,10 @@ impl GemLoop {
         let observed = self.observed();
         let margin = self.config.selection.refit_margin * self.state.evidence.reward_scale();
         let target = self.state.evidence.initial_target;
-        let mut ws = Workspace::new();
+        let mut meter = FitMeter::new(&observed, margin, target, &mut self.fit_cache);
         let h = &mut self.state.hypotheses[index];
-        let cache = &mut self.fit_cache;
-        let old_fit = evidence_fit(
-            h.test_network(),
-            &h.graph,
-            &observed,
-            margin,
-            target,
-            &mut ws,
-            cache,
-        );
-        let new_fit = evidence_fit(
-            &network, &h.graph, &observed, margin, target, &mut ws, cache,
-        );
+        let old_fit = meter.fit(h.test_network(), &h.graph);
+        let new_fit = meter.fit(&network, &h.graph);
         h.accepts += 1;
         h.last_accepted_at = Some(iteration);
         if new_fit.at_least_as_good_as(&old_fit) {

@@ -13,12 +13,11 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::training::{
-    evidence_fit, fine_tune, Evidence, EvidenceFit, FitCache, FitPlan, LossSummary,
-    ObservedEvidence,
+    fine_tune, Evidence, EvidenceFit, FitCache, FitMeter, FitPlan, LossSummary, ObservedEvidence,
 };
 use super::Hypothesis;
 use crate::graph::Graph;
-use crate::nn::{NnError, Workspace};
+use crate::nn::NnError;
 
 /// The rule that picks the test-time hypothesis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -145,18 +144,8 @@ pub(crate) fn choose<R: Rng + ?Sized>(
     );
     let margin = config.refit_margin * inputs.evidence.reward_scale();
     let negative_target = inputs.evidence.initial_target;
-    let mut ws = Workspace::new();
-    let mut fit_of = |h: &Hypothesis| {
-        evidence_fit(
-            h.test_network(),
-            &h.graph,
-            inputs.observed,
-            margin,
-            negative_target,
-            &mut ws,
-            cache,
-        )
-    };
+    let mut meter = FitMeter::new(inputs.observed, margin, negative_target, cache);
+    let mut fit_of = |h: &Hypothesis| meter.fit(h.test_network(), &h.graph);
 
     if config.rule == SelectionRule::Paper {
         let index = paper_choice(hypotheses);
@@ -188,15 +177,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
         let losses = fine_tune(&mut net, &h.graph, inputs.observed, &refit_plan, rng)?;
         refits_run += 1;
         last_losses = Some(losses);
-        let new_fit = evidence_fit(
-            &net,
-            &h.graph,
-            inputs.observed,
-            margin,
-            negative_target,
-            &mut ws,
-            cache,
-        );
+        let new_fit = meter.fit(&net, &h.graph);
         if new_fit.at_least_as_good_as(fit) {
             refits_kept += 1;
             h.refit = Some(net);

@@ -349,7 +349,48 @@ impl FitCache {
 }
 
 /// The fit of `net` under `graph` to the evidence.
-pub(crate) fn evidence_fit(
+/// Measures how well networks explain one body of evidence: the margin and r_0 fixed, the
+/// workspace and the cache of earlier rewards shared between the measurements.
+pub(crate) struct FitMeter<'a> {
+    data: &'a ObservedEvidence,
+    margin: f64,
+    negative_target: f32,
+    ws: Workspace<f32>,
+    cache: &'a mut FitCache,
+}
+
+impl<'a> FitMeter<'a> {
+    /// A meter of `data` with the hinge `margin` and r_0 = `negative_target`.
+    pub(crate) fn new(
+        data: &'a ObservedEvidence,
+        margin: f64,
+        negative_target: f32,
+        cache: &'a mut FitCache,
+    ) -> Self {
+        FitMeter {
+            data,
+            margin,
+            negative_target,
+            ws: Workspace::new(),
+            cache,
+        }
+    }
+
+    /// How well `net` under `graph` explains the evidence.
+    pub(crate) fn fit(&mut self, net: &EdgeMlp<f32>, graph: &Graph) -> EvidenceFit {
+        evidence_fit(
+            net,
+            graph,
+            self.data,
+            self.margin,
+            self.negative_target,
+            &mut self.ws,
+            self.cache,
+        )
+    }
+}
+
+fn evidence_fit(
     net: &EdgeMlp<f32>,
     graph: &Graph,
     data: &ObservedEvidence,

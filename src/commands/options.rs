@@ -1,0 +1,67 @@
+//! The options every command that starts runs shares (`gem run`, `gem serve`, `gem
+//! experiment`), declared once so that their names, defaults and help agree.
+
+use crate::driver::RunSpec;
+use crate::error::bad_input;
+use crate::learner::{parse_edge_input, MethodName};
+use anyhow::Result;
+use gem_learn::nn::EdgeInput;
+use std::path::PathBuf;
+
+/// Which run: the method, the seed, the budget and where its directory goes.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunOptions {
+    /// The method: mairl, gem, gem-paper, gem-no-prev, gem-full-graph, gem-no-mappings,
+    /// random-query, request.
+    #[arg(long, default_value = "gem")]
+    pub method: String,
+    /// The run seed (it determines everything).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Number of queries (default: the task's budget).
+    #[arg(long)]
+    pub queries: Option<usize>,
+    /// Root of the run directories.
+    #[arg(long, default_value = "runs")]
+    pub runs_dir: PathBuf,
+}
+
+/// Settings below the method's defaults, for quick looks and for reproducing measurements.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct TuningOptions {
+    /// Generator steps of phase 1 (default 500 000; smaller for quick looks).
+    #[arg(long)]
+    pub mairl_steps: Option<usize>,
+    /// Adam updates per proposal fine-tune (GEM: default 1000, gem-paper 5000) or of
+    /// ReQueST's pre-training (default 1000); smaller for quick looks.
+    #[arg(long)]
+    pub finetune_steps: Option<usize>,
+    /// What the reward networks' first layer reads of two objects' centres: `bounded` (their
+    /// offset capped at 10 m, no orientation: the default) or `absolute` (everything as it is:
+    /// the paper's network, to reproduce its measurement in docs/results.md).
+    #[arg(long, value_name = "INPUT", value_parser = parse_edge_input)]
+    pub edge_input: Option<EdgeInput>,
+}
+
+impl RunOptions {
+    /// The run these options describe on the task named by `task` or `task_file`.
+    pub fn spec(
+        self,
+        task: Option<String>,
+        task_file: Option<PathBuf>,
+        tuning: TuningOptions,
+    ) -> Result<RunSpec> {
+        let method: MethodName = self.method.parse().map_err(bad_input)?;
+        Ok(RunSpec {
+            task,
+            task_file,
+            method,
+            seed: self.seed,
+            queries: self.queries,
+            runs_dir: self.runs_dir,
+            mairl_steps: tuning.mairl_steps,
+            finetune_steps: tuning.finetune_steps,
+            edge_input: tuning.edge_input,
+        })
+    }
+}
