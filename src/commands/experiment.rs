@@ -2,12 +2,14 @@
 //! at a time), planned for a scheduler (`--plan`), or collected from finished run directories
 //! (`--collect`); then `results.csv`, `results.md` and the figure.
 
-use super::options::TuningOptions;
+use super::options::{parse_oracle, TuningOptions};
 use crate::error::bad_input;
 use crate::experiment::plan::{self, Sweep};
 use crate::experiment::{manifest, results, runner, write_outputs};
 use crate::files::print_json;
+use crate::task_arg::TaskArg;
 use anyhow::Result;
+use gem_learn::oracle::OracleSpec;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -24,8 +26,11 @@ use std::path::PathBuf;
 )]
 pub struct Args {
     /// Built-in tasks: a list of numbers, names and ranges (`1-8`, `1,8`, `task3`, `all`).
-    #[arg(long, default_value = "1-8")]
+    #[arg(long, default_value = "1-8", conflicts_with = "task_dir")]
     tasks: String,
+    /// Every task file (`*.toml`) of DIR instead of built-in tasks: a generated suite, say.
+    #[arg(long, value_name = "DIR")]
+    task_dir: Option<PathBuf>,
     /// Methods: a list of names or `all` (mairl, gem, gem-paper, gem-no-prev, gem-full-graph,
     /// gem-no-mappings, random-query, request).
     #[arg(long, default_value = "all")]
@@ -50,12 +55,17 @@ pub struct Args {
     #[arg(
         long,
         value_name = "DIR",
-        conflicts_with_all = ["tasks", "methods", "seeds", "queries", "jobs", "runs_dir",
-                              "mairl_steps", "finetune_steps", "edge_input"]
+        conflicts_with_all = ["tasks", "task_dir", "methods", "seeds", "queries", "jobs",
+                              "runs_dir", "mairl_steps", "finetune_steps", "edge_input",
+                              "oracle"]
     )]
     collect: Option<PathBuf>,
     #[command(flatten)]
     tuning: TuningOptions,
+    /// The simulated oracle of every run; repeat the flag to sweep several (`--oracle exact
+    /// --oracle mistakes:0.1`). The forms: those of `gem run --oracle`.
+    #[arg(long, value_name = "SPEC", value_parser = parse_oracle)]
+    oracle: Vec<OracleSpec>,
     /// Print one JSON summary on stdout (no progress display).
     #[arg(long)]
     json: bool,
@@ -66,7 +76,13 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(dir) = &args.collect {
         return collect(dir, None, args.json);
     }
-    let tasks = plan::parse_tasks(&args.tasks)?;
+    let tasks: Vec<TaskArg> = match &args.task_dir {
+        Some(dir) => plan::task_files(dir)?,
+        None => plan::parse_tasks(&args.tasks)?
+            .iter()
+            .map(|name| TaskArg::named(name))
+            .collect(),
+    };
     let methods = plan::parse_methods(&args.methods)?;
     let seeds = plan::parse_seeds(&args.seeds)?;
     if args.jobs == Some(0) {
@@ -76,11 +92,10 @@ pub fn run(args: Args) -> Result<()> {
         tasks: &tasks,
         methods: &methods,
         seeds: &seeds,
+        oracles: &args.oracle,
         queries: args.queries,
         runs_dir: &args.runs_dir,
-        mairl_steps: args.tuning.mairl_steps,
-        finetune_steps: args.tuning.finetune_steps,
-        edge_input: args.tuning.edge_input,
+        tuning: &args.tuning,
     })?;
     if let Some(path) = &args.plan {
         manifest::write(path, &plan.runs)?;

@@ -6,6 +6,7 @@ use crate::error::bad_input;
 use crate::learner::{parse_edge_input, MethodName};
 use anyhow::Result;
 use gem_learn::nn::EdgeInput;
+use gem_learn::oracle::OracleSpec;
 use std::path::PathBuf;
 
 /// Which run: the method, the seed, the budget and where its directory goes.
@@ -24,6 +25,23 @@ pub struct RunOptions {
     /// Root of the run directories.
     #[arg(long, default_value = "runs")]
     pub runs_dir: PathBuf,
+}
+
+/// Who answers a simulated run.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct OracleOptions {
+    /// The simulated oracle: `exact` (the default: the strict goal, never wrong), `lenient`,
+    /// or a simulated person: `mistakes:P` (the verdict flipped with probability P),
+    /// `skips:P`, `boundary[:β]` (unsure near the goal's boundary), `myopic:K` (judges K of
+    /// the goal's relations), or several joined by commas (`boundary:4,mistakes:0.05`). See
+    /// docs/oracles.md.
+    #[arg(long, value_name = "SPEC", value_parser = parse_oracle)]
+    pub oracle: Option<OracleSpec>,
+}
+
+/// Parses `--oracle`.
+pub fn parse_oracle(text: &str) -> Result<OracleSpec, String> {
+    text.parse()
 }
 
 /// Settings below the method's defaults, for quick looks and for reproducing measurements.
@@ -50,6 +68,7 @@ impl RunOptions {
         task: Option<String>,
         task_file: Option<PathBuf>,
         tuning: TuningOptions,
+        oracle: OracleSpec,
     ) -> Result<RunSpec> {
         let method: MethodName = self.method.parse().map_err(bad_input)?;
         Ok(RunSpec {
@@ -62,6 +81,7 @@ impl RunOptions {
             mairl_steps: tuning.mairl_steps,
             finetune_steps: tuning.finetune_steps,
             edge_input: tuning.edge_input,
+            oracle,
         })
     }
 }

@@ -7,12 +7,13 @@
 //! is there and does nothing when the run is already complete, so a scheduler may start it
 //! again after any failure.
 
-use super::options::{RunOptions, TuningOptions};
+use super::options::{OracleOptions, RunOptions, TuningOptions};
 use crate::driver::{resolve, Driver, Finished, ResolvedRun, RunStatus, Start};
 use crate::experiment::manifest;
 use crate::files::{print_json, read_text};
 use anyhow::{Context, Result};
 use gem_learn::oracle::SimulatedOracle;
+use gem_learn::seed::Seeds;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
@@ -40,6 +41,8 @@ pub struct Args {
     resume: bool,
     #[command(flatten)]
     tuning: TuningOptions,
+    #[command(flatten)]
+    oracle: OracleOptions,
     /// Run line K (from 0) of a manifest written by `gem experiment --plan`; the line says
     /// everything else. A complete run is left as it is, an interrupted one resumed.
     #[arg(
@@ -48,7 +51,7 @@ pub struct Args {
         requires = "index",
         conflicts_with_all = [
             "task", "task_file", "method", "seed", "queries", "runs_dir", "resume",
-            "mairl_steps", "finetune_steps", "edge_input"
+            "mairl_steps", "finetune_steps", "edge_input", "oracle"
         ]
     )]
     manifest: Option<PathBuf>,
@@ -70,7 +73,10 @@ pub fn run(args: Args) -> Result<()> {
         }
         return execute(resolved, Start::Resume, args.json);
     }
-    let spec = args.run.spec(args.task, args.task_file, args.tuning)?;
+    let oracle = args.oracle.oracle.unwrap_or_default();
+    let spec = args
+        .run
+        .spec(args.task, args.task_file, args.tuning, oracle)?;
     let start = if args.resume {
         Start::Resume
     } else {
@@ -94,7 +100,8 @@ fn report_complete(run: &ResolvedRun, json: bool) -> Result<()> {
 
 /// Runs (or resumes) one resolved run to the end of its budget with the simulated oracle.
 fn execute(run: ResolvedRun, start: Start, json: bool) -> Result<()> {
-    let mut oracle = SimulatedOracle::new(run.goal.clone());
+    let seeds = Seeds::new(run.config.seed);
+    let mut oracle = SimulatedOracle::with_spec(run.goal.clone(), run.config.oracle, seeds);
     let mut driver = Driver::open(run, start, json)?;
     let bar = progress_bar(json, driver.budget(), driver.answered());
     while !driver.done() {

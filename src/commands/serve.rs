@@ -34,9 +34,12 @@ pub struct Args {
 
 /// Runs `gem serve`.
 pub fn run(args: Args) -> Result<()> {
-    let spec = args
-        .run
-        .spec(args.task.task, args.task.task_file, args.tuning)?;
+    let spec = args.run.spec(
+        args.task.task,
+        args.task.task_file,
+        args.tuning,
+        Default::default(),
+    )?;
     serve::run(serve::Options {
         run: resolve(&spec)?.for_annotator(&args.annotator)?,
         addr: SocketAddr::new(args.bind, args.port),

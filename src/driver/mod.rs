@@ -174,6 +174,7 @@ impl Driver {
         let metrics = Metrics {
             queries: step.iteration + 1,
             answer: step.answer,
+            verdict: step.query.as_ref().map(|q| self.run.goal.holds(q)),
             accepted,
             graph: step.current.to_string(),
             test_graph: self.learner.inferred_graph().cloned(),

@@ -11,6 +11,7 @@ use gem_learn::gem::GemConfig;
 use gem_learn::goal_search::GoalSearchConfig;
 use gem_learn::mairl::MairlConfig;
 use gem_learn::nn::EdgeInput;
+use gem_learn::oracle::OracleSpec;
 use gem_learn::request::RequestConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -50,6 +51,9 @@ pub struct RunSpec {
     /// What the reward networks' first layer reads of the two centres, when not the default.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_input: Option<EdgeInput>,
+    /// Who answers: the simulated oracle's spec (`exact` when not given).
+    #[serde(default, skip_serializing_if = "OracleSpec::is_exact")]
+    pub oracle: OracleSpec,
 }
 
 impl RunSpec {
@@ -79,6 +83,10 @@ pub struct RunConfig {
     /// Who answers, when a person does (`gem serve`); `None` for the simulated oracle.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub annotator: Option<String>,
+    /// The simulated oracle (for a person's session: the one `gem replay --then` continues
+    /// with unless told otherwise).
+    #[serde(default)]
+    pub oracle: OracleSpec,
     /// Phase 1.
     pub mairl: MairlConfig,
     /// The GEM loop's settings (GEM methods only).
@@ -150,16 +158,18 @@ pub fn resolve(spec: &RunSpec) -> Result<ResolvedRun> {
         seed: spec.seed,
         queries: budget,
         annotator: None,
+        oracle: spec.oracle,
         mairl,
         gem: method_config.gem(),
         request: method_config.request(),
         goal_search: method_config.goal_search(),
     };
-    let dir = spec
-        .runs_dir
-        .join(&scenario.name)
-        .join(spec.method.name())
-        .join(format!("seed{}", spec.seed));
+    let mut dir = spec.runs_dir.join(&scenario.name).join(spec.method.name());
+    if !spec.oracle.is_exact() {
+        // Runs with other simulated people beside the exact oracle's, never among them.
+        dir.push(format!("oracle-{}", spec.oracle.slug()));
+    }
+    let dir = dir.join(format!("seed{}", spec.seed));
     let mut run = ResolvedRun {
         scenario,
         goal,

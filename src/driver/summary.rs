@@ -15,6 +15,11 @@ pub struct Metrics {
     pub queries: usize,
     /// The oracle's answer; `None` for a method that asks nothing.
     pub answer: Option<Answer>,
+    /// Whether the query state satisfies the goal (strict): the exact oracle's verdict beside
+    /// the answer given, so that a simulated person's (or a real one's) mistakes can be
+    /// counted; `None` for a method that asks nothing.
+    #[serde(default)]
+    pub verdict: Option<bool>,
     /// Accepts so far.
     pub accepted: usize,
     /// The method's current hypothesis.
@@ -36,14 +41,16 @@ pub struct Metrics {
 impl Metrics {
     /// The columns of `metrics.csv`, in order.
     pub const CSV_HEADER: &'static str =
-        "queries,answer,accepted,graph,test_graph,r_eval,success,lenient_success,displacement,wall_s";
+        "queries,answer,verdict,accepted,graph,test_graph,r_eval,success,lenient_success,displacement,wall_s";
 
     /// The point's line of `metrics.csv` (with its newline).
     pub fn csv_line(&self) -> String {
         format!(
-            "{},{},{},\"{}\",\"{}\",{},{},{},{},{:.3}\n",
+            "{},{},{},{},\"{}\",\"{}\",{},{},{},{},{:.3}\n",
             self.queries,
             self.answer.map_or("none", Answer::name),
+            self.verdict
+                .map_or("none", |v| if v { "goal" } else { "not_goal" }),
             self.accepted,
             self.graph,
             self.test_graph

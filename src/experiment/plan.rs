@@ -1,11 +1,13 @@
 //! Which runs an experiment is made of: task and method lists from the command line, expanded
 //! into fully resolved run specs, ordered so that phase 1 is trained once per task × seed.
 
+use crate::commands::options::TuningOptions;
 use crate::driver::{RunSpec, DEFAULT_BUDGET};
 use crate::error::bad_input;
 use crate::learner::MethodName;
+use crate::task_arg::TaskArg;
 use anyhow::Result;
-use gem_learn::nn::EdgeInput;
+use gem_learn::oracle::OracleSpec;
 use std::path::Path;
 use watchmove::task;
 
@@ -30,6 +32,24 @@ pub fn parse_tasks(spec: &str) -> Result<Vec<String>> {
         .into_iter()
         .map(|n| names[(n - 1) as usize].to_string())
         .collect())
+}
+
+/// Every task file (`*.toml`) of `dir`, in file-name order: a suite of tasks.
+pub fn task_files(dir: &Path) -> Result<Vec<TaskArg>> {
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| bad_input(format!("--task-dir {}: {e}", dir.display())))?;
+    let mut files: Vec<_> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(bad_input(format!(
+            "--task-dir {}: no task file (*.toml) in it",
+            dir.display()
+        )));
+    }
+    Ok(files.into_iter().map(TaskArg::file).collect())
 }
 
 /// Seeds from `--seeds`: a plain number N is the first N seeds (0 … N − 1); a list of seeds
@@ -105,22 +125,20 @@ pub fn parse_methods(spec: &str) -> Result<Vec<MethodName>> {
 
 /// Everything an experiment varies and fixes.
 pub struct Sweep<'a> {
-    /// Built-in task names.
-    pub tasks: &'a [String],
+    /// The tasks (built-in names or task files).
+    pub tasks: &'a [TaskArg],
     /// Methods.
     pub methods: &'a [MethodName],
     /// Seeds.
     pub seeds: &'a [u64],
+    /// The simulated oracles every run is repeated with.
+    pub oracles: &'a [OracleSpec],
     /// Budget override for every task.
     pub queries: Option<usize>,
     /// Root of the run directories.
     pub runs_dir: &'a Path,
-    /// Phase-1 generator steps override.
-    pub mairl_steps: Option<usize>,
-    /// Fine-tune / pre-training steps override.
-    pub finetune_steps: Option<usize>,
-    /// The reward networks' first-layer input override.
-    pub edge_input: Option<EdgeInput>,
+    /// Phase-1, fine-tune and network overrides.
+    pub tuning: &'a TuningOptions,
 }
 
 /// The manifest of a sweep: its runs, and how many of the first ones train phase 1.
@@ -132,9 +150,10 @@ pub struct Plan {
     pub leaders: usize,
 }
 
-/// Every task × method × seed of the sweep, the budget resolved from the task. The first run
-/// of each task × seed that uses R0 (`mairl` when it is in the sweep: it costs least beyond
-/// phase 1) comes first in the manifest, so that a scheduler can run those before the rest.
+/// Every task × method × seed × oracle of the sweep, the budget resolved from the task. The
+/// first run of each task × seed that uses R0 (`mairl` when it is in the sweep: it costs least
+/// beyond phase 1) comes first in the manifest, so that a scheduler can run those before the
+/// rest.
 pub fn plan(sweep: &Sweep) -> Result<Plan> {
     let mut leaders = Vec::new();
     let mut rest = Vec::new();
@@ -144,25 +163,33 @@ pub fn plan(sweep: &Sweep) -> Result<Plan> {
         .copied()
         .filter(|m| m.uses_r0())
         .min_by_key(|m| usize::from(*m != MethodName::Mairl));
-    for task_name in sweep.tasks {
-        let budget = task::builtin(task_name)?.scenario.budget;
+    let oracles = if sweep.oracles.is_empty() {
+        &[OracleSpec::exact()][..]
+    } else {
+        sweep.oracles
+    };
+    for task in sweep.tasks {
+        let budget = task.load()?.scenario.budget;
         for &seed in sweep.seeds {
             for &method in sweep.methods {
-                let spec = RunSpec {
-                    task: Some(task_name.clone()),
-                    task_file: None,
-                    method,
-                    seed,
-                    queries: Some(sweep.queries.or(budget).unwrap_or(DEFAULT_BUDGET)),
-                    runs_dir: sweep.runs_dir.to_path_buf(),
-                    mairl_steps: sweep.mairl_steps,
-                    finetune_steps: sweep.finetune_steps,
-                    edge_input: sweep.edge_input,
-                };
-                if Some(method) == leader_method {
-                    leaders.push(spec);
-                } else {
-                    rest.push(spec);
+                for (k, &oracle) in oracles.iter().enumerate() {
+                    let spec = RunSpec {
+                        task: task.task.clone(),
+                        task_file: task.task_file.clone(),
+                        method,
+                        seed,
+                        queries: Some(sweep.queries.or(budget).unwrap_or(DEFAULT_BUDGET)),
+                        runs_dir: sweep.runs_dir.to_path_buf(),
+                        mairl_steps: sweep.tuning.mairl_steps,
+                        finetune_steps: sweep.tuning.finetune_steps,
+                        edge_input: sweep.tuning.edge_input,
+                        oracle,
+                    };
+                    if Some(method) == leader_method && k == 0 {
+                        leaders.push(spec);
+                    } else {
+                        rest.push(spec);
+                    }
                 }
             }
         }
@@ -219,17 +246,24 @@ mod tests {
 
     #[test]
     fn the_plan_puts_one_phase_1_run_per_task_and_seed_first() {
-        let tasks = parse_tasks("1,9").expect("tasks");
+        let tasks: Vec<TaskArg> = parse_tasks("1,9")
+            .expect("tasks")
+            .iter()
+            .map(|name| TaskArg::named(name))
+            .collect();
         let methods = parse_methods("request,gem,mairl").expect("methods");
+        let tuning = TuningOptions {
+            mairl_steps: Some(10),
+            ..TuningOptions::default()
+        };
         let plan = plan(&Sweep {
             tasks: &tasks,
             methods: &methods,
             seeds: &[0, 1],
+            oracles: &[],
             queries: None,
             runs_dir: Path::new("runs"),
-            mairl_steps: Some(10),
-            finetune_steps: None,
-            edge_input: None,
+            tuning: &tuning,
         })
         .expect("plan");
         assert_eq!(plan.runs.len(), 2 * 3 * 2);
@@ -253,14 +287,32 @@ mod tests {
             tasks: &tasks,
             methods: &only_request,
             seeds: &[0],
+            oracles: &[],
             queries: Some(3),
             runs_dir: Path::new("runs"),
-            mairl_steps: None,
-            finetune_steps: None,
-            edge_input: None,
+            tuning: &TuningOptions::default(),
         })
         .expect("plan");
         assert_eq!((plan.runs.len(), plan.leaders), (2, 0));
         assert!(plan.runs.iter().all(|r| r.queries == Some(3)));
+        // Every run again with each oracle; phase 1 still leads once per task × seed.
+        let oracles: Vec<OracleSpec> = ["exact", "mistakes:0.1"]
+            .iter()
+            .map(|o| o.parse().expect("oracle"))
+            .collect();
+        let gem_only = [MethodName::Gem(Method::Gem)];
+        let plan = super::plan(&Sweep {
+            tasks: &tasks,
+            methods: &gem_only,
+            seeds: &[0],
+            oracles: &oracles,
+            queries: Some(3),
+            runs_dir: Path::new("runs"),
+            tuning: &TuningOptions::default(),
+        })
+        .expect("plan");
+        assert_eq!((plan.runs.len(), plan.leaders), (4, 2));
+        assert!(plan.runs[..2].iter().all(|r| r.oracle.is_exact()));
+        assert!(plan.runs[2..].iter().all(|r| r.oracle == oracles[1]));
     }
 }

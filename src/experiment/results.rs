@@ -107,16 +107,23 @@ fn run_dirs(runs_dir: &Path) -> Result<Vec<PathBuf>> {
             runs_dir.display()
         )));
     }
+    let named = |dir: &Path, prefix: &str| {
+        dir.file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with(prefix))
+    };
     let mut dirs = Vec::new();
     for task in list(runs_dir)? {
         for method in list(&task)? {
-            for seed in list(&method)? {
-                let is_seed = seed
-                    .file_name()
-                    .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.starts_with("seed"));
-                if is_seed && seed.join("config.toml").exists() {
-                    dirs.push(seed);
+            // A method's runs with the exact oracle, then those with simulated people
+            // (`oracle-<spec>/`); a person's sessions (`human-<annotator>/`) are not results.
+            let mut parents = vec![method.clone()];
+            parents.extend(list(&method)?.into_iter().filter(|d| named(d, "oracle-")));
+            for parent in parents {
+                for seed in list(&parent)? {
+                    if named(&seed, "seed") && seed.join("config.toml").exists() {
+                        dirs.push(seed);
+                    }
                 }
             }
         }
@@ -153,7 +160,7 @@ fn rows_of_run(dir: &Path) -> Result<Option<Vec<Row>>> {
             let (graph, mappings) = graph_columns(m.test_graph.as_ref());
             Ok(Row {
                 task: config.task.clone(),
-                method: config.method.clone(),
+                method: method_label(&config),
                 seed: config.seed,
                 queries: m.queries,
                 r_eval: m.r_eval,
@@ -172,6 +179,16 @@ fn rows_of_run(dir: &Path) -> Result<Option<Vec<Row>>> {
     Ok(Some(rows))
 }
 
+/// The name a run's rows go by: its method, with `@<oracle>` (the spec's directory form) for
+/// a simulated person other than the exact oracle, e.g. `gem@mistakes-0.1`.
+pub fn method_label(config: &RunConfig) -> String {
+    if config.oracle.is_exact() {
+        config.method.clone()
+    } else {
+        format!("{}@{}", config.method, config.oracle.slug())
+    }
+}
+
 /// Task names in their natural order (`task2` before `task10`), then by name.
 fn task_key(task: &str) -> (u64, String) {
     let digits: String = task.chars().filter(char::is_ascii_digit).collect();
@@ -180,9 +197,10 @@ fn task_key(task: &str) -> (u64, String) {
 
 /// Methods in the benchmark's order, other names after them.
 fn method_key(method: &str) -> (usize, String) {
+    let base = method.split('@').next().unwrap_or(method);
     let position = MethodName::ALL
         .iter()
-        .position(|m| m.name() == method)
+        .position(|m| m.name() == base)
         .unwrap_or(usize::MAX);
     (position, method.to_string())
 }

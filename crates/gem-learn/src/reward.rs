@@ -68,13 +68,10 @@ impl TestReward for GraphReward<'_> {
 }
 
 /// Rewards read in units of the demonstration's progress: R0's value at the demo's first state
-/// is 0, at its last state 1, and everything above 1 counts as 1.
-///
-/// Why: the raw reward spans tens of units along a demonstration (task-dependent), so the
-/// 0.02 · displacement of the goal objective and the λ of the query objective mean nothing
-/// against it, and a network's extrapolation above the goal level (spikes of 5–10 × r_T on
-/// unseen states) wins every argmax. In progress units "satisfies the goal" is 1 on every task,
-/// and among the states the reward considers goals the cheapest one wins.
+/// is 0, at its last state 1, and everything above the cap counts as the cap. The raw reward's
+/// scale is the task's, so a displacement weight or a λ means the same on every task only in
+/// these units, and a network's spikes above the goal level cannot win every argmax
+/// (docs/results.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Progress {
     /// The reward of the demo's first state.

@@ -147,6 +147,34 @@ impl Relation {
         }
     }
 
+    /// The signed margin of `state` to the relation's boundary, in metres: positive exactly
+    /// when the relation holds (strict), its size about how far object `a` would have to move
+    /// to cross the boundary. Distances: the slack to the threshold (`close`: 2.5 − d;
+    /// `distance`: 0.5 − |d − x|; `farther_than`: d − x). Directions: the angular slack δ to
+    /// the ±18° cone, as the arc it spans at the pair's distance, d · sin δ (δ clamped to
+    /// ±90°): 5° inside the cone 3 m away is 0.26 m. `diagonal`: min(dx, dy).
+    pub fn margin(&self, state: &State) -> f64 {
+        let (pa, pb) = (&state.poses[self.a], &state.poses[self.b]);
+        let (dx, dy) = (pa.x - pb.x, pa.y - pb.y);
+        let d = dx.hypot(dy);
+        let angle = dy.atan2(dx);
+        let direction = |target: f64| {
+            let off = ((angle - target + PI).rem_euclid(2.0 * PI) - PI).abs();
+            let slack = (DIRECTION_TOLERANCE - off).clamp(-PI / 2.0, PI / 2.0);
+            d * slack.sin()
+        };
+        match self.kind {
+            RelationKind::RightOf => direction(0.0),
+            RelationKind::LeftOf => direction(PI),
+            RelationKind::Above => direction(PI / 2.0),
+            RelationKind::Below => direction(-PI / 2.0),
+            RelationKind::Close => CLOSE_DISTANCE - d,
+            RelationKind::Distance(x) => DISTANCE_BAND - (d - x).abs(),
+            RelationKind::FartherThan(x) => d - x,
+            RelationKind::Diagonal => dx.min(dy),
+        }
+    }
+
     /// The original evaluation's lenient variant: directional relations also hold when the
     /// subject is on the right side with less than 2.5 of cross-axis offset. Never the score.
     pub fn holds_lenient(&self, state: &State) -> bool {
@@ -225,6 +253,45 @@ mod tests {
         assert!(r.holds_lenient(&s));
         let a = Relation::new(RelationKind::Above, 0, 1);
         assert!(a.holds_lenient(&s) && !a.holds(&s));
+    }
+
+    #[test]
+    fn margins_are_positive_exactly_where_relations_hold() {
+        let kinds = [
+            RelationKind::RightOf,
+            RelationKind::LeftOf,
+            RelationKind::Above,
+            RelationKind::Below,
+            RelationKind::Close,
+            RelationKind::Distance(3.0),
+            RelationKind::FartherThan(2.0),
+            RelationKind::Diagonal,
+        ];
+        for i in 0..400 {
+            let t = f64::from(i) * 0.731;
+            let s = two(
+                (
+                    16.0 + 5.0 * t.cos() * (t * 0.37).sin(),
+                    12.0 + 4.0 * t.sin(),
+                ),
+                (16.0, 12.0),
+            );
+            for kind in kinds {
+                let r = Relation::new(kind, 0, 1);
+                let m = r.margin(&s);
+                if m.abs() > 1e-9 {
+                    assert_eq!(m > 0.0, r.holds(&s), "{r} margin {m} at {s:?}");
+                }
+            }
+        }
+        // 5° inside the cone, 3 m away: 3 sin 5°.
+        let r = 13f64.to_radians();
+        let s = two((16.0 + 3.0 * r.cos(), 12.0 + 3.0 * r.sin()), (16.0, 12.0));
+        let m = Relation::new(RelationKind::RightOf, 0, 1).margin(&s);
+        assert!((m - 3.0 * 5f64.to_radians().sin()).abs() < 1e-9, "{m}");
+        let close =
+            Relation::new(RelationKind::Close, 0, 1).margin(&two((14.0, 12.0), (16.0, 12.0)));
+        assert!((close - 0.5).abs() < 1e-12);
     }
 
     #[test]

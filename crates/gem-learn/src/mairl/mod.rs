@@ -20,8 +20,11 @@
 //! transitions as the demonstration has) is the plain mean over the batch.
 //!
 //! One default goes beyond the paper, which names no gradient clipping for phase 1: each
-//! network's gradient is clipped to norm 1.0 (see [`MairlConfig::max_grad_norm`] for why;
-//! `None` restores the unclipped optimiser).
+//! network's gradient is clipped to norm 1.0 ([`MairlConfig::max_grad_norm`]; `None` restores
+//! the unclipped optimiser). Without it the discriminator, which sees the same few expert
+//! transitions thousands of times, learns a bump around the start state that makes R0 fall
+//! again along the second half of long demonstrations (task 5: Spearman of R0 with the demo's
+//! time index 0.76 unclipped, 1.00 clipped; no task got worse).
 //!
 //! Randomness: the run seed's named streams `mairl.init` (g, then h), `mairl.policy` (the
 //! generator's choices) and `mairl.buffer` (batch draws). Everything runs on one thread, so two
@@ -105,11 +108,9 @@ pub struct MairlConfig {
     /// Clip each network's gradient (g's and h's separately) to this 2-norm before Adam;
     /// `None` = no clipping.
     ///
-    /// The paper names no clipping for phase 1; the default 1.0 (the value phase 2 uses) is a
-    /// measured choice: without it the discriminator, which sees the same few expert
-    /// transitions thousands of times, learns a bump around the start state that makes R0 fall
-    /// again along the second half of long demonstrations (task 5: Spearman of R0 with the demo's
-    /// time index 0.76 unclipped, 1.00 clipped; no task got worse).
+    /// The paper names no clipping for phase 1; the default 1.0 (phase 2's value) keeps R0
+    /// rising along long demonstrations, where unclipped it falls again in their second half
+    /// (the module documentation says how much).
     pub max_grad_norm: Option<f64>,
     /// Keep a [`RoundStats`] in the training log every this many rounds (the last round is
     /// always kept).
