@@ -4,19 +4,27 @@
 //!
 //! The environment has no goal: reward and termination come from functions the caller supplies
 //! (a learned reward, say). By default the reward is 0 and episodes only end by truncation.
+//!
+//! Besides the Gymnasium calls it offers what bindings and look-ahead need: `step_into` and
+//! `reset_into` write the observation into a caller's buffer (a NumPy array, a batch), and
+//! `set_state` teleports the objects after checking the state (strictly, or only that the
+//! simulator can represent it).
 
 use crate::action::{Action, ACTIONS_PER_OBJECT};
+use crate::feasibility::Infeasible;
 use crate::physics::World;
 use crate::sampler;
 use crate::shape::ObjectSpec;
-use crate::state::State;
+use crate::state::{write_observation, State};
 use crate::task::Scenario;
+use crate::world::WorldConfig;
 use crate::Feasibility;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// A function of the state reached by a step.
-pub type StateFn<T> = Box<dyn Fn(&State) -> T + Send>;
+/// A function of the state reached by a step. `Sync` too, so that an environment can be shared
+/// with (and stepped from) other threads, as Python bindings require.
+pub type StateFn<T> = Box<dyn Fn(&State) -> T + Send + Sync>;
 
 /// Where `reset` puts the objects.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,6 +46,39 @@ pub struct StepOutcome {
     pub terminated: bool,
     /// Whether the episode reached `max_episode_steps`.
     pub truncated: bool,
+}
+
+/// What one [`WatchMoveEnv::step_into`] returns besides the observation it wrote.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepSignals {
+    /// The reward function's value at the new state.
+    pub reward: f64,
+    /// Whether the termination predicate holds at the new state.
+    pub terminated: bool,
+    /// Whether the episode reached `max_episode_steps`.
+    pub truncated: bool,
+}
+
+/// How strictly [`WatchMoveEnv::set_state`] checks a state before the objects are moved there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StateCheck {
+    /// The state must be feasible ([`Feasibility::check`]: centres in the sampling bounds and
+    /// apart, no overlap), as for a state read from a file.
+    Feasible,
+    /// One finite pose per object with every centre inside the walls: any state the simulator
+    /// can step from, such as one it reached with two objects in contact.
+    InsideWalls,
+}
+
+/// Why [`WatchMoveEnv::set_state`] refused a state (the environment is left unchanged).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StateError {
+    /// The state breaks a feasibility rule (also: wrong object count, a non-finite pose).
+    #[error("infeasible state: {0}")]
+    Infeasible(Infeasible),
+    /// A centre lies outside the room's walls.
+    #[error("object {0} lies outside the walls")]
+    OutsideWalls(usize),
 }
 
 /// An action outside `0 .. 11 N`.
@@ -118,9 +159,39 @@ impl WatchMoveEnv {
         self.objects.len() * crate::state::OBS_PER_OBJECT
     }
 
+    /// The objects, in index order.
+    pub fn objects(&self) -> &[ObjectSpec] {
+        &self.objects
+    }
+
+    /// The room.
+    pub fn world_config(&self) -> &WorldConfig {
+        self.world.config()
+    }
+
+    /// The episode length after which `truncated` is reported.
+    pub fn max_episode_steps(&self) -> usize {
+        self.max_episode_steps
+    }
+
+    /// Steps taken since the last reset.
+    pub fn elapsed_steps(&self) -> usize {
+        self.steps
+    }
+
     /// Starts an episode. A seed re-seeds the environment's random stream (used by
     /// [`StartLayout::Random`]); without one the stream continues.
     pub fn reset(&mut self, seed: Option<u64>) -> Vec<f32> {
+        let mut observation = vec![0.0; self.observation_size()];
+        self.reset_into(seed, &mut observation);
+        observation
+    }
+
+    /// [`WatchMoveEnv::reset`], writing the observation into `out` (length N × 13).
+    ///
+    /// # Panics
+    /// If `out` has the wrong length.
+    pub fn reset_into(&mut self, seed: Option<u64>, out: &mut [f32]) {
         if let Some(seed) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(seed);
         }
@@ -133,7 +204,15 @@ impl WatchMoveEnv {
         };
         self.world.set_state(&start);
         self.steps = 0;
-        start.observation(&self.objects)
+        write_observation(&start, &self.objects, out);
+    }
+
+    /// Starts an episode at `state`, which must be feasible, instead of the start layout (the
+    /// random stream is untouched). On an error nothing changes.
+    pub fn reset_to(&mut self, state: &State) -> Result<Vec<f32>, StateError> {
+        self.set_state(state, StateCheck::Feasible)?;
+        self.steps = 0;
+        Ok(state.observation(&self.objects))
     }
 
     /// The current state.
@@ -141,16 +220,77 @@ impl WatchMoveEnv {
         self.world.state()
     }
 
+    /// Borrows the current state.
+    pub fn state_ref(&self) -> &State {
+        self.world.state_ref()
+    }
+
+    /// Whether `state` passes `check` for this environment's objects and room.
+    pub fn check_state(&self, state: &State, check: StateCheck) -> Result<(), StateError> {
+        match check {
+            StateCheck::Feasible => self
+                .feasibility
+                .check(state)
+                .map_err(StateError::Infeasible),
+            StateCheck::InsideWalls => {
+                if state.len() != self.objects.len() {
+                    return Err(StateError::Infeasible(Infeasible::WrongCount {
+                        expected: self.objects.len(),
+                        got: state.len(),
+                    }));
+                }
+                let walls = self.world.config().walls;
+                for (i, p) in state.poses.iter().enumerate() {
+                    if !(p.x.is_finite() && p.y.is_finite() && p.angle.is_finite()) {
+                        return Err(StateError::Infeasible(Infeasible::NotFinite(i)));
+                    }
+                    if !walls.contains(p.x, p.y) {
+                        return Err(StateError::OutsideWalls(i));
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Moves the objects to `state` (at rest) after checking it; the episode's step count is
+    /// kept, so a look-ahead can step and come back. On an error nothing changes.
+    pub fn set_state(&mut self, state: &State, check: StateCheck) -> Result<(), StateError> {
+        self.check_state(state, check)?;
+        self.world.set_state(state);
+        Ok(())
+    }
+
     /// Applies the flat action `object * 11 + move`.
     pub fn step(&mut self, action: usize) -> Result<StepOutcome, InvalidAction> {
+        let mut observation = vec![0.0; self.observation_size()];
+        let signals = self.step_into(action, &mut observation)?;
+        Ok(StepOutcome {
+            observation,
+            reward: signals.reward,
+            terminated: signals.terminated,
+            truncated: signals.truncated,
+        })
+    }
+
+    /// [`WatchMoveEnv::step`], writing the observation into `out` (length N × 13) instead of
+    /// allocating one. An invalid action changes nothing.
+    ///
+    /// # Panics
+    /// If `out` has the wrong length.
+    pub fn step_into(
+        &mut self,
+        action: usize,
+        out: &mut [f32],
+    ) -> Result<StepSignals, InvalidAction> {
         let decoded = Action::from_flat(action, self.objects.len()).ok_or(InvalidAction {
             action,
             size: self.action_space_size(),
         })?;
         let state = self.world.step(decoded);
         self.steps += 1;
-        Ok(StepOutcome {
-            observation: state.observation(&self.objects),
+        write_observation(&state, &self.objects, out);
+        Ok(StepSignals {
             reward: self.reward.as_ref().map_or(0.0, |r| r(&state)),
             terminated: self.termination.as_ref().is_some_and(|t| t(&state)),
             truncated: self.steps >= self.max_episode_steps,
@@ -203,5 +343,77 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert!(task.scenario.feasibility().is_feasible(&env.state()));
+    }
+
+    #[test]
+    fn step_into_and_reset_into_match_the_allocating_calls() {
+        let task = builtin("task7").expect("task7");
+        let mut a = WatchMoveEnv::new(&task.scenario).with_start(StartLayout::Random);
+        let mut b = WatchMoveEnv::new(&task.scenario).with_start(StartLayout::Random);
+        let mut out = vec![f32::NAN; b.observation_size()];
+        b.reset_into(Some(4), &mut out);
+        assert_eq!(a.reset(Some(4)), out);
+        for action in [3, 17, 25, 40] {
+            let outcome = a.step(action).expect("valid action");
+            let signals = b.step_into(action, &mut out).expect("valid action");
+            assert_eq!(outcome.observation, out);
+            assert!(!signals.terminated && signals.reward == 0.0);
+        }
+        assert_eq!(b.elapsed_steps(), 4);
+        let before = b.state();
+        assert!(b.step_into(44, &mut out).is_err());
+        assert_eq!(b.state(), before);
+    }
+
+    #[test]
+    fn set_state_checks_and_keeps_the_step_count() {
+        let task = builtin("task1").expect("task1");
+        let mut env = WatchMoveEnv::new(&task.scenario);
+        env.reset(None);
+        env.step(0).expect("valid action");
+        let moved = task.scenario.tests[0].clone();
+        env.set_state(&moved, StateCheck::Feasible)
+            .expect("a feasible state");
+        assert_eq!(env.state(), moved);
+        assert_eq!(env.elapsed_steps(), 1);
+
+        // Two centres on top of each other: infeasible, but inside the walls.
+        let mut stacked = moved.clone();
+        stacked.poses[1] = stacked.poses[0];
+        assert!(matches!(
+            env.set_state(&stacked, StateCheck::Feasible),
+            Err(StateError::Infeasible(Infeasible::TooClose(0, 1)))
+        ));
+        assert_eq!(env.state(), moved, "a refused state changes nothing");
+        env.set_state(&stacked, StateCheck::InsideWalls)
+            .expect("representable");
+
+        let walls = task.scenario.world.walls;
+        let mut outside = moved.clone();
+        outside.poses[2].x = walls.x_max + 0.5;
+        assert_eq!(
+            env.set_state(&outside, StateCheck::InsideWalls),
+            Err(StateError::OutsideWalls(2))
+        );
+        let mut short = moved.clone();
+        short.poses.pop();
+        assert!(env.set_state(&short, StateCheck::InsideWalls).is_err());
+        let mut nan = moved;
+        nan.poses[0].angle = f64::NAN;
+        assert!(env.set_state(&nan, StateCheck::InsideWalls).is_err());
+        assert_eq!(env.state(), stacked);
+    }
+
+    #[test]
+    fn reset_to_starts_an_episode_at_a_feasible_state() {
+        let task = builtin("task1").expect("task1");
+        let mut env = WatchMoveEnv::new(&task.scenario).with_max_episode_steps(2);
+        env.reset(None);
+        env.step(0).expect("valid action");
+        let start = task.scenario.tests[0].clone();
+        let obs = env.reset_to(&start).expect("a test layout is feasible");
+        assert_eq!(obs, start.observation(&task.scenario.objects));
+        assert_eq!(env.elapsed_steps(), 0);
+        assert_eq!(env.state(), start);
     }
 }

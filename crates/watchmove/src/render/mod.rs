@@ -1,4 +1,5 @@
-//! Top-down pictures of Watch&Move states: PNG and SVG stills and animated GIFs of demonstrations.
+//! Top-down pictures of Watch&Move states: PNG and SVG stills, raw RGB pixels (for a Gymnasium
+//! `render()`), and animated GIFs of demonstrations.
 //!
 //! Plain data in, bytes out: this module never touches files (the binary writes them). One
 //! layout pass computes every shape, line and text position in pixels; the raster backend (PNG,
@@ -265,6 +266,28 @@ pub fn render_png(scene: &Scene, size_px: u32) -> Result<Vec<u8>, RenderError> {
     raster::encode_png(&raster::rasterize(&list)?)
 }
 
+/// An uncompressed RGB picture: `height` rows of `width` pixels, three bytes each, top row first.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RgbImage {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width × height × 3` bytes, row-major, red-green-blue.
+    pub pixels: Vec<u8>,
+}
+
+/// The picture [`render_png`] encodes, as raw RGB pixels (no encoding, no alpha: the picture
+/// is opaque), for callers that want an array rather than a file.
+pub fn render_rgb(scene: &Scene, size_px: u32) -> Result<RgbImage, RenderError> {
+    let pixmap = raster::rasterize(&layout::lay_out(scene, size_px)?)?;
+    Ok(RgbImage {
+        width: pixmap.width(),
+        height: pixmap.height(),
+        pixels: raster::rgb_bytes(&pixmap),
+    })
+}
+
 /// A standalone SVG document of `scene`, laid out exactly like [`render_png`]; ids and the
 /// caption are real `<text>`, and every element has a class (`object`, `edge`, `ghost`, …).
 pub fn render_svg(scene: &Scene, size_px: u32) -> Result<String, RenderError> {
@@ -286,4 +309,36 @@ pub fn render_gif(animation: &Animation, size_px: u32) -> Result<Vec<u8>, Render
         })
         .collect::<Result<Vec<_>, _>>()?;
     raster::encode_gif(&lists, animation.delay_cs, animation.hold_last_cs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shape::{Color, Shape};
+    use crate::state::Pose;
+
+    #[test]
+    fn rgb_pixels_are_the_png_picture() {
+        let objects = [
+            ObjectSpec::new(Shape::Square, Color::Purple),
+            ObjectSpec::new(Shape::Trapezoid, Color::Green),
+        ];
+        let state = State::new(vec![Pose::new(10.0, 16.0, 0.3), Pose::new(18.0, 8.0, -1.0)]);
+        let scene = Scene::new(&objects, &WorldConfig::DEFAULT, &state);
+        let rgb = render_rgb(&scene, 320).expect("render");
+        let png = tiny_skia::Pixmap::decode_png(&render_png(&scene, 320).expect("render"))
+            .expect("decode");
+        assert_eq!((rgb.width, rgb.height), (png.width(), png.height()));
+        assert_eq!(rgb.pixels.len(), (rgb.width * rgb.height * 3) as usize);
+        let decoded: Vec<u8> = png
+            .pixels()
+            .iter()
+            .flat_map(|p| {
+                assert_eq!(p.alpha(), 255, "the picture is opaque");
+                [p.red(), p.green(), p.blue()]
+            })
+            .collect();
+        assert_eq!(rgb.pixels, decoded);
+        assert_eq!(render_rgb(&scene, 10), Err(RenderError::BadSize(10)));
+    }
 }

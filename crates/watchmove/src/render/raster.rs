@@ -100,6 +100,16 @@ pub(crate) fn rasterize(list: &DisplayList) -> Result<Pixmap, RenderError> {
     Ok(pixmap)
 }
 
+/// The pixmap's pixels as RGB bytes, row by row (colours un-premultiplied, alpha dropped).
+pub(crate) fn rgb_bytes(pixmap: &Pixmap) -> Vec<u8> {
+    let mut out = Vec::with_capacity(pixmap.pixels().len() * 3);
+    for pixel in pixmap.pixels() {
+        let c = pixel.demultiply();
+        out.extend_from_slice(&[c.red(), c.green(), c.blue()]);
+    }
+    out
+}
+
 /// PNG bytes of a pixmap.
 pub(crate) fn encode_png(pixmap: &Pixmap) -> Result<Vec<u8>, RenderError> {
     pixmap.encode_png().map_err(|e| RenderError::Encoding {
