@@ -193,7 +193,7 @@ impl WatchMoveEnv {
     /// If `out` has the wrong length.
     pub fn reset_into(&mut self, seed: Option<u64>, out: &mut [f32]) {
         if let Some(seed) = seed {
-            self.rng = ChaCha8Rng::seed_from_u64(seed);
+            self.seed(seed);
         }
         let start = match &self.start {
             StartLayout::Fixed(state) => state.clone(),
@@ -205,6 +205,12 @@ impl WatchMoveEnv {
         self.world.set_state(&start);
         self.steps = 0;
         write_observation(&start, &self.objects, out);
+    }
+
+    /// Re-seeds the random stream [`StartLayout::Random`] draws from, without starting an
+    /// episode (for a seeded reset to a given state).
+    pub fn seed(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
     /// Starts an episode at `state`, which must be feasible, instead of the start layout (the

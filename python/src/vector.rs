@@ -1,0 +1,383 @@
+//! `watchmove._core.VectorEnv`: many Watch&Move environments stepped together on Rust threads,
+//! with Gymnasium's next-step autoreset, the GIL released while they step.
+
+use crate::config::EnvConfig;
+use crate::convert::{flat_action, observation_bounds, render_array, state_to_array};
+use crate::env::object_list;
+use numpy::ndarray::{Array2, Array3};
+use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1, ToPyArray};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use rayon::prelude::*;
+use watchmove::env::{StepSignals, WatchMoveEnv};
+use watchmove::OBS_PER_OBJECT;
+
+/// One sub-environment and whether its last step ended the episode (then the next step resets
+/// it instead of stepping: Gymnasium's next-step autoreset).
+struct Lane {
+    env: WatchMoveEnv,
+    done: bool,
+}
+
+impl Lane {
+    /// One sub-environment's part of a batch step.
+    fn advance(&mut self, action: usize, out: &mut [f32]) -> StepSignals {
+        if self.done {
+            self.done = false;
+            self.env.reset_into(None, out);
+            return StepSignals {
+                reward: 0.0,
+                terminated: false,
+                truncated: false,
+            };
+        }
+        match self.env.step_into(action, out) {
+            Ok(signals) => {
+                self.done = signals.terminated || signals.truncated;
+                signals
+            }
+            // Unreachable: the batch's actions are checked before any lane moves.
+            Err(_) => StepSignals {
+                reward: f64::NAN,
+                terminated: false,
+                truncated: false,
+            },
+        }
+    }
+}
+
+/// `num_envs` Watch&Move environments of one configuration (the native core of
+/// `watchmove.WatchMoveVectorEnv`); the keyword arguments are those of `Env`. `threads` Rust
+/// threads step them (default: one per core); each batch step releases the GIL.
+#[pyclass(module = "watchmove._core", name = "VectorEnv")]
+pub struct VectorEnv {
+    config: EnvConfig,
+    lanes: Vec<Lane>,
+    /// `None`: step on the calling thread (one thread asked for).
+    pool: Option<rayon::ThreadPool>,
+    threads: usize,
+    was_reset: bool,
+}
+
+#[pymethods]
+impl VectorEnv {
+    #[new]
+    #[pyo3(signature = (num_envs, task=None, *, task_file=None, start="train", goal_reward=false,
+                        max_episode_steps=None, render_width=640, threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        num_envs: usize,
+        task: Option<&str>,
+        task_file: Option<&str>,
+        start: &str,
+        goal_reward: bool,
+        max_episode_steps: Option<usize>,
+        render_width: u32,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err("num_envs must be at least 1"));
+        }
+        let config = EnvConfig::new(
+            py,
+            task,
+            task_file,
+            start,
+            goal_reward,
+            max_episode_steps,
+            render_width,
+        )?;
+        let threads = match threads {
+            Some(0) => return Err(PyValueError::new_err("threads must be at least 1")),
+            Some(n) => n,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        }
+        .min(num_envs);
+        let pool = if threads > 1 {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("watchmove-vector-{i}"))
+                .build()
+                .map_err(|e| PyRuntimeError::new_err(format!("thread pool: {e}")))?;
+            Some(pool)
+        } else {
+            None
+        };
+        let lanes = (0..num_envs)
+            .map(|_| Lane {
+                env: config.build(),
+                done: false,
+            })
+            .collect();
+        Ok(VectorEnv {
+            config,
+            lanes,
+            pool,
+            threads,
+            was_reset: false,
+        })
+    }
+
+    /// Resets every sub-environment and returns the `(num_envs, N, 13)` float32 observations.
+    /// `seeds`, one per sub-environment, re-seed their random streams; without, the streams
+    /// continue.
+    #[pyo3(signature = (seeds=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Option<Vec<u64>>,
+    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let count = self.lanes.len();
+        if let Some(seeds) = &seeds {
+            if seeds.len() != count {
+                return Err(PyValueError::new_err(format!(
+                    "{} seeds for {count} sub-environments",
+                    seeds.len()
+                )));
+            }
+        }
+        let obs_size = self.observation_size();
+        let mut observations = vec![0.0f32; count * obs_size];
+        for (k, (lane, out)) in self
+            .lanes
+            .iter_mut()
+            .zip(observations.chunks_exact_mut(obs_size))
+            .enumerate()
+        {
+            lane.env.reset_into(seeds.as_ref().map(|s| s[k]), out);
+            lane.done = false;
+        }
+        self.was_reset = true;
+        self.observations(py, observations)
+    }
+
+    /// Steps every sub-environment with its action (`actions`: int64, one per
+    /// sub-environment) and returns `(observations, rewards, terminations, truncations)`. A
+    /// sub-environment whose previous step ended its episode is reset instead, its action
+    /// ignored, and reports reward 0 and neither flag (next-step autoreset). Any action out of
+    /// range raises `ValueError` before anything moves.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<(
+        Bound<'py, PyArray3<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+    )> {
+        if !self.was_reset {
+            return Err(PyRuntimeError::new_err(
+                "call reset() before step(): the episodes have not started",
+            ));
+        }
+        let count = self.lanes.len();
+        let objects = self.config.scenario.objects.len();
+        let given = actions.as_array();
+        if given.len() != count {
+            return Err(PyValueError::new_err(format!(
+                "{} actions for {count} sub-environments",
+                given.len()
+            )));
+        }
+        let actions = given
+            .iter()
+            .enumerate()
+            .map(|(k, &a)| {
+                flat_action(a, objects)
+                    .map_err(|e| PyValueError::new_err(format!("actions[{k}]: {}", e.value(py))))
+            })
+            .collect::<PyResult<Vec<usize>>>()?;
+
+        let obs_size = self.observation_size();
+        let mut observations = vec![0.0f32; count * obs_size];
+        let mut signals = vec![
+            StepSignals {
+                reward: 0.0,
+                terminated: false,
+                truncated: false,
+            };
+            count
+        ];
+        let lanes = &mut self.lanes;
+        let pool = self.pool.as_ref();
+        // Contiguous runs of sub-environments per thread: a step costs microseconds, so finer
+        // splitting would cost more in scheduling than it gains in balance.
+        let run = count.div_ceil(self.threads);
+        py.detach(|| {
+            let work = |(((lane, out), signal), &action): (
+                ((&mut Lane, &mut [f32]), &mut StepSignals),
+                &usize,
+            )| {
+                *signal = lane.advance(action, out);
+            };
+            match pool {
+                Some(pool) => pool.install(|| {
+                    lanes
+                        .par_iter_mut()
+                        .zip(observations.par_chunks_mut(obs_size))
+                        .zip(signals.par_iter_mut())
+                        .zip(actions.par_iter())
+                        .with_min_len(run)
+                        .for_each(work)
+                }),
+                None => lanes
+                    .iter_mut()
+                    .zip(observations.chunks_mut(obs_size))
+                    .zip(signals.iter_mut())
+                    .zip(actions.iter())
+                    .for_each(work),
+            }
+        });
+
+        let rewards: Vec<f64> = signals.iter().map(|s| s.reward).collect();
+        let terminated: Vec<bool> = signals.iter().map(|s| s.terminated).collect();
+        let truncated: Vec<bool> = signals.iter().map(|s| s.truncated).collect();
+        Ok((
+            self.observations(py, observations)?,
+            PyArray1::from_vec(py, rewards),
+            PyArray1::from_vec(py, terminated),
+            PyArray1::from_vec(py, truncated),
+        ))
+    }
+
+    /// The current states, a `(num_envs, N, 3)` float64 array of `[x, y, angle]`.
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let objects = self.config.scenario.objects.len();
+        let mut flat = Vec::with_capacity(self.lanes.len() * objects * 3);
+        for lane in &self.lanes {
+            flat.extend(
+                lane.env
+                    .state_ref()
+                    .poses
+                    .iter()
+                    .flat_map(|p| [p.x, p.y, p.angle]),
+            );
+        }
+        let array = Array3::from_shape_vec((self.lanes.len(), objects, 3), flat)
+            .map_err(|e| PyRuntimeError::new_err(format!("states: {e}")))?;
+        Ok(numpy::PyArray3::from_owned_array(py, array))
+    }
+
+    /// The current state of sub-environment `index`, `(N, 3)`.
+    fn get_state_of<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        Ok(state_to_array(py, self.lane(index)?.env.state_ref()))
+    }
+
+    /// An `(H, W, 3)` uint8 picture of sub-environment `index`.
+    #[pyo3(signature = (index, width=None))]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+        width: Option<u32>,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        render_array(
+            py,
+            &self.config.scenario,
+            self.lane(index)?.env.state_ref(),
+            width.unwrap_or(self.config.render_width),
+            None,
+        )
+    }
+
+    /// `(low, high)`: one sub-environment's observation bounds, two `(N, 13)` float32 arrays.
+    fn observation_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f32>>) {
+        let (low, high): (Array2<f32>, Array2<f32>) = observation_bounds(&self.lanes[0].env);
+        (low.to_pyarray(py), high.to_pyarray(py))
+    }
+
+    /// Number of sub-environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.lanes.len()
+    }
+
+    /// Rust threads that step the batch.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The task's name.
+    #[getter]
+    fn task_name(&self) -> &str {
+        &self.config.scenario.name
+    }
+
+    /// The objects in index order, as `(shape, colour, size)`.
+    #[getter]
+    fn objects(&self) -> Vec<(&'static str, &'static str, f64)> {
+        object_list(&self.config)
+    }
+
+    /// Number of objects N.
+    #[getter]
+    fn num_objects(&self) -> usize {
+        self.config.scenario.objects.len()
+    }
+
+    /// Number of discrete actions per sub-environment, 11 N.
+    #[getter]
+    fn num_actions(&self) -> usize {
+        self.lanes[0].env.action_space_size()
+    }
+
+    /// The episode length after which `truncated` is reported, or `None` for never.
+    #[getter]
+    fn max_episode_steps(&self) -> Option<usize> {
+        self.config.max_episode_steps()
+    }
+
+    /// Whether the goal decides reward and termination (`goal_reward=True`).
+    #[getter]
+    fn goal_reward(&self) -> bool {
+        self.config.goal_reward()
+    }
+
+    /// Default width of `render()` in pixels.
+    #[getter]
+    fn render_width(&self) -> u32 {
+        self.config.render_width
+    }
+}
+
+impl VectorEnv {
+    fn observation_size(&self) -> usize {
+        self.config.scenario.objects.len() * OBS_PER_OBJECT
+    }
+
+    fn lane(&self, index: usize) -> PyResult<&Lane> {
+        self.lanes.get(index).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "sub-environment {index} does not exist: there are {}",
+                self.lanes.len()
+            ))
+        })
+    }
+
+    /// The batch's observations as a `(num_envs, N, 13)` array, without copying them.
+    fn observations<'py>(
+        &self,
+        py: Python<'py>,
+        flat: Vec<f32>,
+    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let shape = (
+            self.lanes.len(),
+            self.config.scenario.objects.len(),
+            OBS_PER_OBJECT,
+        );
+        let array = Array3::from_shape_vec(shape, flat)
+            .map_err(|e| PyRuntimeError::new_err(format!("observations: {e}")))?;
+        Ok(PyArray3::from_owned_array(py, array))
+    }
+}
