@@ -1,0 +1,130 @@
+#!/usr/bin/env python3
+"""Steps per second of Watch&Move from Python, measured with Gymnasium's own benchmarks.
+
+    pip install ./python               # a release build (the default of `pip install`)
+    python bench/python_env.py         # about 40 s; --duration S per figure, --json
+
+Figures (4 objects: task 7; 6-step episodes, resets included, as Rust's `env_step_us`):
+
+- ``gymnasium.utils.performance.benchmark_step`` on ``gymnasium.make("watchmove/Task7-v0")``
+  (the wrappers ``make`` adds, and ``action_space.sample()`` every step, included), from random
+  layouts and from the crowded train layout;
+- the same on the environment with only the ``TimeLimit`` wrapper (``raw_*``), and the
+  median of single steps timed one by one;
+- the native core alone (``core_*``: precomputed actions, no Gymnasium layer), and
+  ``Discrete.sample()`` alone, which ``benchmark_step`` pays every step;
+- ``benchmark_vector_step`` on ``gymnasium.make_vec`` with 1 and 2 Rust threads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+
+import gymnasium
+import numpy as np
+from gymnasium.utils.performance import benchmark_step, benchmark_vector_step
+
+import watchmove
+
+TASK = "watchmove/Task7-v0"
+SEED = 0
+
+
+def median_step_us(env: gymnasium.Env, steps: int) -> float:
+    """The median duration of one `env.step`, each timed alone (resets not timed)."""
+    rng = np.random.default_rng(SEED)
+    actions = rng.integers(env.action_space.n, size=steps).tolist()
+    env.reset(seed=SEED)
+    durations = []
+    clock = time.perf_counter_ns
+    for action in actions:
+        start = clock()
+        _, _, terminated, truncated, _ = env.step(action)
+        durations.append(clock() - start)
+        if terminated or truncated:
+            env.reset()
+    return statistics.median(durations) / 1000.0
+
+
+def core_steps_per_s(start: str, duration: float) -> float:
+    """Steps per second of the native core alone (`watchmove._core.Env`, no Gymnasium layer):
+    precomputed actions, a reset every 6 steps, the PyO3 call and the NumPy array included."""
+    core = watchmove._core.Env("task7", start=start)
+    actions = np.random.default_rng(SEED).integers(44, size=6000).tolist()
+    core.reset(SEED, None)
+    steps, began = 0, time.perf_counter()
+    while time.perf_counter() - began < duration:
+        for k, action in enumerate(actions):
+            core.step(action)
+            if k % 6 == 5:
+                core.reset(None, None)
+        steps += len(actions)
+    return steps / (time.perf_counter() - began)
+
+
+def sample_us(duration: float) -> float:
+    """Microseconds per `Discrete(44).sample()`, which `benchmark_step` pays every step."""
+    space = gymnasium.spaces.Discrete(44, seed=SEED)
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < duration:
+        for _ in range(1000):
+            space.sample()
+        calls += 1000
+    return (time.perf_counter() - start) / calls * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=3.0, help="seconds per figure")
+    parser.add_argument("--num-envs", type=int, default=64, help="vector form's batch size")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args()
+    d = args.duration
+
+    figures: dict[str, float] = {}
+    for start in ("random", "train"):
+        made = gymnasium.make(TASK, start=start)
+        figures[f"make_{start}_steps_per_s"] = benchmark_step(made, target_duration=d, seed=SEED)
+        # The unwrapped environment does not truncate (the TimeLimit wrapper does): give it
+        # the same 6-step episodes so that resets are counted alike.
+        raw = gymnasium.wrappers.TimeLimit(made.unwrapped, 6)
+        figures[f"raw_{start}_steps_per_s"] = benchmark_step(raw, target_duration=d, seed=SEED)
+        figures[f"median_step_{start}_us"] = median_step_us(raw, 100_000)
+        figures[f"core_{start}_steps_per_s"] = core_steps_per_s(start, d)
+    figures["sample_us"] = sample_us(d / 3)
+    for threads in (1, 2):
+        envs = gymnasium.make_vec(TASK, num_envs=args.num_envs, start="random", threads=threads)
+        figures[f"vector{args.num_envs}_random_{threads}threads_steps_per_s"] = (
+            benchmark_vector_step(envs, target_duration=d, seed=SEED)
+        )
+        envs = gymnasium.make_vec(TASK, num_envs=args.num_envs, start="train", threads=threads)
+        figures[f"vector{args.num_envs}_train_{threads}threads_steps_per_s"] = (
+            benchmark_vector_step(envs, target_duration=d, seed=SEED)
+        )
+
+    context = {
+        "python": platform.python_version(),
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+        "cpus": os.cpu_count(),
+        "load_average": os.getloadavg()[0],
+        "task": TASK,
+        "objects": len(watchmove.WatchMoveEnv("task7").objects),
+    }
+    if args.json:
+        print(json.dumps({"context": context, "figures": figures}, indent=2))
+        return
+    print(f"{TASK}, {context['objects']} objects; Python {context['python']}, "
+          f"Gymnasium {context['gymnasium']}, load {context['load_average']:.1f}")
+    for name, value in figures.items():
+        unit = "µs" if name.endswith("_us") else "steps/s"
+        print(f"  {name:<40} {value:>12,.1f} {unit}")
+
+
+if __name__ == "__main__":
+    main()

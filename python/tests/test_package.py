@@ -1,0 +1,53 @@
+"""The package as a user meets it: registration, docstrings, and the README's example."""
+
+from __future__ import annotations
+
+import inspect
+import re
+import subprocess
+import sys
+
+import gymnasium
+from conftest import REPO
+
+import watchmove
+from watchmove import _core
+
+
+def test_the_module_form_of_an_id_imports_the_package():
+    code = "import gymnasium; print(gymnasium.make('watchmove:watchmove/Task5-v0').unwrapped)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "WatchMoveEnv" in done.stdout
+
+
+def test_every_task_and_the_generic_id_are_registered():
+    ids = [f"watchmove/Task{k}-v0" for k in range(1, 10)]
+    assert list(watchmove.TASK_IDS) == ids
+    for env_id in ids + ["watchmove/WatchMove-v0"]:
+        spec = gymnasium.spec(env_id)
+        assert spec.max_episode_steps == 6
+        assert spec.vector_entry_point == "watchmove.vector:WatchMoveVectorEnv"
+    gymnasium.register_envs(watchmove)  # the linter-friendly spelling is a no-op
+
+
+def test_public_names_and_native_methods_have_docstrings():
+    for name in watchmove.__all__:
+        obj = getattr(watchmove, name)
+        if inspect.isclass(obj) or inspect.isfunction(obj) or inspect.isbuiltin(obj):
+            assert obj.__doc__, name
+    for cls in (watchmove.WatchMoveEnv, watchmove.WatchMoveVectorEnv, _core.Env, _core.VectorEnv):
+        for name, member in vars(cls).items():
+            if not name.startswith("_") and callable(member):
+                assert member.__doc__, f"{cls.__name__}.{name}"
+    assert "Observation" in watchmove.WatchMoveEnv.__doc__
+
+
+def test_the_readme_training_loop_runs():
+    readme = (REPO / "README.md").read_text()
+    section = readme.split("## From Python", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    # The same loop, shorter.
+    short = code.replace("range(400)", "range(5)")
+    assert short != code
+    exec(compile(short, "README.md", "exec"), {})
