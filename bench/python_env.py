@@ -54,7 +54,7 @@ def median_step_us(env: gymnasium.Env, steps: int) -> float:
 def core_steps_per_s(start: str, duration: float) -> float:
     """Steps per second of the native core alone (`watchmove._core.Env`, no Gymnasium layer):
     precomputed actions, a reset every 6 steps, the PyO3 call and the NumPy array included."""
-    core = watchmove._core.Env("task7", start=start)
+    core = watchmove._core.Env(watchmove._core.EnvConfig("task7", start=start))
     actions = np.random.default_rng(SEED).integers(44, size=6000).tolist()
     core.reset(SEED, None)
     steps, began = 0, time.perf_counter()

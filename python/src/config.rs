@@ -1,7 +1,10 @@
-//! What a Python caller asks for when making an environment — which task, where episodes
-//! start, whether the goal decides reward and termination — resolved into a
-//! [`WatchMoveEnv`] builder. Shared by the single and the vector environment.
+//! `watchmove._core.EnvConfig`: what a Python caller asks for when making an environment —
+//! which task, where episodes start, whether the goal decides reward and termination — loaded
+//! and checked once, then shared by the single and the vector environment, which build their
+//! [`WatchMoveEnv`]s from it.
 
+use crate::convert::{observation_bounds, rect, render_array};
+use numpy::{PyArray2, PyArray3, ToPyArray};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyUserWarning, PyValueError};
 use pyo3::prelude::*;
@@ -9,7 +12,7 @@ use std::ffi::CString;
 use std::path::Path;
 use watchmove::env::{StartLayout, WatchMoveEnv};
 use watchmove::task::{load_builtin, Loaded};
-use watchmove::{Goal, Scenario, State, Task};
+use watchmove::{Goal, Scenario, State, Task, ACTIONS_PER_OBJECT};
 
 create_exception!(
     _core,
@@ -19,22 +22,33 @@ create_exception!(
      message is the loader's, naming the file and the key."
 );
 
-/// A resolved environment configuration: everything needed to build identical environments.
+/// A loaded task and the options of the environments made from it.
+///
+/// `task` is a built-in task name (`"task5"` or `"5"`), or give `task_file`. `start` is where
+/// `reset` puts the objects: `"train"` (the task's train layout), `"random"` (a uniformly random
+/// feasible layout from the reset seed's stream) or `"testK"` (the K-th test layout).
+/// `goal_reward=True` — for the task's owner, never a learner — makes the reward 1.0 and
+/// `terminated` true in states that satisfy the task's goal (evaluated in Rust; the goal itself
+/// is never exposed); otherwise the reward is 0.0 and episodes never terminate. With
+/// `max_episode_steps` the environment reports truncation itself; without, never.
+#[pyclass(module = "watchmove._core", name = "EnvConfig", frozen)]
 pub struct EnvConfig {
     /// What the learner may see.
-    pub scenario: Scenario,
+    scenario: Scenario,
     /// The goal, only when the task's owner asked for the goal reward.
     goal: Option<Goal>,
     start: StartLayout,
     /// `None`: never report truncation (a Gymnasium `TimeLimit` wrapper does it).
     max_episode_steps: Option<usize>,
-    /// Default width of `render()` pictures, in pixels.
-    pub render_width: u32,
+    render_width: u32,
 }
 
+#[pymethods]
 impl EnvConfig {
-    /// Loads the task and checks the options; warnings of the loader become Python warnings.
-    pub fn new(
+    #[new]
+    #[pyo3(signature = (task=None, *, task_file=None, start="train", goal_reward=false,
+                        max_episode_steps=None, render_width=640))]
+    fn new(
         py: Python<'_>,
         task: Option<&str>,
         task_file: Option<&str>,
@@ -43,22 +57,7 @@ impl EnvConfig {
         max_episode_steps: Option<usize>,
         render_width: u32,
     ) -> PyResult<EnvConfig> {
-        let loaded = match (task, task_file) {
-            (Some(name), None) => load_builtin(name),
-            (None, Some(path)) => Task::load(Path::new(path)),
-            (Some(_), Some(_)) => {
-                return Err(PyValueError::new_err(
-                    "give either a built-in task name or task_file, not both",
-                ))
-            }
-            (None, None) => {
-                return Err(PyValueError::new_err(
-                    "no task: give a built-in task name (e.g. \"task5\") or task_file=PATH",
-                ))
-            }
-        }
-        .map_err(|e| TaskError::new_err(e.to_string()))?;
-        let Loaded { task, warnings } = loaded;
+        let Loaded { task, warnings } = load(task, task_file)?;
         for warning in warnings {
             let message = CString::new(warning).unwrap_or_default();
             PyErr::warn(py, &py.get_type::<PyUserWarning>(), &message, 1)?;
@@ -84,6 +83,103 @@ impl EnvConfig {
         })
     }
 
+    /// `(low, high)`: the observation space's bounds, two `(N, 13)` float32 arrays.
+    fn observation_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f32>>) {
+        let (low, high) = observation_bounds(&self.scenario);
+        (low.to_pyarray(py), high.to_pyarray(py))
+    }
+
+    /// The task's name.
+    #[getter]
+    fn task_name(&self) -> &str {
+        &self.scenario.name
+    }
+
+    /// The task's one-line description, if it has one.
+    #[getter]
+    fn description(&self) -> Option<&str> {
+        self.scenario.description.as_deref()
+    }
+
+    /// The objects in index order, as `(shape, colour, size)`.
+    #[getter]
+    fn objects(&self) -> Vec<(&'static str, &'static str, f64)> {
+        self.scenario
+            .objects
+            .iter()
+            .map(|o| (o.shape.name(), o.color.name(), o.size))
+            .collect()
+    }
+
+    /// Number of objects N.
+    #[getter]
+    pub fn num_objects(&self) -> usize {
+        self.scenario.objects.len()
+    }
+
+    /// Number of discrete actions, 11 N.
+    #[getter]
+    fn num_actions(&self) -> usize {
+        self.num_objects() * ACTIONS_PER_OBJECT
+    }
+
+    /// The room's walls, `(x_min, y_min, x_max, y_max)`.
+    #[getter]
+    fn walls(&self) -> (f64, f64, f64, f64) {
+        rect(self.scenario.world.walls)
+    }
+
+    /// The sampling bounds feasible centres lie in, `(x_min, y_min, x_max, y_max)`.
+    #[getter]
+    fn bounds(&self) -> (f64, f64, f64, f64) {
+        rect(self.scenario.world.bounds)
+    }
+
+    /// The episode length after which `truncated` is reported, or `None` for never.
+    #[getter]
+    fn max_episode_steps(&self) -> Option<usize> {
+        self.max_episode_steps
+    }
+
+    /// Whether the goal decides reward and termination (`goal_reward=True`).
+    #[getter]
+    fn goal_reward(&self) -> bool {
+        self.goal.is_some()
+    }
+
+    /// Default width of rendered pictures, in pixels.
+    #[getter]
+    pub fn render_width(&self) -> u32 {
+        self.render_width
+    }
+}
+
+impl EnvConfig {
+    /// What the learner may see: objects, room, layouts.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// An `(H, W, 3)` uint8 picture of `state`, `width` pixels wide (default: `render_width`).
+    pub fn render<'py>(
+        &self,
+        py: Python<'py>,
+        state: &State,
+        width: Option<u32>,
+        caption: Option<String>,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        render_array(
+            py,
+            &self.scenario,
+            state,
+            width.unwrap_or(self.render_width),
+            caption,
+        )
+    }
+
     /// A fresh environment of this configuration (not yet reset).
     pub fn build(&self) -> WatchMoveEnv {
         let env = WatchMoveEnv::new(&self.scenario)
@@ -106,16 +202,25 @@ impl EnvConfig {
             }
         }
     }
+}
 
-    /// Whether the goal decides reward and termination.
-    pub fn goal_reward(&self) -> bool {
-        self.goal.is_some()
+/// The task named, or in the file given: exactly one of the two.
+fn load(task: Option<&str>, task_file: Option<&str>) -> PyResult<Loaded> {
+    match (task, task_file) {
+        (Some(name), None) => load_builtin(name),
+        (None, Some(path)) => Task::load(Path::new(path)),
+        (Some(_), Some(_)) => {
+            return Err(PyValueError::new_err(
+                "give either a built-in task name or task_file, not both",
+            ))
+        }
+        (None, None) => {
+            return Err(PyValueError::new_err(
+                "no task: give a built-in task name (e.g. \"task5\") or task_file=PATH",
+            ))
+        }
     }
-
-    /// The episode length, if the environment truncates by itself.
-    pub fn max_episode_steps(&self) -> Option<usize> {
-        self.max_episode_steps
-    }
+    .map_err(|e| TaskError::new_err(e.to_string()))
 }
 
 /// `train`, `random`, or `testK` (the K-th test layout; `test` is `test0`).

@@ -5,9 +5,9 @@ use numpy::ndarray::{Array2, Array3};
 use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use watchmove::env::{StateError, WatchMoveEnv};
+use watchmove::env::StateError;
 use watchmove::render::{render_rgb, Scene};
-use watchmove::{Pose, Scenario, State, ACTIONS_PER_OBJECT, OBS_PER_OBJECT};
+use watchmove::{Pose, Rect, Scenario, State, ACTIONS_PER_OBJECT, OBS_PER_OBJECT};
 
 /// A state from an `(N, 3)` array of `[x, y, angle]` rows, or `(N, 2)` of `[x, y]` (angle 0).
 pub fn state_from_array(array: &PyReadonlyArrayDyn<'_, f64>, objects: usize) -> PyResult<State> {
@@ -77,9 +77,9 @@ pub fn observation_array<'py>(
 
 /// The observation space's bounds, `(low, high)`, each `(N, 13)`: x and y inside the walls, the
 /// (unwrapped) angle any finite float32, the one-hot features in [0, 1].
-pub fn observation_bounds(env: &WatchMoveEnv) -> (Array2<f32>, Array2<f32>) {
-    let walls = env.world_config().walls;
-    let objects = env.objects().len();
+pub fn observation_bounds(scenario: &Scenario) -> (Array2<f32>, Array2<f32>) {
+    let walls = scenario.world.walls;
+    let objects = scenario.objects.len();
     let mut low = Array2::<f32>::zeros((objects, OBS_PER_OBJECT));
     let mut high = Array2::<f32>::ones((objects, OBS_PER_OBJECT));
     for (mut lo, mut hi) in low.rows_mut().into_iter().zip(high.rows_mut()) {
@@ -109,4 +109,9 @@ pub fn render_array<'py>(
     let array = Array3::from_shape_vec(shape, image.pixels)
         .map_err(|e| PyValueError::new_err(format!("render: {e}")))?;
     Ok(PyArray3::from_owned_array(py, array))
+}
+
+/// A rectangle as the tuple `(x_min, y_min, x_max, y_max)`.
+pub fn rect(r: Rect) -> (f64, f64, f64, f64) {
+    (r.x_min, r.y_min, r.x_max, r.y_max)
 }

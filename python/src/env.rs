@@ -2,26 +2,17 @@
 
 use crate::config::EnvConfig;
 use crate::convert::{
-    flat_action, observation_array, observation_bounds, render_array, state_error,
-    state_from_array, state_to_array,
+    flat_action, observation_array, state_error, state_from_array, state_to_array,
 };
-use numpy::{PyArray2, PyArray3, PyReadonlyArrayDyn, ToPyArray};
+use numpy::{PyArray2, PyArray3, PyReadonlyArrayDyn};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use watchmove::env::{StateCheck, WatchMoveEnv};
 
-/// One Watch&Move environment (the native core of `watchmove.WatchMoveEnv`).
-///
-/// `task` is a built-in task name (`"task5"` or `"5"`), or give `task_file`. `start` is where
-/// `reset` puts the objects: `"train"` (the task's train layout), `"random"` (a uniformly random
-/// feasible layout from the reset seed's stream) or `"testK"` (the K-th test layout).
-/// `goal_reward=True` — for the task's owner, never a learner — makes the reward 1.0 and
-/// `terminated` true in states that satisfy the task's goal (evaluated here; the goal itself is
-/// not exposed); otherwise the reward is 0.0 and episodes never terminate. With
-/// `max_episode_steps` the environment reports truncation itself; without, never.
+/// One Watch&Move environment of `config` (the native core of `watchmove.WatchMoveEnv`).
 #[pyclass(module = "watchmove._core", name = "Env")]
 pub struct Env {
-    config: EnvConfig,
+    config: Py<EnvConfig>,
     env: WatchMoveEnv,
     was_reset: bool,
 }
@@ -29,32 +20,12 @@ pub struct Env {
 #[pymethods]
 impl Env {
     #[new]
-    #[pyo3(signature = (task=None, *, task_file=None, start="train", goal_reward=false,
-                        max_episode_steps=None, render_width=640))]
-    fn new(
-        py: Python<'_>,
-        task: Option<&str>,
-        task_file: Option<&str>,
-        start: &str,
-        goal_reward: bool,
-        max_episode_steps: Option<usize>,
-        render_width: u32,
-    ) -> PyResult<Self> {
-        let config = EnvConfig::new(
-            py,
-            task,
-            task_file,
-            start,
-            goal_reward,
-            max_episode_steps,
-            render_width,
-        )?;
-        let env = config.build();
-        Ok(Env {
-            config,
-            env,
+    fn new(config: Bound<'_, EnvConfig>) -> Self {
+        Env {
+            env: config.get().build(),
+            config: config.unbind(),
             was_reset: false,
-        })
+        }
     }
 
     /// Starts an episode and returns its `(N, 13)` float32 observation. A `seed` re-seeds the
@@ -154,64 +125,15 @@ impl Env {
         width: Option<u32>,
         caption: Option<String>,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        render_array(
-            py,
-            &self.config.scenario,
-            self.env.state_ref(),
-            width.unwrap_or(self.config.render_width),
-            caption,
-        )
+        self.config
+            .get()
+            .render(py, self.env.state_ref(), width, caption)
     }
 
-    /// `(low, high)`: the observation space's bounds, two `(N, 13)` float32 arrays.
-    fn observation_bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f32>>) {
-        let (low, high) = observation_bounds(&self.env);
-        (low.to_pyarray(py), high.to_pyarray(py))
-    }
-
-    /// The task's name.
+    /// The configuration this environment was made from (task, options, spaces).
     #[getter]
-    fn task_name(&self) -> &str {
-        &self.config.scenario.name
-    }
-
-    /// The task's one-line description, if it has one.
-    #[getter]
-    fn description(&self) -> Option<&str> {
-        self.config.scenario.description.as_deref()
-    }
-
-    /// The objects in index order, as `(shape, colour, size)`.
-    #[getter]
-    fn objects(&self) -> Vec<(&'static str, &'static str, f64)> {
-        object_list(&self.config)
-    }
-
-    /// Number of objects N.
-    #[getter]
-    fn num_objects(&self) -> usize {
-        self.env.objects().len()
-    }
-
-    /// Number of discrete actions, 11 N.
-    #[getter]
-    fn num_actions(&self) -> usize {
-        self.env.action_space_size()
-    }
-
-    /// The room's walls, `(x_min, y_min, x_max, y_max)`.
-    #[getter]
-    fn walls(&self) -> (f64, f64, f64, f64) {
-        rect(self.config.scenario.world.walls)
-    }
-
-    /// The sampling bounds feasible centres lie in, `(x_min, y_min, x_max, y_max)`.
-    #[getter]
-    fn bounds(&self) -> (f64, f64, f64, f64) {
-        rect(self.config.scenario.world.bounds)
+    fn config(&self, py: Python<'_>) -> Py<EnvConfig> {
+        self.config.clone_ref(py)
     }
 
     /// Steps taken since the last reset.
@@ -219,36 +141,4 @@ impl Env {
     fn elapsed_steps(&self) -> usize {
         self.env.elapsed_steps()
     }
-
-    /// The episode length after which `truncated` is reported, or `None` for never.
-    #[getter]
-    fn max_episode_steps(&self) -> Option<usize> {
-        self.config.max_episode_steps()
-    }
-
-    /// Whether the goal decides reward and termination (`goal_reward=True`).
-    #[getter]
-    fn goal_reward(&self) -> bool {
-        self.config.goal_reward()
-    }
-
-    /// Default width of `render()` in pixels.
-    #[getter]
-    fn render_width(&self) -> u32 {
-        self.config.render_width
-    }
-}
-
-/// The objects of a configuration as `(shape, colour, size)`.
-pub fn object_list(config: &EnvConfig) -> Vec<(&'static str, &'static str, f64)> {
-    config
-        .scenario
-        .objects
-        .iter()
-        .map(|o| (o.shape.name(), o.color.name(), o.size))
-        .collect()
-}
-
-fn rect(r: watchmove::Rect) -> (f64, f64, f64, f64) {
-    (r.x_min, r.y_min, r.x_max, r.y_max)
 }

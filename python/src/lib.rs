@@ -1,7 +1,8 @@
 //! `watchmove._core`: the native half of the `watchmove` Python package.
 //!
-//! A thin layer over the public API of the `watchmove` crate: [`env::Env`] is one environment,
-//! [`vector::VectorEnv`] many of them stepped on Rust threads. The Gymnasium classes a user meets
+//! A thin layer over the public API of the `watchmove` crate: [`config::EnvConfig`] is a loaded
+//! task with its options, [`env::Env`] one environment of it, [`vector::VectorEnv`] many of them
+//! stepped on Rust threads. The Gymnasium classes a user meets
 //! (`watchmove.WatchMoveEnv`, `watchmove.WatchMoveVectorEnv`) are Python classes around these, so
 //! that they inherit Gymnasium's own base classes; everything per step happens here.
 //!
@@ -20,6 +21,7 @@ use pyo3::prelude::*;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("TaskError", py.get_type::<config::TaskError>())?;
+    m.add_class::<config::EnvConfig>()?;
     m.add_class::<env::Env>()?;
     m.add_class::<vector::VectorEnv>()?;
     m.add_function(wrap_pyfunction!(builtin_tasks, m)?)?;
@@ -29,27 +31,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "DEFAULT_MAX_EPISODE_STEPS",
         watchmove::env::WatchMoveEnv::DEFAULT_MAX_EPISODE_STEPS,
     )?;
-    m.add(
-        "MOVES",
-        watchmove::Move::ALL
-            .iter()
-            .map(|m| m.name())
-            .collect::<Vec<_>>(),
-    )?;
-    m.add(
-        "COLOURS",
-        watchmove::Color::ALL
-            .iter()
-            .map(|c| c.name())
-            .collect::<Vec<_>>(),
-    )?;
-    m.add(
-        "SHAPES",
-        watchmove::Shape::ALL
-            .iter()
-            .map(|s| s.name())
-            .collect::<Vec<_>>(),
-    )?;
+    m.add("MOVES", watchmove::Move::ALL.map(watchmove::Move::name))?;
+    m.add("COLOURS", watchmove::Color::ALL.map(watchmove::Color::name))?;
+    m.add("SHAPES", watchmove::Shape::ALL.map(watchmove::Shape::name))?;
     Ok(())
 }
 

@@ -2,10 +2,9 @@
 //! with Gymnasium's next-step autoreset, the GIL released while they step.
 
 use crate::config::EnvConfig;
-use crate::convert::{flat_action, observation_bounds, render_array, state_to_array};
-use crate::env::object_list;
-use numpy::ndarray::{Array2, Array3};
-use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1, ToPyArray};
+use crate::convert::{flat_action, state_to_array};
+use numpy::ndarray::Array3;
+use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
@@ -46,12 +45,12 @@ impl Lane {
     }
 }
 
-/// `num_envs` Watch&Move environments of one configuration (the native core of
-/// `watchmove.WatchMoveVectorEnv`); the keyword arguments are those of `Env`. `threads` Rust
-/// threads step them (default: one per core); each batch step releases the GIL.
+/// `num_envs` Watch&Move environments of `config` (the native core of
+/// `watchmove.WatchMoveVectorEnv`). `threads` Rust threads step them (default: one per core);
+/// each batch step releases the GIL.
 #[pyclass(module = "watchmove._core", name = "VectorEnv")]
 pub struct VectorEnv {
-    config: EnvConfig,
+    config: Py<EnvConfig>,
     lanes: Vec<Lane>,
     /// `None`: step on the calling thread (one thread asked for).
     pool: Option<rayon::ThreadPool>,
@@ -62,32 +61,15 @@ pub struct VectorEnv {
 #[pymethods]
 impl VectorEnv {
     #[new]
-    #[pyo3(signature = (num_envs, task=None, *, task_file=None, start="train", goal_reward=false,
-                        max_episode_steps=None, render_width=640, threads=None))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (config, num_envs, threads=None))]
     fn new(
-        py: Python<'_>,
+        config: Bound<'_, EnvConfig>,
         num_envs: usize,
-        task: Option<&str>,
-        task_file: Option<&str>,
-        start: &str,
-        goal_reward: bool,
-        max_episode_steps: Option<usize>,
-        render_width: u32,
         threads: Option<usize>,
     ) -> PyResult<Self> {
         if num_envs == 0 {
             return Err(PyValueError::new_err("num_envs must be at least 1"));
         }
-        let config = EnvConfig::new(
-            py,
-            task,
-            task_file,
-            start,
-            goal_reward,
-            max_episode_steps,
-            render_width,
-        )?;
         let threads = match threads {
             Some(0) => return Err(PyValueError::new_err("threads must be at least 1")),
             Some(n) => n,
@@ -106,12 +88,12 @@ impl VectorEnv {
         };
         let lanes = (0..num_envs)
             .map(|_| Lane {
-                env: config.build(),
+                env: config.get().build(),
                 done: false,
             })
             .collect();
         Ok(VectorEnv {
-            config,
+            config: config.unbind(),
             lanes,
             pool,
             threads,
@@ -174,7 +156,7 @@ impl VectorEnv {
             ));
         }
         let count = self.lanes.len();
-        let objects = self.config.scenario.objects.len();
+        let objects = self.config.get().num_objects();
         let given = actions.as_array();
         if given.len() != count {
             return Err(PyValueError::new_err(format!(
@@ -245,7 +227,7 @@ impl VectorEnv {
 
     /// The current states, a `(num_envs, N, 3)` float64 array of `[x, y, angle]`.
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let objects = self.config.scenario.objects.len();
+        let objects = self.config.get().num_objects();
         let mut flat = Vec::with_capacity(self.lanes.len() * objects * 3);
         for lane in &self.lanes {
             flat.extend(
@@ -278,22 +260,14 @@ impl VectorEnv {
         index: usize,
         width: Option<u32>,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        render_array(
-            py,
-            &self.config.scenario,
-            self.lane(index)?.env.state_ref(),
-            width.unwrap_or(self.config.render_width),
-            None,
-        )
+        let state = self.lane(index)?.env.state_ref();
+        self.config.get().render(py, state, width, None)
     }
 
-    /// `(low, high)`: one sub-environment's observation bounds, two `(N, 13)` float32 arrays.
-    fn observation_bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f32>>) {
-        let (low, high): (Array2<f32>, Array2<f32>) = observation_bounds(&self.lanes[0].env);
-        (low.to_pyarray(py), high.to_pyarray(py))
+    /// The configuration the sub-environments were made from (task, options, spaces).
+    #[getter]
+    fn config(&self, py: Python<'_>) -> Py<EnvConfig> {
+        self.config.clone_ref(py)
     }
 
     /// Number of sub-environments.
@@ -307,53 +281,11 @@ impl VectorEnv {
     fn threads(&self) -> usize {
         self.threads
     }
-
-    /// The task's name.
-    #[getter]
-    fn task_name(&self) -> &str {
-        &self.config.scenario.name
-    }
-
-    /// The objects in index order, as `(shape, colour, size)`.
-    #[getter]
-    fn objects(&self) -> Vec<(&'static str, &'static str, f64)> {
-        object_list(&self.config)
-    }
-
-    /// Number of objects N.
-    #[getter]
-    fn num_objects(&self) -> usize {
-        self.config.scenario.objects.len()
-    }
-
-    /// Number of discrete actions per sub-environment, 11 N.
-    #[getter]
-    fn num_actions(&self) -> usize {
-        self.lanes[0].env.action_space_size()
-    }
-
-    /// The episode length after which `truncated` is reported, or `None` for never.
-    #[getter]
-    fn max_episode_steps(&self) -> Option<usize> {
-        self.config.max_episode_steps()
-    }
-
-    /// Whether the goal decides reward and termination (`goal_reward=True`).
-    #[getter]
-    fn goal_reward(&self) -> bool {
-        self.config.goal_reward()
-    }
-
-    /// Default width of `render()` in pixels.
-    #[getter]
-    fn render_width(&self) -> u32 {
-        self.config.render_width
-    }
 }
 
 impl VectorEnv {
     fn observation_size(&self) -> usize {
-        self.config.scenario.objects.len() * OBS_PER_OBJECT
+        self.config.get().num_objects() * OBS_PER_OBJECT
     }
 
     fn lane(&self, index: usize) -> PyResult<&Lane> {
@@ -373,7 +305,7 @@ impl VectorEnv {
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
         let shape = (
             self.lanes.len(),
-            self.config.scenario.objects.len(),
+            self.config.get().num_objects(),
             OBS_PER_OBJECT,
         );
         let array = Array3::from_shape_vec(shape, flat)

@@ -36,7 +36,8 @@ def test_public_names_and_native_methods_have_docstrings():
         obj = getattr(watchmove, name)
         if inspect.isclass(obj) or inspect.isfunction(obj) or inspect.isbuiltin(obj):
             assert obj.__doc__, name
-    for cls in (watchmove.WatchMoveEnv, watchmove.WatchMoveVectorEnv, _core.Env, _core.VectorEnv):
+    classes = (watchmove.WatchMoveEnv, watchmove.WatchMoveVectorEnv, _core.Env, _core.VectorEnv)
+    for cls in classes + (_core.EnvConfig,):
         for name, member in vars(cls).items():
             if not name.startswith("_") and callable(member):
                 assert member.__doc__, f"{cls.__name__}.{name}"

@@ -35,8 +35,8 @@ Observation = npt.NDArray[np.float32]
 State = npt.NDArray[np.float64]
 Frame = npt.NDArray[np.uint8]
 
-class Env:
-    """One Watch&Move environment, stepped in Rust."""
+class EnvConfig:
+    """A loaded task and the options of the environments made from it."""
 
     def __init__(
         self,
@@ -48,16 +48,6 @@ class Env:
         max_episode_steps: Optional[int] = None,
         render_width: int = 640,
     ) -> None: ...
-    def reset(self, seed: Optional[int] = None, state: Optional[State] = None) -> Observation:
-        """Starts an episode (at ``state`` if given) and returns the ``(N, 13)`` observation."""
-    def step(self, action: int) -> Tuple[Observation, float, bool, bool]:
-        """``(observation, reward, terminated, truncated)`` after the flat action."""
-    def get_state(self) -> State:
-        """The ``(N, 3)`` poses: x, y, angle per object."""
-    def set_state(self, state: State, strict: bool = True) -> None:
-        """Moves the objects to ``state`` after checking it; the step count is kept."""
-    def render(self, width: Optional[int] = None, caption: Optional[str] = None) -> Frame:
-        """An ``(H, W, 3)`` picture of the current state."""
     def observation_bounds(self) -> Tuple[Observation, Observation]:
         """``(low, high)`` of the observation space, each ``(N, 13)``."""
     @property
@@ -75,29 +65,35 @@ class Env:
     @property
     def bounds(self) -> Tuple[float, float, float, float]: ...
     @property
-    def elapsed_steps(self) -> int: ...
-    @property
     def max_episode_steps(self) -> Optional[int]: ...
     @property
     def goal_reward(self) -> bool: ...
     @property
     def render_width(self) -> int: ...
 
+class Env:
+    """One Watch&Move environment of a configuration, stepped in Rust."""
+
+    def __init__(self, config: EnvConfig) -> None: ...
+    def reset(self, seed: Optional[int] = None, state: Optional[State] = None) -> Observation:
+        """Starts an episode (at ``state`` if given) and returns the ``(N, 13)`` observation."""
+    def step(self, action: int) -> Tuple[Observation, float, bool, bool]:
+        """``(observation, reward, terminated, truncated)`` after the flat action."""
+    def get_state(self) -> State:
+        """The ``(N, 3)`` poses: x, y, angle per object."""
+    def set_state(self, state: State, strict: bool = True) -> None:
+        """Moves the objects to ``state`` after checking it; the step count is kept."""
+    def render(self, width: Optional[int] = None, caption: Optional[str] = None) -> Frame:
+        """An ``(H, W, 3)`` picture of the current state."""
+    @property
+    def config(self) -> EnvConfig: ...
+    @property
+    def elapsed_steps(self) -> int: ...
+
 class VectorEnv:
     """``num_envs`` environments stepped together on Rust threads, next-step autoreset."""
 
-    def __init__(
-        self,
-        num_envs: int,
-        task: Optional[str] = None,
-        *,
-        task_file: Optional[str] = None,
-        start: str = "train",
-        goal_reward: bool = False,
-        max_episode_steps: Optional[int] = None,
-        render_width: int = 640,
-        threads: Optional[int] = None,
-    ) -> None: ...
+    def __init__(self, config: EnvConfig, num_envs: int, threads: Optional[int] = None) -> None: ...
     def reset(self, seeds: Optional[Sequence[int]] = None) -> npt.NDArray[np.float32]:
         """Resets every sub-environment; ``(num_envs, N, 13)`` observations."""
     def step(
@@ -115,23 +111,9 @@ class VectorEnv:
         """The ``(N, 3)`` poses of one sub-environment."""
     def render(self, index: int, width: Optional[int] = None) -> Frame:
         """An ``(H, W, 3)`` picture of one sub-environment."""
-    def observation_bounds(self) -> Tuple[Observation, Observation]:
-        """One sub-environment's ``(low, high)``, each ``(N, 13)``."""
+    @property
+    def config(self) -> EnvConfig: ...
     @property
     def num_envs(self) -> int: ...
     @property
     def threads(self) -> int: ...
-    @property
-    def task_name(self) -> str: ...
-    @property
-    def objects(self) -> List[Tuple[str, str, float]]: ...
-    @property
-    def num_objects(self) -> int: ...
-    @property
-    def num_actions(self) -> int: ...
-    @property
-    def max_episode_steps(self) -> Optional[int]: ...
-    @property
-    def goal_reward(self) -> bool: ...
-    @property
-    def render_width(self) -> int: ...

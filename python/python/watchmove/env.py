@@ -58,21 +58,13 @@ class WatchMoveEnv(gymnasium.Env):
         render_mode: Optional[str] = None,
         render_width: int = 640,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode {render_mode!r} is not supported: use None or 'rgb_array'"
-            )
-        self._core = _core.Env(
-            task,
-            task_file=None if task_file is None else os.fspath(task_file),
-            start=start,
-            goal_reward=goal_reward,
-            render_width=render_width,
-        )
+        check_render_mode(render_mode, self.metadata)
+        self._config = make_config(task, task_file, start, goal_reward, render_width)
+        self._core = _core.Env(self._config)
         self.render_mode = render_mode
-        low, high = self._core.observation_bounds()
+        low, high = self._config.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self.action_space = spaces.Discrete(self._core.num_actions)
+        self.action_space = spaces.Discrete(self._config.num_actions)
         # Whether the Rust stream was ever seeded; the first unseeded reset seeds it from
         # Gymnasium's `np_random` (from entropy), as Gymnasium's own environments do.
         self._seeded = False
@@ -133,37 +125,66 @@ class WatchMoveEnv(gymnasium.Env):
     @property
     def task_name(self) -> str:
         """The task's name."""
-        return self._core.task_name
+        return self._config.task_name
 
     @property
     def description(self) -> Optional[str]:
         """The task's one-line description, if it has one."""
-        return self._core.description
+        return self._config.description
 
     @property
     def objects(self) -> List[Tuple[str, str, float]]:
         """The objects in index order, as ``(shape, colour, size)``."""
-        return self._core.objects
+        return self._config.objects
 
     @property
     def num_objects(self) -> int:
         """Number of objects N."""
-        return self._core.num_objects
+        return self._config.num_objects
 
     @property
     def walls(self) -> Tuple[float, float, float, float]:
         """The room's walls, ``(x_min, y_min, x_max, y_max)``."""
-        return self._core.walls
+        return self._config.walls
 
     @property
     def bounds(self) -> Tuple[float, float, float, float]:
         """The sampling bounds feasible centres lie in, ``(x_min, y_min, x_max, y_max)``."""
-        return self._core.bounds
+        return self._config.bounds
 
     @property
     def goal_reward(self) -> bool:
         """Whether the task's goal decides reward and termination."""
-        return self._core.goal_reward
+        return self._config.goal_reward
+
+
+def check_render_mode(render_mode: Optional[str], metadata: Dict[str, Any]) -> None:
+    """A ``ValueError`` unless ``render_mode`` is ``None`` or one of ``metadata``'s."""
+    if render_mode is not None and render_mode not in metadata["render_modes"]:
+        raise ValueError(
+            f"render_mode {render_mode!r} is not supported: use None or one of "
+            f"{metadata['render_modes']}"
+        )
+
+
+def make_config(
+    task: Optional[str],
+    task_file: Optional[PathLike],
+    start: str,
+    goal_reward: bool,
+    render_width: int,
+    max_episode_steps: Optional[int] = None,
+) -> _core.EnvConfig:
+    """The native configuration: loads the task and checks the options (see
+    :class:`WatchMoveEnv` for their meaning)."""
+    return _core.EnvConfig(
+        task,
+        task_file=None if task_file is None else os.fspath(task_file),
+        start=start,
+        goal_reward=goal_reward,
+        max_episode_steps=max_episode_steps,
+        render_width=render_width,
+    )
 
 
 def _start_state(options: Optional[Dict[str, Any]]) -> Optional[np.ndarray]:

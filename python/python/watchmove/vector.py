@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -11,7 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _core
-from .env import PathLike
+from .env import PathLike, check_render_mode, make_config
 
 
 class WatchMoveVectorEnv(VectorEnv):
@@ -46,25 +45,14 @@ class WatchMoveVectorEnv(VectorEnv):
         render_width: int = 640,
         threads: Optional[int] = None,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode {render_mode!r} is not supported: use None or 'rgb_array'"
-            )
-        self._core = _core.VectorEnv(
-            num_envs,
-            task,
-            task_file=None if task_file is None else os.fspath(task_file),
-            start=start,
-            goal_reward=goal_reward,
-            max_episode_steps=max_episode_steps,
-            render_width=render_width,
-            threads=threads,
-        )
+        check_render_mode(render_mode, self.metadata)
+        config = make_config(task, task_file, start, goal_reward, render_width, max_episode_steps)
+        self._core = _core.VectorEnv(config, num_envs, threads)
         self.num_envs = num_envs
         self.render_mode = render_mode
-        low, high = self._core.observation_bounds()
+        low, high = config.observation_bounds()
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
-        self.single_action_space = spaces.Discrete(self._core.num_actions)
+        self.single_action_space = spaces.Discrete(config.num_actions)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._seeded = False
