@@ -13,7 +13,10 @@ Figures (4 objects: task 7; 6-step episodes, resets included, as Rust's `env_ste
   median of single steps timed one by one;
 - the native core alone (``core_*``: precomputed actions, no Gymnasium layer), and
   ``Discrete.sample()`` alone, which ``benchmark_step`` pays every step;
-- ``benchmark_vector_step`` on ``gymnasium.make_vec`` with 1 and 2 Rust threads.
+- ``benchmark_vector_step`` on ``gymnasium.make_vec`` with 1 and 2 Rust threads, and the same
+  batches on precomputed actions with the CPU time the process got per second (``cpu_per_wall``:
+  on a loaded machine the threads get less than a core each, and the steps per CPU-second tell
+  how the work scales).
 """
 
 from __future__ import annotations
@@ -67,6 +70,21 @@ def core_steps_per_s(start: str, duration: float) -> float:
     return steps / (time.perf_counter() - began)
 
 
+def vector_cpu_share(envs: gymnasium.vector.VectorEnv, duration: float) -> tuple[float, float]:
+    """Steps per second of `envs` on precomputed actions, and the process's CPU time per
+    wall-clock second meanwhile (2.0: both cores busy with it; less on a loaded machine)."""
+    rng = np.random.default_rng(SEED)
+    batches = [rng.integers(envs.single_action_space.n, size=envs.num_envs) for _ in range(50)]
+    envs.reset(seed=SEED)
+    steps, wall, cpu = 0, time.perf_counter(), time.process_time()
+    while time.perf_counter() - wall < duration:
+        for actions in batches:
+            envs.step(actions)
+        steps += len(batches) * envs.num_envs
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    return steps / wall, cpu / wall
+
+
 def sample_us(duration: float) -> float:
     """Microseconds per `Discrete(44).sample()`, which `benchmark_step` pays every step."""
     space = gymnasium.spaces.Discrete(44, seed=SEED)
@@ -76,6 +94,14 @@ def sample_us(duration: float) -> float:
             space.sample()
         calls += 1000
     return (time.perf_counter() - start) / calls * 1e6
+
+
+def unit_of(figure: str) -> str:
+    """The unit a figure's name ends in."""
+    for suffix, unit in (("_us", "µs"), ("_cpu_per_wall", "CPU-s/s"), ("_per_cpu_s", "steps/CPU-s")):
+        if figure.endswith(suffix):
+            return unit
+    return "steps/s"
 
 
 def main() -> None:
@@ -89,7 +115,10 @@ def main() -> None:
     figures: dict[str, float] = {}
     for start in ("random", "train"):
         made = gymnasium.make(TASK, start=start)
+        wall, cpu = time.perf_counter(), time.process_time()
         figures[f"make_{start}_steps_per_s"] = benchmark_step(made, target_duration=d, seed=SEED)
+        share = (time.process_time() - cpu) / (time.perf_counter() - wall)
+        figures[f"make_{start}_cpu_per_wall"] = share
         # The unwrapped environment does not truncate (the TimeLimit wrapper does): give it
         # the same 6-step episodes so that resets are counted alike.
         raw = gymnasium.wrappers.TimeLimit(made.unwrapped, 6)
@@ -102,6 +131,10 @@ def main() -> None:
         figures[f"vector{args.num_envs}_random_{threads}threads_steps_per_s"] = (
             benchmark_vector_step(envs, target_duration=d, seed=SEED)
         )
+        rate, share = vector_cpu_share(envs, d)
+        figures[f"vector{args.num_envs}_random_{threads}threads_raw_steps_per_s"] = rate
+        figures[f"vector{args.num_envs}_random_{threads}threads_cpu_per_wall"] = share
+        figures[f"vector{args.num_envs}_random_{threads}threads_steps_per_cpu_s"] = rate / share
         envs = gymnasium.make_vec(TASK, num_envs=args.num_envs, start="train", threads=threads)
         figures[f"vector{args.num_envs}_train_{threads}threads_steps_per_s"] = (
             benchmark_vector_step(envs, target_duration=d, seed=SEED)
@@ -122,8 +155,7 @@ def main() -> None:
     print(f"{TASK}, {context['objects']} objects; Python {context['python']}, "
           f"Gymnasium {context['gymnasium']}, load {context['load_average']:.1f}")
     for name, value in figures.items():
-        unit = "µs" if name.endswith("_us") else "steps/s"
-        print(f"  {name:<40} {value:>12,.1f} {unit}")
+        print(f"  {name:<46} {value:>12,.1f} {unit_of(name)}")
 
 
 if __name__ == "__main__":

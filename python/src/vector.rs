@@ -7,7 +7,6 @@ use numpy::ndarray::Array3;
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use rayon::prelude::*;
 use watchmove::env::{StepSignals, WatchMoveEnv};
 use watchmove::OBS_PER_OBJECT;
 
@@ -45,6 +44,30 @@ impl Lane {
     }
 }
 
+/// One thread's share of a batch step: a run of sub-environments and their slices of the
+/// batch's actions and outputs.
+struct Part<'a> {
+    obs_size: usize,
+    lanes: &'a mut [Lane],
+    out: &'a mut [f32],
+    signals: &'a mut [StepSignals],
+    actions: &'a [usize],
+}
+
+impl Part<'_> {
+    fn advance(self) {
+        for (((lane, out), signal), &action) in self
+            .lanes
+            .iter_mut()
+            .zip(self.out.chunks_mut(self.obs_size))
+            .zip(self.signals.iter_mut())
+            .zip(self.actions)
+        {
+            *signal = lane.advance(action, out);
+        }
+    }
+}
+
 /// `num_envs` Watch&Move environments of `config` (the native core of
 /// `watchmove.WatchMoveVectorEnv`). `threads` Rust threads step them (default: one per core);
 /// each batch step releases the GIL.
@@ -52,7 +75,7 @@ impl Lane {
 pub struct VectorEnv {
     config: Py<EnvConfig>,
     lanes: Vec<Lane>,
-    /// `None`: step on the calling thread (one thread asked for).
+    /// The threads beside the calling one; `None` when one thread was asked for.
     pool: Option<rayon::ThreadPool>,
     threads: usize,
     was_reset: bool,
@@ -76,9 +99,10 @@ impl VectorEnv {
             None => std::thread::available_parallelism().map_or(1, |n| n.get()),
         }
         .min(num_envs);
+        // The calling thread is one of the `threads`: the pool has the others.
         let pool = if threads > 1 {
             let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
+                .num_threads(threads - 1)
                 .thread_name(|i| format!("watchmove-vector-{i}"))
                 .build()
                 .map_err(|e| PyRuntimeError::new_err(format!("thread pool: {e}")))?;
@@ -183,35 +207,37 @@ impl VectorEnv {
             };
             count
         ];
-        let lanes = &mut self.lanes;
         let pool = self.pool.as_ref();
-        // Contiguous runs of sub-environments per thread: a step costs microseconds, so finer
-        // splitting would cost more in scheduling than it gains in balance.
+        // One contiguous run of sub-environments per thread: a step costs microseconds, so
+        // finer splitting would cost more in scheduling than it gains in balance.
         let run = count.div_ceil(self.threads);
-        py.detach(|| {
-            let work = |(((lane, out), signal), &action): (
-                ((&mut Lane, &mut [f32]), &mut StepSignals),
-                &usize,
-            )| {
-                *signal = lane.advance(action, out);
-            };
-            match pool {
-                Some(pool) => pool.install(|| {
-                    lanes
-                        .par_iter_mut()
-                        .zip(observations.par_chunks_mut(obs_size))
-                        .zip(signals.par_iter_mut())
-                        .zip(actions.par_iter())
-                        .with_min_len(run)
-                        .for_each(work)
-                }),
-                None => lanes
-                    .iter_mut()
-                    .zip(observations.chunks_mut(obs_size))
-                    .zip(signals.iter_mut())
-                    .zip(actions.iter())
-                    .for_each(work),
-            }
+        let parts = self
+            .lanes
+            .chunks_mut(run)
+            .zip(observations.chunks_mut(run * obs_size))
+            .zip(signals.chunks_mut(run))
+            .zip(actions.chunks(run))
+            .map(|(((lanes, out), signals), actions)| Part {
+                obs_size,
+                lanes,
+                out,
+                signals,
+                actions,
+            });
+        py.detach(|| match pool {
+            None => parts.for_each(Part::advance),
+            // The calling thread steps the first run itself while the pool's threads step the
+            // others: one wake-up fewer per batch than handing every run to the pool.
+            Some(pool) => pool.in_place_scope(|scope| {
+                let mut parts = parts;
+                let first = parts.next();
+                for part in parts {
+                    scope.spawn(move |_| part.advance());
+                }
+                if let Some(first) = first {
+                    first.advance();
+                }
+            }),
         });
 
         let rewards: Vec<f64> = signals.iter().map(|s| s.reward).collect();
