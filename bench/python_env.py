@@ -2,13 +2,13 @@
 """Steps per second of Watch&Move from Python, measured with Gymnasium's own benchmarks.
 
     pip install ./python               # a release build (the default of `pip install`)
-    python bench/python_env.py         # about 40 s; --duration S per figure, --json
+    python bench/python_env.py         # about 45 s; --duration S per figure, --json
 
 Figures (4 objects: task 7; 6-step episodes, resets included, as Rust's `env_step_us`):
 
 - ``gymnasium.utils.performance.benchmark_step`` on ``gymnasium.make("watchmove/Task7-v0")``
   (the wrappers ``make`` adds, and ``action_space.sample()`` every step, included), from random
-  layouts and from the crowded train layout;
+  layouts and from the crowded train layout, with the CPU time the process got per second;
 - the same on the environment with only the ``TimeLimit`` wrapper (``raw_*``), and the
   median of single steps timed one by one;
 - the native core alone (``core_*``: precomputed actions, no Gymnasium layer), and
@@ -121,7 +121,7 @@ def main() -> None:
         figures[f"make_{start}_cpu_per_wall"] = share
         # The unwrapped environment does not truncate (the TimeLimit wrapper does): give it
         # the same 6-step episodes so that resets are counted alike.
-        raw = gymnasium.wrappers.TimeLimit(made.unwrapped, 6)
+        raw = gymnasium.wrappers.TimeLimit(made.unwrapped, watchmove._core.DEFAULT_MAX_EPISODE_STEPS)
         figures[f"raw_{start}_steps_per_s"] = benchmark_step(raw, target_duration=d, seed=SEED)
         figures[f"median_step_{start}_us"] = median_step_us(raw, 100_000)
         figures[f"core_{start}_steps_per_s"] = core_steps_per_s(start, d)
