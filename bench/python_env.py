@@ -121,7 +121,8 @@ def main() -> None:
         figures[f"make_{start}_cpu_per_wall"] = share
         # The unwrapped environment does not truncate (the TimeLimit wrapper does): give it
         # the same 6-step episodes so that resets are counted alike.
-        raw = gymnasium.wrappers.TimeLimit(made.unwrapped, watchmove._core.DEFAULT_MAX_EPISODE_STEPS)
+        episode = watchmove._core.DEFAULT_MAX_EPISODE_STEPS
+        raw = gymnasium.wrappers.TimeLimit(made.unwrapped, episode)
         figures[f"raw_{start}_steps_per_s"] = benchmark_step(raw, target_duration=d, seed=SEED)
         figures[f"median_step_{start}_us"] = median_step_us(raw, 100_000)
         figures[f"core_{start}_steps_per_s"] = core_steps_per_s(start, d)
