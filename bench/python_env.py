@@ -98,7 +98,8 @@ def sample_us(duration: float) -> float:
 
 def unit_of(figure: str) -> str:
     """The unit a figure's name ends in."""
-    for suffix, unit in (("_us", "µs"), ("_cpu_per_wall", "CPU-s/s"), ("_per_cpu_s", "steps/CPU-s")):
+    units = (("_us", "µs"), ("_cpu_per_wall", "CPU-s/s"), ("_per_cpu_s", "steps/CPU-s"))
+    for suffix, unit in units:
         if figure.endswith(suffix):
             return unit
     return "steps/s"

@@ -14,7 +14,8 @@ def test_a_malformed_task_file_raises_the_loaders_message(tmp_path):
     source = (TASKS / "task1.toml").read_text().replace('shape = "trapezoid"', 'shape = "hexagon"')
     path = tmp_path / "broken.toml"
     path.write_text(source)
-    with pytest.raises(watchmove.TaskError, match=r"broken\.toml: object\[2\]\.shape: unknown shape"):
+    message = r"broken\.toml: object\[2\]\.shape: unknown shape"
+    with pytest.raises(watchmove.TaskError, match=message):
         watchmove.make_env(task_file=path)
     assert issubclass(watchmove.TaskError, ValueError)
 
@@ -54,7 +55,8 @@ def test_an_action_out_of_range_raises_and_changes_nothing(action):
     env = gymnasium.make("watchmove/Task1-v0")
     env.reset(seed=0)
     before = env.unwrapped.get_state()
-    with pytest.raises(ValueError, match=r"action .* is out of range: the action space is 0\.\.33"):
+    message = r"action .* is out of range: the action space is 0\.\.33"
+    with pytest.raises(ValueError, match=message):
         env.step(action)
     np.testing.assert_array_equal(env.unwrapped.get_state(), before)
 
