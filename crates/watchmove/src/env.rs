@@ -17,7 +17,6 @@ use crate::sampler;
 use crate::shape::ObjectSpec;
 use crate::state::{write_observation, State};
 use crate::task::Scenario;
-use crate::world::WorldConfig;
 use crate::Feasibility;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -162,16 +161,6 @@ impl WatchMoveEnv {
     /// The objects, in index order.
     pub fn objects(&self) -> &[ObjectSpec] {
         &self.objects
-    }
-
-    /// The room.
-    pub fn world_config(&self) -> &WorldConfig {
-        self.world.config()
-    }
-
-    /// The episode length after which `truncated` is reported.
-    pub fn max_episode_steps(&self) -> usize {
-        self.max_episode_steps
     }
 
     /// Steps taken since the last reset.
