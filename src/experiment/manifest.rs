@@ -69,6 +69,7 @@ mod tests {
                 mairl_steps: Some(100),
                 finetune_steps: None,
                 edge_input: None,
+                oracle: "mistakes:0.1".parse().expect("oracle"),
             };
             2
         ];
