@@ -1,15 +1,13 @@
 //! `gem`: learn what a person wants from one demonstration and a few yes/no answers.
 //!
-//! A thin binary: it parses the command line, reads and writes files, and wires the
-//! environment (`watchmove`) to the learning code (`gem-learn`).
+//! A thin binary: it parses the command line and dispatches to a command; the commands wire
+//! the environment (`watchmove`), the learning code (`gem-learn`) and the run driver
+//! (`gem-driver`, shared with the Python package) to the terminal and the web app.
 
 mod commands;
-mod driver;
 mod error;
 mod experiment;
 mod files;
-mod learner;
-mod phase1;
 mod serve;
 mod task_arg;
 

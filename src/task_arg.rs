@@ -1,10 +1,10 @@
 //! The TASK argument shared by every command: a built-in name (`task5` or `5`) or
 //! `--task-file PATH`.
 
-use crate::error::bad_input;
 use anyhow::Result;
+use gem_driver::TaskSource;
 use std::path::PathBuf;
-use watchmove::task::{self, Loaded, Task};
+use watchmove::task::{Loaded, Task};
 
 /// Which task a command works on.
 #[derive(clap::Args, Debug, Clone)]
@@ -34,13 +34,14 @@ impl TaskArg {
         }
     }
 
+    /// The task this argument names.
+    pub fn source(&self) -> Result<TaskSource> {
+        TaskSource::of(self.task.as_deref(), self.task_file.as_ref())
+    }
+
     /// Loads the task, printing its warnings on stderr.
     pub fn load(&self) -> Result<Task> {
-        let Loaded { task, warnings } = match (&self.task, &self.task_file) {
-            (_, Some(path)) => Task::load(path)?,
-            (Some(name), None) => task::load_builtin(name)?,
-            (None, None) => return Err(bad_input("name a task, or give --task-file PATH")),
-        };
+        let Loaded { task, warnings } = self.source()?.load()?;
         for warning in warnings {
             eprintln!("warning: {warning}");
         }

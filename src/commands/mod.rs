@@ -12,7 +12,7 @@ pub mod show;
 pub mod tasks;
 pub mod trace;
 
-pub use crate::driver::state_json;
+pub use gem_driver::state_json;
 
 use crate::error::bad_input;
 use crate::files::read_text;

@@ -1,10 +1,10 @@
 //! The options every command that starts runs shares (`gem run`, `gem serve`, `gem
 //! experiment`), declared once so that their names, defaults and help agree.
 
-use crate::driver::RunSpec;
 use crate::error::bad_input;
-use crate::learner::{parse_edge_input, MethodName};
 use anyhow::Result;
+use gem_driver::RunSpec;
+use gem_driver::{parse_edge_input, MethodName};
 use gem_learn::nn::EdgeInput;
 use gem_learn::oracle::OracleSpec;
 use std::path::PathBuf;

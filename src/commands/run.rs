@@ -8,10 +8,10 @@
 //! again after any failure.
 
 use super::options::{OracleOptions, RunOptions, TuningOptions};
-use crate::driver::{resolve, Driver, Finished, ResolvedRun, RunStatus, Start};
 use crate::experiment::manifest;
 use crate::files::{print_json, read_text};
 use anyhow::{Context, Result};
+use gem_driver::{resolve, Driver, Finished, ResolvedRun, RunStatus, Start};
 use gem_learn::oracle::SimulatedOracle;
 use gem_learn::seed::Seeds;
 use indicatif::{ProgressBar, ProgressStyle};

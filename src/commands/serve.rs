@@ -1,10 +1,10 @@
 //! `gem serve`: the human-oracle web app (see `crate::serve` and docs/serve.md).
 
 use super::options::{RunOptions, TuningOptions};
-use crate::driver::resolve;
 use crate::serve;
 use crate::task_arg::TaskArg;
 use anyhow::Result;
+use gem_driver::resolve;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
 /// Be the oracle yourself: a local web page shows the demonstration, then each query state,

@@ -12,8 +12,8 @@ use super::canvas::{Anchor, Canvas, Label, Pen, Rgb};
 use super::font::{Fonts, Weight};
 use super::results::{CurvePoint, TaskCurves};
 use crate::files::write_atomic;
-use crate::learner::MethodName;
 use anyhow::Result;
+use gem_driver::MethodName;
 use gem_learn::gem::Method;
 use std::path::{Path, PathBuf};
 

@@ -1,10 +1,10 @@
 //! The manifest of an experiment: one fully resolved run per line (JSON Lines), so that any
 //! scheduler can run line K with `gem run --manifest FILE --index K`.
 
-use crate::driver::RunSpec;
 use crate::error::bad_input;
 use crate::files::{read_text, write_atomic};
 use anyhow::Result;
+use gem_driver::RunSpec;
 use std::path::Path;
 
 /// Writes `runs` as a manifest, one JSON object per line.
@@ -52,7 +52,7 @@ pub fn entry(path: &Path, index: usize) -> Result<RunSpec> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learner::MethodName;
+    use gem_driver::MethodName;
 
     #[test]
     fn a_manifest_round_trips_and_names_bad_lines() {

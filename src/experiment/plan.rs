@@ -2,11 +2,11 @@
 //! into fully resolved run specs, ordered so that phase 1 is trained once per task × seed.
 
 use crate::commands::options::TuningOptions;
-use crate::driver::{RunSpec, DEFAULT_BUDGET};
 use crate::error::bad_input;
-use crate::learner::MethodName;
 use crate::task_arg::TaskArg;
 use anyhow::Result;
+use gem_driver::MethodName;
+use gem_driver::{RunSpec, DEFAULT_BUDGET};
 use gem_learn::oracle::OracleSpec;
 use std::path::Path;
 use watchmove::task;

@@ -2,11 +2,11 @@
 //! directories into `results.csv`, and their summaries — curves of mean ± standard error over
 //! seeds, and the markdown table of the final query.
 
-use crate::driver::{Metrics, RunConfig};
 use crate::error::bad_input;
 use crate::files::read_text;
-use crate::learner::MethodName;
 use anyhow::{Context, Result};
+use gem_driver::MethodName;
+use gem_driver::{Metrics, RunConfig};
 use gem_learn::graph::Graph;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

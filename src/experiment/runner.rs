@@ -7,10 +7,10 @@
 //! child is always started in resume mode). Runs of a task × seed that need R0 while it is not
 //! cached yet wait for the one run that trains it, so phase 1 is never trained twice at once.
 
-use crate::driver::{logged_queries, resolve, ResolvedRun, RunSpec, RunStatus};
 use crate::files::read_text;
-use crate::phase1::{self, Phase1Record};
 use anyhow::{Context, Result};
+use gem_driver::phase1::{self, Phase1Record};
+use gem_driver::{logged_queries, resolve, ResolvedRun, RunSpec, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};

@@ -17,11 +17,11 @@ mod clock;
 mod pictures;
 mod session;
 
-use crate::driver::{Driver, ResolvedRun, Start};
 use crate::error::bad_input;
 use answers::{AnswerLog, AnswerRecord};
 use anyhow::{anyhow, bail, Context, Result};
 use api::Shared;
+use gem_driver::{Driver, ResolvedRun, Start};
 use gem_learn::oracle::Answer;
 use serde_json::json;
 use session::{Outcome, Session, ShownQuery};
@@ -212,7 +212,7 @@ impl LearnerJob {
                 .think(format!("replaying answer {}", record.query_id + 1));
             let query = self.prepare()?;
             if query.iteration != record.query_id
-                || crate::driver::state_json(&query.state) != record.state
+                || gem_driver::state_json(&query.state) != record.state
             {
                 bail!(
                     "{}: answer {} is to another query than the learner's",

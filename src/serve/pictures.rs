@@ -2,8 +2,8 @@
 //! state as SVG, the animation as GIF), each query state, and at the end the learned goal in
 //! every test layout and the inferred graph.
 
-use crate::driver::edge_marks;
 use anyhow::Result;
+use gem_driver::edge_marks;
 use gem_learn::graph::Graph;
 use watchmove::render::{render_gif, render_svg, Animation, EdgeMark, Frame, Scene};
 use watchmove::{Demonstration, Scenario, State};

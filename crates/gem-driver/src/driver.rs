@@ -1,32 +1,13 @@
-//! The one run driver: what `gem run`, `gem serve`, the experiment's runs and a manifest line
-//! share. A run goes through it in this order:
-//!
-//! 1. [`Driver::open`]: check the run directory against the resolved `config.toml`, plan the
-//!    demonstration, phase 1 (R0, cached per task × seed), and a new learner or the one in
-//!    `state.json`, with the logs cut to the queries it has answered;
-//! 2. per query, [`Driver::prepare`] (the learner computes it), then [`Driver::resolve`] with
-//!    the answer: the learner applies it, the experimenter's evaluation scores the learned goal
-//!    on the library's evaluation stream, the query's picture, `queries.jsonl`, `metrics.csv`
-//!    and last `state.json` are written, each atomically;
-//! 3. [`Driver::finish`]: the test networks, the pictures of the final goals, the oracle line,
-//!    the true hypothesis's score and `summary.json`.
-//!
-//! Who answers is the front end's business: the simulated oracle in `gem run`, a person in
-//! `gem serve`. A run killed at any point continues from its last completed query and ends
-//! exactly as an uninterrupted run would.
-
-mod spec;
-mod summary;
-
-pub use spec::{
-    logged_queries, resolve, ResolvedRun, RunConfig, RunSpec, RunStatus, DEFAULT_BUDGET,
-};
-pub use summary::{edges_json, mappings_json, state_json, Metrics, Summary, TrueHypothesisScore};
+//! [`Driver`]: one run, from its directory's checks to its summary.
 
 use crate::error::bad_input;
 use crate::files::{read_text, write_atomic};
 use crate::learner::{Learner, Step};
 use crate::phase1;
+use crate::spec::ResolvedRun;
+use crate::summary::{
+    edges_json, mappings_json, state_json, Metrics, Summary, TrueHypothesisScore,
+};
 use anyhow::{Context, Result};
 use gem_learn::graph::Graph;
 use gem_learn::nn::EdgeMlp;

@@ -5,7 +5,7 @@
 use crate::error::bad_input;
 use crate::files::read_text;
 use crate::learner::{MethodConfig, MethodName};
-use crate::task_arg::TaskArg;
+use crate::task_source::TaskSource;
 use anyhow::{Context, Result};
 use gem_learn::gem::GemConfig;
 use gem_learn::goal_search::GoalSearchConfig;
@@ -15,6 +15,7 @@ use gem_learn::oracle::OracleSpec;
 use gem_learn::request::RequestConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use watchmove::task::Loaded;
 use watchmove::{Goal, Scenario};
 
 /// Queries of a task whose file names no budget.
@@ -57,13 +58,10 @@ pub struct RunSpec {
 }
 
 impl RunSpec {
-    /// The task argument this spec names.
-    pub fn task_arg(&self) -> Result<TaskArg> {
-        match (&self.task, &self.task_file) {
-            (_, Some(path)) => Ok(TaskArg::file(path.clone())),
-            (Some(name), None) => Ok(TaskArg::named(name)),
-            (None, None) => Err(bad_input("a run names no task (`task` or `task_file`)")),
-        }
+    /// The task this spec names.
+    pub fn task_source(&self) -> Result<TaskSource> {
+        TaskSource::of(self.task.as_deref(), self.task_file.as_ref())
+            .map_err(|_| bad_input("a run names no task (`task` or `task_file`)"))
     }
 }
 
@@ -135,9 +133,13 @@ pub enum RunStatus {
     Conflict,
 }
 
-/// Resolves `spec`: loads the task, fixes the budget and every setting.
+/// Resolves `spec`: loads the task (printing its warnings on stderr), fixes the budget and
+/// every setting.
 pub fn resolve(spec: &RunSpec) -> Result<ResolvedRun> {
-    let task = spec.task_arg()?.load()?;
+    let Loaded { task, warnings } = spec.task_source()?.load()?;
+    for warning in warnings {
+        eprintln!("warning: {warning}");
+    }
     let (scenario, goal) = task.into_parts();
     let budget = spec.queries.or(scenario.budget).unwrap_or(DEFAULT_BUDGET);
     let mut mairl = MairlConfig::default();
