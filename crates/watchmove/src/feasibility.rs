@@ -57,6 +57,7 @@ pub struct Feasibility {
     world: WorldConfig,
     shapes: Vec<SharedShape>,
     radii: Vec<f64>,
+    inner_radii: Vec<f64>,
 }
 
 impl fmt::Debug for Feasibility {
@@ -98,7 +99,28 @@ impl Feasibility {
                 .iter()
                 .map(|o| o.shape.bounding_radius(o.size))
                 .collect(),
+            inner_radii: objects
+                .iter()
+                .map(|o| o.shape.inner_radius(o.size))
+                .collect(),
         }
+    }
+
+    /// Number of objects.
+    pub fn num_objects(&self) -> usize {
+        self.shapes.len()
+    }
+
+    /// Radius of the smallest disc about object `i`'s centre that holds its shape.
+    pub fn bounding_radius(&self, i: usize) -> f64 {
+        self.radii[i]
+    }
+
+    /// A distance below which the centres of objects `i` and `j` can never be in a feasible
+    /// state, whatever their angles: the centre rule's 1.6, or more when the discs inscribed
+    /// in the two shapes would overlap.
+    pub fn min_centre_distance(&self, i: usize, j: usize) -> f64 {
+        MIN_CENTRE_DISTANCE.max(self.inner_radii[i] + self.inner_radii[j])
     }
 
     /// The room this checker uses.

@@ -12,6 +12,7 @@ pub mod feasibility;
 pub mod goal;
 pub mod physics;
 pub mod planner;
+pub mod reach;
 pub mod relation;
 pub mod render;
 pub mod sampler;

@@ -147,6 +147,51 @@ impl Relation {
         }
     }
 
+    /// How deep `state` lies inside the relation: the distance the offset between the two
+    /// centres (p_a − p_b) may move, in any direction, before the relation's truth changes —
+    /// positive inside, negative outside (the signed distance of the offset to the boundary of
+    /// the relation's region). Because it is a distance it is 1-Lipschitz in the offset: when
+    /// each centre moves by at most w, the margin changes by at most 2w, which is what lets the
+    /// expert aim for a target from which its stopping tolerance cannot leave the goal. A margin
+    /// above zero implies [`Relation::holds`].
+    pub fn margin(&self, state: &State) -> f64 {
+        let (pa, pb) = (&state.poses[self.a], &state.poses[self.b]);
+        let (dx, dy) = (pa.x - pb.x, pa.y - pb.y);
+        let d = dx.hypot(dy);
+        let cone = |axis: f64| {
+            // Signed distance of (dx, dy) to the cone of half-angle 0.1π around `axis`.
+            let off = ((dy.atan2(dx) - axis + PI).rem_euclid(2.0 * PI) - PI).abs();
+            let gap = DIRECTION_TOLERANCE - off;
+            if gap >= -PI / 2.0 {
+                d * gap.sin()
+            } else {
+                -d
+            }
+        };
+        match self.kind {
+            RelationKind::RightOf => cone(0.0),
+            RelationKind::LeftOf => cone(PI),
+            RelationKind::Above => cone(PI / 2.0),
+            RelationKind::Below => cone(-PI / 2.0),
+            RelationKind::Close => CLOSE_DISTANCE - d,
+            RelationKind::Distance(x) => DISTANCE_BAND - (d - x).abs(),
+            RelationKind::FartherThan(x) => d - x,
+            RelationKind::Diagonal => {
+                if dx > 0.0 && dy > 0.0 {
+                    dx.min(dy)
+                } else {
+                    -dx.min(0.0).hypot(dy.min(0.0))
+                }
+            }
+        }
+    }
+
+    /// The same relation between the objects that play `a` and `b` under `relabelling`
+    /// (`relabelling[i]` is the object that plays object i).
+    pub fn relabelled(&self, relabelling: &[usize]) -> Relation {
+        Relation::new(self.kind, relabelling[self.a], relabelling[self.b])
+    }
+
     /// The original evaluation's lenient variant: directional relations also hold when the
     /// subject is on the right side with less than 2.5 of cross-axis offset. Never the score.
     pub fn holds_lenient(&self, state: &State) -> bool {
@@ -225,6 +270,57 @@ mod tests {
         assert!(r.holds_lenient(&s));
         let a = Relation::new(RelationKind::Above, 0, 1);
         assert!(a.holds_lenient(&s) && !a.holds(&s));
+    }
+
+    #[test]
+    fn margins_agree_with_holds_and_measure_the_room_left() {
+        // Right of at 10° and 3 m: the cone's edge is 8° away, 3 sin 8° = 0.418.
+        let at = |deg: f64, r: f64| {
+            let a = deg.to_radians();
+            two((16.0 + r * a.cos(), 12.0 + r * a.sin()), (16.0, 12.0))
+        };
+        let right = Relation::new(RelationKind::RightOf, 0, 1);
+        assert!((right.margin(&at(10.0, 3.0)) - 3.0 * 8f64.to_radians().sin()).abs() < 1e-9);
+        assert!(right.margin(&at(25.0, 3.0)) < 0.0);
+        assert!(
+            (right.margin(&at(180.0, 3.0)) + 3.0).abs() < 1e-9,
+            "behind: -|v|"
+        );
+        let kinds = [
+            RelationKind::RightOf,
+            RelationKind::LeftOf,
+            RelationKind::Above,
+            RelationKind::Below,
+            RelationKind::Close,
+            RelationKind::Distance(3.0),
+            RelationKind::FartherThan(2.8),
+            RelationKind::Diagonal,
+        ];
+        for kind in kinds {
+            let r = Relation::new(kind, 0, 1);
+            for step in 0..72 {
+                for radius in [1.0, 2.4, 2.9, 3.2, 6.0] {
+                    let s = at(step as f64 * 5.0 + 0.5, radius);
+                    let m = r.margin(&s);
+                    if m > 1e-12 {
+                        assert!(r.holds(&s), "{r}: margin {m} at {:?}", s.poses[0]);
+                    }
+                    if m < -1e-12 {
+                        assert!(!r.holds(&s), "{r}: margin {m} at {:?}", s.poses[0]);
+                    }
+                    // Moving one centre by 0.1 changes the margin by at most 0.1.
+                    let mut moved = s.clone();
+                    moved.poses[0].x += 0.06;
+                    moved.poses[0].y -= 0.08;
+                    assert!((r.margin(&moved) - m).abs() <= 0.1 + 1e-9, "{r}");
+                }
+            }
+        }
+        let d = Relation::new(RelationKind::Diagonal, 0, 1);
+        assert!((d.margin(&two((17.0, 14.0), (16.0, 12.0))) - 1.0).abs() < 1e-12);
+        assert!((d.margin(&two((17.0, 11.0), (16.0, 12.0))) + 1.0).abs() < 1e-12);
+        let swap = Relation::new(RelationKind::RightOf, 0, 2).relabelled(&[1, 0, 2]);
+        assert_eq!((swap.a, swap.b), (1, 2));
     }
 
     #[test]

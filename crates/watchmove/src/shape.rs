@@ -81,6 +81,20 @@ impl Shape {
         Some(unit.iter().map(|[x, y]| [x * r, y * r]).collect())
     }
 
+    /// Radius of the largest disc about the body origin that the shape contains.
+    pub fn inner_radius(self, r: f64) -> f64 {
+        match self.vertices(r) {
+            None => r,
+            Some(vs) => (0..vs.len())
+                .map(|k| {
+                    let ([x1, y1], [x2, y2]) = (vs[k], vs[(k + 1) % vs.len()]);
+                    // Distance from the origin to the edge's line.
+                    (x1 * y2 - x2 * y1).abs() / (x2 - x1).hypot(y2 - y1)
+                })
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+
     /// Radius of the smallest disc about the body origin that contains the shape.
     pub fn bounding_radius(self, r: f64) -> f64 {
         match self.vertices(r) {
@@ -219,6 +233,16 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn inner_radii() {
+        let r = 0.8;
+        assert_eq!(Shape::Circle.inner_radius(r), r);
+        assert!((Shape::Square.inner_radius(r) - r).abs() < 1e-12);
+        assert!((Shape::Rectangle.inner_radius(r) - r / 2.0).abs() < 1e-12);
+        assert!((Shape::Triangle.inner_radius(r) - 2.0 / 10f64.sqrt() * r).abs() < 1e-12);
+        assert!((Shape::Trapezoid.inner_radius(r) - 2.0 / 5f64.sqrt() * r).abs() < 1e-12);
     }
 
     #[test]
