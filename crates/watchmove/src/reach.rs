@@ -319,11 +319,11 @@ pub fn construct<R: Rng + ?Sized>(
     let mut state = layout.clone();
     let mut placed = vec![false; n];
     let degree = |o: usize| relations.iter().filter(|r| r.a == o || r.b == o).count();
+    // Goal objects not yet placed do not count: they will move.
     let clear_of_placed = |state: &State, placed: &[bool], o: usize| {
         (0..n).all(|k| {
-            k == o
-                || !(placed[k] || !in_goal.contains(&k))
-                || feasibility.check_pair(state, o.min(k), o.max(k)).is_ok()
+            let settled = placed[k] || !in_goal.contains(&k);
+            k == o || !settled || feasibility.check_pair(state, o.min(k), o.max(k)).is_ok()
         })
     };
     let deep_enough = |state: &State, placed: &[bool], o: usize| {
@@ -604,8 +604,8 @@ pub fn contradiction(goal: &Goal, feasibility: &Feasibility) -> Option<Contradic
                 Contradiction {
                     relations,
                     reason: format!(
-                        "centres in the bounds {:?} are at most {:.2} apart{within}",
-                        bounds.to_array(),
+                        "centres in the bounds [{}] are at most {:.2} apart{within}",
+                        bounds.to_array().map(|v| v.to_string()).join(", "),
                         upper.0
                     ),
                 }
@@ -654,7 +654,8 @@ mod tests {
     #[test]
     fn contradictions_are_found_and_named() {
         let (feas, _) = three();
-        let cases: [(&[(RelationKind, usize, usize)], &str); 6] = [
+        type Case<'a> = (&'a [(RelationKind, usize, usize)], &'a str);
+        let cases: [Case; 6] = [
             (
                 &[(RelationKind::LeftOf, 0, 1), (RelationKind::RightOf, 0, 1)],
                 "left_of(0, 1) and right_of(0, 1) cannot both hold",

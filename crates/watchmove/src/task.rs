@@ -27,7 +27,17 @@
 //!   pushed object may leave the sampling bounds near a wall. Its final state must satisfy the
 //!   goal (an error otherwise); a `task` name in the file that differs from the task's is a
 //!   warning;
-//! - the train layout satisfying the goal is a warning, like a test layout that does.
+//! - the train layout satisfying the goal is a warning, like a test layout that does — except
+//!   in a goal-only task (no `[demo]`, or `[demo] from = "goal"`), where it is an error, since
+//!   there would be nothing to demonstrate;
+//! - a goal-only task's goal must be reachable from `train.init`: a goal that no feasible state
+//!   satisfies (contradictory relations on a pair, a distance the room cannot hold) is an error
+//!   naming the relations, and so is one the search finds no state for
+//!   ([`crate::reach::goal_state`]);
+//! - `demo.max_steps` (the planned demonstration's longest length) is at least 1 and at most
+//!   [`MAX_DEMO_STEPS`], and only goes with planned demonstrations;
+//! - goals read look-alike objects (equal shape, colour and size) as interchangeable
+//!   ([`Goal::with_look_alikes`]).
 
 mod builtin;
 mod parse;
@@ -51,6 +61,8 @@ pub const FORMAT_VERSION: i64 = 1;
 pub const DEFAULT_MOVE_TOLERANCE: f64 = 0.566;
 /// Largest accepted `within` of a demo move.
 pub const MAX_MOVE_TOLERANCE: f64 = 2.0;
+/// Largest accepted `demo.max_steps`.
+pub const MAX_DEMO_STEPS: usize = 10_000;
 /// Longest accepted task name.
 pub const MAX_NAME_LEN: usize = 64;
 /// Smallest accepted object size R (metres).
@@ -86,6 +98,9 @@ pub struct Scenario {
     pub tests: Vec<State>,
     /// How the expert demonstration is obtained.
     pub demo: DemoSource,
+    /// The planned demonstration's longest length (`demo.max_steps`); `None` for the
+    /// planner's default, [`crate::planner::DEFAULT_MAX_STEPS`].
+    pub demo_max_steps: Option<usize>,
     /// The task's default query budget, if it sets one.
     pub budget: Option<usize>,
 }
@@ -98,7 +113,27 @@ pub enum DemoSource {
     Moves(Vec<DemoMove>),
     /// A recorded trajectory, already checked against the task (including the goal).
     Recorded(Demonstration),
+    /// Planned from the goal (a task file without `[demo]`, or `from = "goal"`): the loader
+    /// found the least-displacement feasible state deep enough inside the goal
+    /// ([`crate::reach::goal_state`] with margin [`GOAL_TARGET_MARGIN`]) and keeps only the
+    /// expert's moves there, one per object that takes part in the goal, each to within
+    /// [`GOAL_MOVE_TOLERANCE`] — no more than the demonstration itself shows. Any plan that
+    /// carries them out ends in a state that satisfies the goal.
+    FromGoal(Vec<DemoMove>),
 }
+
+/// How close the expert brings each object to its target in a demonstration planned from the
+/// goal (m).
+pub const GOAL_MOVE_TOLERANCE: f64 = 0.15;
+
+/// How deep inside the goal (see [`Goal::margin`]) the target of a demonstration planned from
+/// the goal lies: more than twice [`GOAL_MOVE_TOLERANCE`], so that objects anywhere within
+/// their tolerance of the target still satisfy the goal.
+pub const GOAL_TARGET_MARGIN: f64 = 2.0 * GOAL_MOVE_TOLERANCE + 0.02;
+
+/// The seed of the loader's search for a goal-only task's target, so that loading is
+/// deterministic.
+pub const GOAL_TARGET_SEED: u64 = 0;
 
 /// One expert move for the planner: bring `object`'s centre within `within` of `to`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -232,9 +267,13 @@ impl Task {
             ));
         }
         let failing = failing_relations(&self.goal, last)?;
+        let (key, advice) = match self.scenario.demo {
+            DemoSource::FromGoal(_) => ("demo", "this is a bug in the goal-only expert"),
+            _ => ("demo.moves", "adjust the moves"),
+        };
         Some(format!(
-            "{}: demo.moves: the planned demonstration does not reach the goal ({failing} \
-             fails in its final state); adjust the moves",
+            "{}: {key}: the planned demonstration does not reach the goal ({failing} fails \
+             in its final state); {advice}",
             self.scenario.name
         ))
     }
@@ -260,13 +299,8 @@ impl Scenario {
     }
 }
 
-/// The goal's relations that do not hold in `state`, comma-separated; `None` when all hold.
+/// The goal's relations that do not hold in `state` (under its best relabelling among
+/// look-alikes), comma-separated; `None` when the goal holds.
 fn failing_relations(goal: &Goal, state: &State) -> Option<String> {
-    let failing: Vec<String> = goal
-        .relations()
-        .iter()
-        .filter(|r| !r.holds(state))
-        .map(|r| r.to_string())
-        .collect();
-    (!failing.is_empty()).then(|| failing.join(", "))
+    goal.failing(state)
 }

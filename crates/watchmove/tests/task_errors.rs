@@ -161,7 +161,11 @@ const CASES: &[Case] = &[
     case("[[test]]\ninit = [[14, 16], [18, 16], [18, 8, 0.5]]\n", "", "test", "missing required key"),
     // demo
     case("[demo]\nmoves", "[demonstration]\nmoves", "demonstration", "did you mean `demo`?"),
-    case(MOVES, "", "demo", "needs `moves` (for the planner) or `file`"),
+    case(MOVES, "from = \"elsewhere\"", "demo.from", "unknown source `elsewhere`"),
+    case(MOVES, "from = \"goal\"\nmoves = [{ object = 2, to = [9, 4] }]", "demo", "has `from = \"goal\"` and `moves` or `file`"),
+    case(MOVES, "max_steps = 0\nmoves = [{ object = 2, to = [9, 4] }]", "demo.max_steps", "must lie between 1 and 10000, got 0"),
+    case(MOVES, "max_steps = 2.5\nmoves = [{ object = 2, to = [9, 4] }]", "demo.max_steps", "expected an integer"),
+    case(MOVES, "max_steps = 50\nfile = \"good.demo.json\"", "demo.max_steps", "applies to planned demonstrations only"),
     case(MOVES, "moves = [{ object = 2, to = [9, 4] }]\nfile = \"good.demo.json\"", "demo", "has both `moves` and `file`"),
     case(MOVES, "moves = []", "demo.moves", "needs at least 1 entry, got 0"),
     case(MOVES, "moves = [{ object = 5, to = [9, 4] }]", "demo.moves[0].object", "object 5 does not exist (the task has 3 objects"),
@@ -197,6 +201,8 @@ const CASES: &[Case] = &[
     case("value = 4.5\n", "value = 4.5\n\n[[goal]]\nrelation = \"right_of\"\na = 2\nb = 1\n", "goal[2]", "`right_of(2, 1)` repeats goal[0] `right_of(2, 1)`"),
     case("value = 4.5\n", "value = 4.5\n\n[[goal]]\nrelation = \"left_of\"\na = 1\nb = 2\n", "goal[2]", "`left_of(1, 2)` repeats goal[0]"),
     case("value = 4.5\n", "value = 4.5\n\n[[goal]]\nrelation = \"distance\"\na = 2\nb = 1\nvalue = 4.5\n", "goal[2]", "repeats goal[1]"),
+    case("value = 4.5\n", "value = 4.5\n\n[[goal]]\nrelation = \"left_of\"\na = 2\nb = 1\n", "goal", "no state can satisfy the goal: right_of(2, 1) and left_of(2, 1) cannot both hold"),
+    case("value = 4.5", "value = 40", "goal", "distance(1, 2, 40) and right_of(2, 1) cannot both hold: centres in the bounds [8, 4, 24, 20] are at most 16.82 apart in the directions right_of(2, 1) allows"),
     case("[[goal]]\nrelation = \"right_of\"\na = 2\nb = 1\n\n[[goal]]\nrelation = \"distance\"\na = 1\nb = 2\nvalue = 4.5\n", "", "goal", "missing required key"),
     // budget and world
     case("queries = 40", "queries = 0", "budget.queries", "must be at least 1, got 0"),

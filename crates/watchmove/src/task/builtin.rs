@@ -47,7 +47,7 @@ pub fn builtin_moves(name: &str) -> Option<Vec<DemoMove>> {
         .demo
     {
         DemoSource::Moves(moves) => Some(moves),
-        DemoSource::Recorded(_) => None,
+        DemoSource::Recorded(_) | DemoSource::FromGoal(_) => None,
     }
 }
 

@@ -4,16 +4,21 @@
 
 use super::{
     failing_relations, DemoMove, DemoSource, Loaded, Scenario, Task, TaskError,
-    DEFAULT_MOVE_TOLERANCE, DEMO_START_TOLERANCE, FORMAT_VERSION, MAX_MOVE_TOLERANCE, MAX_NAME_LEN,
+    DEFAULT_MOVE_TOLERANCE, DEMO_START_TOLERANCE, FORMAT_VERSION, GOAL_MOVE_TOLERANCE,
+    GOAL_TARGET_MARGIN, GOAL_TARGET_SEED, MAX_DEMO_STEPS, MAX_MOVE_TOLERANCE, MAX_NAME_LEN,
     MAX_OBJECT_SIZE, MIN_OBJECT_SIZE,
 };
 use crate::demo::{pose_from_slice, Demonstration};
 use crate::feasibility::{Feasibility, Infeasible};
 use crate::goal::Goal;
+use crate::planner::moves_to;
+use crate::reach::{goal_state, SearchConfig};
 use crate::relation::{Relation, RelationKind};
 use crate::shape::{Color, ObjectSpec, Shape, DEFAULT_SIZE};
 use crate::state::{Pose, State};
 use crate::world::{Rect, WorldConfig};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use toml::{Table, Value};
 
 type Result<T> = std::result::Result<T, TaskError>;
@@ -37,7 +42,7 @@ const WORLD_KEYS: &[&str] = &["walls", "bounds"];
 const BUDGET_KEYS: &[&str] = &["queries"];
 const OBJECT_KEYS: &[&str] = &["shape", "color", "size"];
 const LAYOUT_KEYS: &[&str] = &["init"];
-const DEMO_KEYS: &[&str] = &["moves", "file"];
+const DEMO_KEYS: &[&str] = &["moves", "file", "from", "max_steps"];
 const MOVE_KEYS: &[&str] = &["object", "to", "within"];
 const GOAL_KEYS: &[&str] = &["relation", "a", "b", "value"];
 
@@ -381,8 +386,27 @@ impl Checker<'_> {
             })
             .collect::<Result<Vec<_>>>()?;
 
-        let goal = self.goal(doc, objects.len())?;
+        let goal = self.goal(doc, &objects)?;
+        if let Some(c) = crate::reach::contradiction(&goal, &feasibility) {
+            return Err(self.invalid("goal", format!("no state can satisfy the goal: {c}")));
+        }
+        let planned_from_goal = self.plans_from_goal(doc)?;
         if goal.holds(&train) {
+            if planned_from_goal {
+                return Err(self.invalid(
+                    "goal",
+                    format!(
+                        "already holds in train.init ({} all hold there), so a demonstration \
+                         planned from the goal would show nothing; move an object of the \
+                         train layout",
+                        goal.relations()
+                            .iter()
+                            .map(|r| r.to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
             self.warn(
                 "train.init",
                 "already satisfies the goal, so the demonstration shows nothing",
@@ -397,7 +421,8 @@ impl Checker<'_> {
             }
         }
 
-        let demo = self.demo(doc, &name, &world, &train, &goal, read_demo)?;
+        let (demo, demo_max_steps) =
+            self.demo(doc, &name, &world, &train, &goal, &feasibility, read_demo)?;
         let scenario = Scenario {
             name,
             description,
@@ -406,6 +431,7 @@ impl Checker<'_> {
             train,
             tests,
             demo,
+            demo_max_steps,
             budget,
         };
         Ok(Task::new(scenario, goal))
@@ -599,7 +625,8 @@ impl Checker<'_> {
         Ok(state)
     }
 
-    fn goal(&self, doc: &Table, num_objects: usize) -> Result<Goal> {
+    fn goal(&self, doc: &Table, objects: &[ObjectSpec]) -> Result<Goal> {
+        let num_objects = objects.len();
         let tables = self.table_array(self.required(doc, "", "goal")?, "goal", GOAL_KEYS, 1)?;
         let mut relations: Vec<Relation> = Vec::with_capacity(tables.len());
         for (i, t) in tables.iter().enumerate() {
@@ -648,9 +675,46 @@ impl Checker<'_> {
             }
             relations.push(relation);
         }
-        Ok(Goal::new(relations))
+        Ok(Goal::new(relations).with_look_alikes(objects))
     }
 
+    /// Whether the demonstration is to be planned from the goal: no `[demo]`, or one with
+    /// neither `moves` nor `file` (`from = "goal"` says so explicitly).
+    fn plans_from_goal(&self, doc: &Table) -> Result<bool> {
+        let Some(value) = doc.get("demo") else {
+            return Ok(true);
+        };
+        let table = self.table(value, "demo", "[demo]")?;
+        Ok(!table.contains_key("moves") && !table.contains_key("file"))
+    }
+
+    /// The planner moves of a demonstration planned from the goal (see
+    /// [`DemoSource::FromGoal`]).
+    fn goal_moves(
+        &self,
+        goal: &Goal,
+        feasibility: &Feasibility,
+        train: &State,
+    ) -> Result<Vec<DemoMove>> {
+        let mut rng = ChaCha8Rng::seed_from_u64(GOAL_TARGET_SEED);
+        let target = goal_state(
+            goal,
+            feasibility,
+            train,
+            GOAL_TARGET_MARGIN,
+            &SearchConfig::default(),
+            &mut rng,
+        )
+        .map_err(|e| self.invalid("goal", e.to_string()))?;
+        Ok(moves_to(
+            train,
+            &target.state,
+            &goal.involved_objects(),
+            GOAL_MOVE_TOLERANCE,
+        ))
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn demo(
         &mut self,
         doc: &Table,
@@ -658,20 +722,54 @@ impl Checker<'_> {
         world: &WorldConfig,
         train: &State,
         goal: &Goal,
+        feasibility: &Feasibility,
         read_demo: &DemoReader<'_>,
-    ) -> Result<DemoSource> {
-        let table = self.table(self.required(doc, "", "demo")?, "demo", "[demo]")?;
+    ) -> Result<(DemoSource, Option<usize>)> {
+        let empty = Table::new();
+        let table = match doc.get("demo") {
+            None => &empty,
+            Some(value) => self.table(value, "demo", "[demo]")?,
+        };
         self.reject_unknown_keys(table, "demo", DEMO_KEYS)?;
+        let max_steps = self.max_steps(table)?;
+        if let Some(from) = table.get("from") {
+            let from = self.string(from, "demo.from")?;
+            if from != "goal" {
+                return Err(self.invalid(
+                    "demo.from",
+                    format!(
+                        "unknown source `{}` (the only one is \"goal\"; for moves or a \
+                         recorded file give `moves` or `file` instead)",
+                        from.escape_debug()
+                    ),
+                ));
+            }
+            if table.contains_key("moves") || table.contains_key("file") {
+                return Err(self.invalid(
+                    "demo",
+                    "has `from = \"goal\"` and `moves` or `file`; give exactly one way",
+                ));
+            }
+        }
         match (table.get("moves"), table.get("file")) {
             (Some(_), Some(_)) => {
                 Err(self.invalid("demo", "has both `moves` and `file`; give exactly one"))
             }
-            (None, None) => Err(self.invalid(
-                "demo",
-                "needs `moves` (for the planner) or `file` (a recorded demonstration)",
-            )),
-            (Some(moves), None) => self.moves(moves, world, train.len()).map(DemoSource::Moves),
+            (None, None) => {
+                let moves = self.goal_moves(goal, feasibility, train)?;
+                Ok((DemoSource::FromGoal(moves), max_steps))
+            }
+            (Some(moves), None) => {
+                let moves = self.moves(moves, world, train.len())?;
+                Ok((DemoSource::Moves(moves), max_steps))
+            }
             (None, Some(file)) => {
+                if max_steps.is_some() {
+                    return Err(self.invalid(
+                        "demo.max_steps",
+                        "applies to planned demonstrations only, not to a recorded `file`",
+                    ));
+                }
                 let file = self.string(file, "demo.file")?;
                 if file.trim().is_empty() {
                     return Err(self.invalid("demo.file", "is empty"));
@@ -679,9 +777,24 @@ impl Checker<'_> {
                 let text = read_demo(file).map_err(|why| {
                     self.invalid("demo.file", format!("cannot read `{file}`: {why}"))
                 })?;
-                self.recorded_demo(&text, file, name, world, train, goal)
-                    .map(DemoSource::Recorded)
+                let demo = self.recorded_demo(&text, file, name, world, train, goal)?;
+                Ok((DemoSource::Recorded(demo), None))
             }
+        }
+    }
+
+    fn max_steps(&self, table: &Table) -> Result<Option<usize>> {
+        let Some(value) = table.get("max_steps") else {
+            return Ok(None);
+        };
+        let key = "demo.max_steps";
+        let steps = self.integer(value, key)?;
+        match usize::try_from(steps) {
+            Ok(n) if (1..=MAX_DEMO_STEPS).contains(&n) => Ok(Some(n)),
+            _ => Err(self.invalid(
+                key,
+                format!("must lie between 1 and {MAX_DEMO_STEPS}, got {steps}"),
+            )),
         }
     }
 

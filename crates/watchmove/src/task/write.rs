@@ -68,7 +68,13 @@ pub(super) fn to_toml(task: &Task) -> String {
         let _ = write!(out, "\n[[test]]\n{}", layout(test));
     }
     let _ = writeln!(out, "\n[demo]");
+    if let Some(steps) = s.demo_max_steps {
+        let _ = writeln!(out, "max_steps = {steps}");
+    }
     match &s.demo {
+        DemoSource::FromGoal(_) => {
+            let _ = writeln!(out, "from = \"goal\"");
+        }
         DemoSource::Moves(moves) => {
             let _ = writeln!(out, "moves = [");
             for m in moves {

@@ -1,0 +1,370 @@
+//! The expert: carries out a task's demo moves with the environment's own dynamics and records
+//! the demonstration; and drives objects from a layout to a given state ([`drive_to`]).
+//!
+//! Two planners, tried in order:
+//! 1. The greedy expert, which planned the built-in tasks' shipped demonstrations. Each move
+//!    drives one object towards its target: at every step it tries the eight translation moves
+//!    through the one-step model and takes the one that brings the object closest, until the
+//!    object is within the move's tolerance (`within`, 0.566 by default, as the original
+//!    expert). When no single step helps, it looks for two or three steps that do (fine
+//!    positioning, for tolerances below a step's length). When a later move pushes an earlier
+//!    object off its target, the earlier move is carried out again, for up to
+//!    [`PlannerConfig::max_rounds`] rounds.
+//! 2. When the greedy expert gets stuck, runs too long or ends with an object off its target,
+//!    the re-arranging expert ([`rearrange`]) plans again from the start: it routes each object
+//!    round the others, moves an object out of the way when it sits on a target, restores any
+//!    object a push displaced, and tries other orders of the moves.
+//!
+//! A plan succeeds only when every object that has a move ends within its tolerance of its
+//! last move's target and every other object within [`DEFAULT_MOVE_TOLERANCE`] of its start
+//! (a push is undone); otherwise the error names the object, its target and where it got
+//! stuck.
+//!
+//! [`DEFAULT_MOVE_TOLERANCE`]: crate::task::DEFAULT_MOVE_TOLERANCE
+
+mod field;
+mod rearrange;
+
+use crate::action::{Action, Move};
+use crate::demo::Demonstration;
+use crate::physics::Dynamics;
+use crate::shape::ObjectSpec;
+use crate::state::State;
+use crate::task::{DemoMove, DemoSource, Scenario};
+use crate::world::WorldConfig;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// A demonstration's default longest length (steps): generous for moves across the room round
+/// other objects (a step moves an object 0.29–0.57 m).
+pub const DEFAULT_MAX_STEPS: usize = 300;
+
+/// How the expert plans.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerConfig {
+    /// A step must bring the object at least this much closer to count as progress.
+    pub min_progress: f64,
+    /// Upper bound on the demonstration's length (a task's `demo.max_steps`).
+    pub max_steps: usize,
+    /// How many times the greedy expert may revisit the whole move list to put pushed objects
+    /// back.
+    pub max_rounds: usize,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            min_progress: 1e-3,
+            max_steps: DEFAULT_MAX_STEPS,
+            max_rounds: 3,
+        }
+    }
+}
+
+/// Why no demonstration could be planned.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// A move names an object that does not exist.
+    #[error("demo move {index} names object {object}, the task has {objects}")]
+    BadObject {
+        /// Which move.
+        index: usize,
+        /// The object named.
+        object: usize,
+        /// Objects in the task.
+        objects: usize,
+    },
+    /// The expert could not bring an object to its target.
+    #[error(
+        "could not move object {object} to ({:.2}, {:.2}): stuck at ({:.2}, {:.2}), {distance:.3} from the target{}",
+        target[0],
+        target[1],
+        at[0],
+        at[1],
+        blocked_by.map(|o| format!(", against object {o}")).unwrap_or_default()
+    )]
+    Stuck {
+        /// The object.
+        object: usize,
+        /// Its target.
+        target: [f64; 2],
+        /// Where its centre got stuck.
+        at: [f64; 2],
+        /// How far from the target that is.
+        distance: f64,
+        /// The object it was pressed against, if any.
+        blocked_by: Option<usize>,
+    },
+    /// The demonstration would exceed `max_steps`.
+    #[error("the demonstration exceeds {0} steps (a task may allow more with demo.max_steps)")]
+    TooLong(usize),
+    /// Two objects' targets overlap, so both cannot be there at once.
+    #[error(
+        "objects {a} and {b} cannot both reach their targets: ({:.2}, {:.2}) and ({:.2}, {:.2}) overlap",
+        targets[0][0],
+        targets[0][1],
+        targets[1][0],
+        targets[1][1]
+    )]
+    TargetsOverlap {
+        /// One object.
+        a: usize,
+        /// The other.
+        b: usize,
+        /// Their targets.
+        targets: [[f64; 2]; 2],
+    },
+    /// A state given to [`drive_to`] has the wrong number of objects.
+    #[error("the target state has {got} objects, the layout {expected}")]
+    WrongCount {
+        /// Objects in the layout.
+        expected: usize,
+        /// Poses in the target.
+        got: usize,
+    },
+}
+
+pub(crate) fn distance_to(state: &State, object: usize, target: [f64; 2]) -> f64 {
+    let p = &state.poses[object];
+    (p.x - target[0]).hypot(p.y - target[1])
+}
+
+/// Each moved object's last move (its final target), in the order of those last moves.
+fn final_moves(moves: &[DemoMove]) -> Vec<DemoMove> {
+    let mut finals: Vec<DemoMove> = Vec::new();
+    for m in moves {
+        finals.retain(|f| f.object != m.object);
+        finals.push(*m);
+    }
+    finals
+}
+
+/// Plans the demonstration of `moves` from `init`: the greedy expert, then, if it fails, the
+/// re-arranging one (see the module documentation). The seed only breaks ties between equally
+/// good actions, so the same seed always gives the same demonstration.
+pub fn plan_demo(
+    objects: &[ObjectSpec],
+    world: WorldConfig,
+    init: &State,
+    moves: &[DemoMove],
+    seed: u64,
+    config: &PlannerConfig,
+) -> Result<Demonstration, PlanError> {
+    for (index, m) in moves.iter().enumerate() {
+        if m.object >= objects.len() {
+            return Err(PlanError::BadObject {
+                index,
+                object: m.object,
+                objects: objects.len(),
+            });
+        }
+    }
+    let mut dynamics = Dynamics::new(objects, world);
+    let finals = final_moves(moves);
+    let targets = rearrange::targets(init, &finals);
+    if let Ok(demo) = greedy(&mut dynamics, init, moves, seed, config) {
+        if rearrange::all_in_place(demo.last(), &targets) {
+            return Ok(demo);
+        }
+    }
+    rearrange::plan(&mut dynamics, objects, world, init, &finals, seed, config)
+}
+
+/// The greedy expert of the module documentation.
+fn greedy(
+    dynamics: &mut Dynamics,
+    init: &State,
+    moves: &[DemoMove],
+    seed: u64,
+    config: &PlannerConfig,
+) -> Result<Demonstration, PlanError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut states = vec![init.clone()];
+    let mut actions = Vec::new();
+    for _round in 0..config.max_rounds {
+        let mut all_in_place = true;
+        for m in moves {
+            let current = states.last().expect("states start non-empty");
+            if distance_to(current, m.object, m.to) < m.within {
+                continue;
+            }
+            all_in_place = false;
+            drive(dynamics, m, &mut states, &mut actions, &mut rng, config)?;
+        }
+        if all_in_place {
+            break;
+        }
+    }
+    Ok(Demonstration {
+        states,
+        actions: Some(actions),
+    })
+}
+
+/// Drives one object greedily to its target, appending the steps taken.
+fn drive(
+    dynamics: &mut Dynamics,
+    m: &DemoMove,
+    states: &mut Vec<State>,
+    actions: &mut Vec<Action>,
+    rng: &mut ChaCha8Rng,
+    config: &PlannerConfig,
+) -> Result<(), PlanError> {
+    let mut order = Move::TRANSLATIONS;
+    loop {
+        let current = states.last().expect("states start non-empty").clone();
+        let distance = distance_to(&current, m.object, m.to);
+        if distance < m.within {
+            return Ok(());
+        }
+        if actions.len() >= config.max_steps {
+            return Err(PlanError::TooLong(config.max_steps));
+        }
+        order.shuffle(rng);
+        let best = order
+            .iter()
+            .map(|&kind| {
+                let action = Action::new(m.object, kind);
+                let next = dynamics.next_state(&current, action);
+                (distance_to(&next, m.object, m.to), action, next)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .expect("eight candidate moves");
+        if distance - best.0 >= config.min_progress {
+            actions.push(best.1);
+            states.push(best.2);
+            continue;
+        }
+        let score = |s: &State| distance_to(s, m.object, m.to);
+        match fine_steps(dynamics, &current, m.object, &score, config.min_progress) {
+            Some(steps) => {
+                for (action, state) in steps {
+                    actions.push(action);
+                    states.push(state);
+                }
+            }
+            None => {
+                return Err(PlanError::Stuck {
+                    object: m.object,
+                    target: m.to,
+                    at: current.poses[m.object].position(),
+                    distance,
+                    blocked_by: None,
+                })
+            }
+        }
+    }
+}
+
+/// The shortest sequence of two or three translations of `object` from `state` that lowers
+/// `score` by at least `min_progress` (the best such of its length), with the states after
+/// each step; `None` when there is none.
+pub(crate) fn fine_steps(
+    dynamics: &mut Dynamics,
+    state: &State,
+    object: usize,
+    score: &dyn Fn(&State) -> f64,
+    min_progress: f64,
+) -> Option<Vec<(Action, State)>> {
+    let start = score(state);
+    let mut frontier: Vec<Vec<(Action, State)>> = vec![Vec::new()];
+    for _depth in 0..3 {
+        let mut next_frontier = Vec::with_capacity(frontier.len() * 8);
+        let mut best: Option<(f64, Vec<(Action, State)>)> = None;
+        for path in &frontier {
+            let from = path.last().map_or(state, |(_, s)| s);
+            for kind in Move::TRANSLATIONS {
+                let action = Action::new(object, kind);
+                let next = dynamics.next_state(from, action);
+                let mut longer = path.clone();
+                longer.push((action, next));
+                let value = score(&longer[longer.len() - 1].1);
+                if !path.is_empty() && best.as_ref().is_none_or(|(b, _)| value < *b) {
+                    best = Some((value, longer.clone()));
+                }
+                next_frontier.push(longer);
+            }
+        }
+        if let Some((value, path)) = best {
+            if start - value >= min_progress {
+                return Some(path);
+            }
+        }
+        frontier = next_frontier;
+    }
+    None
+}
+
+/// Moves that bring each of `objects` from its place in `from` to its place in `to` (centres;
+/// angles are not targets), the farthest first, each to within `within`; objects already there
+/// get a move too, so that the planner keeps them there.
+pub fn moves_to(from: &State, to: &State, objects: &[usize], within: f64) -> Vec<DemoMove> {
+    let mut moves: Vec<(f64, DemoMove)> = objects
+        .iter()
+        .map(|&object| {
+            let target = to.poses[object].position();
+            (
+                distance_to(from, object, target),
+                DemoMove {
+                    object,
+                    to: target,
+                    within,
+                },
+            )
+        })
+        .collect();
+    // Stable: equal distances keep the objects' order.
+    moves.sort_by(|a, b| b.0.total_cmp(&a.0));
+    moves.into_iter().map(|(_, m)| m).collect()
+}
+
+/// Drives every object from `from` to its centre in `target` with the real dynamics, each to
+/// within `within`, and returns the trajectory (its last state is where the objects actually
+/// are; angles end wherever the pushes leave them). The error says which object could not get
+/// where, and why.
+pub fn drive_to(
+    objects: &[ObjectSpec],
+    world: WorldConfig,
+    from: &State,
+    target: &State,
+    within: f64,
+    seed: u64,
+    config: &PlannerConfig,
+) -> Result<Demonstration, PlanError> {
+    for state in [from, target] {
+        if state.len() != objects.len() {
+            return Err(PlanError::WrongCount {
+                expected: objects.len(),
+                got: state.len(),
+            });
+        }
+    }
+    let all: Vec<usize> = (0..objects.len()).collect();
+    let moves = moves_to(from, target, &all, within);
+    plan_demo(objects, world, from, &moves, seed, config)
+}
+
+/// The seed the shipped demonstrations of the built-in tasks were planned with.
+pub const BUILTIN_DEMO_SEED: u64 = 0;
+
+/// A scenario's demonstration: the recorded one, or else planned from its moves (given, or
+/// derived from the goal by the loader) with `seed`, within the task's `demo.max_steps`.
+pub fn demonstration(scenario: &Scenario, seed: u64) -> Result<Demonstration, PlanError> {
+    let moves = match &scenario.demo {
+        DemoSource::Recorded(demo) => return Ok(demo.clone()),
+        DemoSource::Moves(moves) | DemoSource::FromGoal(moves) => moves,
+    };
+    let config = PlannerConfig {
+        max_steps: scenario.demo_max_steps.unwrap_or(DEFAULT_MAX_STEPS),
+        ..PlannerConfig::default()
+    };
+    plan_demo(
+        &scenario.objects,
+        scenario.world,
+        &scenario.train,
+        moves,
+        seed,
+        &config,
+    )
+}
