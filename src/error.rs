@@ -1,5 +1,6 @@
-//! Exit codes: 2 for bad input (a malformed file, an unknown name, an infeasible state), 1 for
-//! everything else that fails.
+//! Exit codes: 2 for bad input (a malformed file, an unknown name, an infeasible state, a goal
+//! no state satisfies, a demonstration the expert cannot plan), 1 for everything else that
+//! fails.
 
 use std::fmt;
 
@@ -27,6 +28,8 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
             || cause.is::<watchmove::task::TaskError>()
             || cause.is::<watchmove::demo::DemoError>()
             || cause.is::<watchmove::Infeasible>()
+            || cause.is::<watchmove::planner::PlanError>()
+            || cause.is::<watchmove::reach::ReachError>()
     });
     if is_bad_input {
         2

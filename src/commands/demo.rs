@@ -14,9 +14,13 @@ use watchmove::{planner, task, DemoSource};
 const ANIMATION_PX: u32 = 480;
 
 /// Plan or load a task's demonstration; print its length and whether its final state satisfies
-/// the goal; write `<task>.demo.json` and `<task>.demo.gif`.
+/// the goal; write `<task>.demo.json` and `<task>.demo.gif`. A goal-only task's demonstration
+/// is planned from its goal; one the expert cannot plan is an error naming the object, its
+/// target and where it got stuck (exit 2).
 #[derive(clap::Args, Debug)]
-#[command(after_help = "Example:\n  gem demo task5 --out demos/\n  gem demo 4 --json")]
+#[command(
+    after_help = "Example:\n  gem demo task5 --out demos/\n  gem demo 4 --json\n  gem demo --task-file mytask.toml --out demos/"
+)]
 pub struct Args {
     #[command(flatten)]
     task: TaskArg,
@@ -67,9 +71,15 @@ pub fn run(args: Args) -> Result<()> {
     animation.caption = Some(format!("{} demo", s.name));
     let gif_path = args.out.join(format!("{}.demo.gif", s.name));
     write_atomic(&gif_path, &render_gif(&animation, ANIMATION_PX)?)?;
+    let source = match scenario.demo {
+        DemoSource::Moves(_) => "moves",
+        DemoSource::FromGoal(_) => "goal",
+        DemoSource::Recorded(_) => "recorded",
+    };
     if args.json {
         print_json(&json!({
             "task": s.name,
+            "source": source,
             "length": demo.len(),
             "satisfied": satisfied,
             "final_state": state_json(demo.last()),

@@ -1,21 +1,108 @@
-//! `gem tasks`: the built-in tasks.
+//! `gem tasks`: the built-in tasks; `gem tasks generate`: random task files.
 
-use crate::files::print_json;
-use anyhow::Result;
+use crate::error::bad_input;
+use crate::files::{print_json, write_atomic};
+use anyhow::{Context, Result};
 use serde_json::json;
+use std::path::PathBuf;
+use watchmove::generate::{generate, GeneratorConfig};
 use watchmove::task;
 
-/// List the built-in tasks: name, objects, goal size and query budget.
+/// List the built-in tasks: name, objects, goal size and query budget; or generate task files.
 #[derive(clap::Args, Debug)]
-#[command(after_help = "Example:\n  gem tasks\n  gem tasks --json")]
+#[command(
+    after_help = "Example:\n  gem tasks\n  gem tasks --json\n  gem tasks generate --count 20 --seed 7 --out generated/"
+)]
 pub struct Args {
+    #[command(subcommand)]
+    command: Option<Command>,
     /// Print one JSON object on stdout instead of a table.
     #[arg(long)]
     json: bool,
 }
 
+#[derive(clap::Subcommand, Debug)]
+enum Command {
+    Generate(GenerateArgs),
+}
+
+/// Write random goal-only task files (docs/task-format.md): random objects (look-alikes
+/// allowed), a train and several test layouts, a goal of 1-3 relations that none of the
+/// layouts satisfies, with a demonstration the expert plans from the goal. The same seed
+/// writes the same bytes.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Example:\n  gem tasks generate --count 20 --seed 7 --out generated/\n  gem demo --task-file generated/gen-7-000.toml"
+)]
+struct GenerateArgs {
+    /// How many task files.
+    #[arg(long, default_value_t = 10)]
+    count: usize,
+    /// The seed; task i of a seed is the same whatever the count.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Objects per task: `N` or `MIN-MAX`.
+    #[arg(long, default_value = "3-5", value_parser = parse_range)]
+    objects: (usize, usize),
+    /// Test layouts per task.
+    #[arg(long, default_value_t = 3)]
+    tests: usize,
+    /// Directory for the task files (`<name>.toml`).
+    #[arg(long)]
+    out: PathBuf,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `N` or `MIN-MAX`.
+fn parse_range(text: &str) -> Result<(usize, usize), String> {
+    let number = |s: &str| {
+        s.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{text}` is not N or MIN-MAX"))
+    };
+    match text.split_once('-') {
+        Some((lo, hi)) => Ok((number(lo)?, number(hi)?)),
+        None => number(text).map(|n| (n, n)),
+    }
+}
+
 /// Runs `gem tasks`.
 pub fn run(args: Args) -> Result<()> {
+    match args.command {
+        Some(Command::Generate(generate_args)) => run_generate(generate_args),
+        None => list(args.json),
+    }
+}
+
+fn run_generate(args: GenerateArgs) -> Result<()> {
+    let config = GeneratorConfig {
+        objects: args.objects,
+        tests: args.tests,
+        ..GeneratorConfig::default()
+    };
+    config
+        .validate()
+        .map_err(|e| bad_input(format!("--objects/--tests: {e}")))?;
+    let mut written = Vec::with_capacity(args.count);
+    for index in 0..args.count {
+        let task = generate(args.seed, index, &config)?;
+        let path = args.out.join(format!("{}.toml", task.name()));
+        write_atomic(&path, task.to_toml().as_bytes())
+            .with_context(|| format!("task {index} of seed {}", args.seed))?;
+        if !args.json {
+            println!("{}", path.display());
+        }
+        written.push(path.display().to_string());
+    }
+    if args.json {
+        print_json(&json!({ "seed": args.seed, "files": written }));
+    }
+    Ok(())
+}
+
+fn list(json: bool) -> Result<()> {
     let mut rows = Vec::new();
     for name in task::builtin_names() {
         let task = task::builtin(name)?;
@@ -33,7 +120,7 @@ pub fn run(args: Args) -> Result<()> {
             s.description.clone().unwrap_or_default(),
         ));
     }
-    if args.json {
+    if json {
         let tasks: Vec<_> = rows
             .iter()
             .map(|(name, objects, goal, budget, description)| {

@@ -9,6 +9,7 @@ pub mod action;
 pub mod demo;
 pub mod env;
 pub mod feasibility;
+pub mod generate;
 pub mod goal;
 pub mod physics;
 pub mod planner;

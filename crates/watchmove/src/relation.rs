@@ -186,6 +186,23 @@ impl Relation {
         }
     }
 
+    /// Whether two relations constrain the same thing, after rewriting each to a canonical
+    /// form (`left_of(a, b)` is `right_of(b, a)`; the distance relations are symmetric).
+    pub fn same_meaning(&self, other: &Relation) -> bool {
+        fn canonical(r: &Relation) -> (&'static str, usize, usize, Option<u64>) {
+            let value = r.kind.value().map(f64::to_bits);
+            match r.kind {
+                RelationKind::LeftOf => ("right_of", r.b, r.a, value),
+                RelationKind::Below => ("above", r.b, r.a, value),
+                RelationKind::Close | RelationKind::Distance(_) | RelationKind::FartherThan(_) => {
+                    (r.kind.name(), r.a.min(r.b), r.a.max(r.b), value)
+                }
+                _ => (r.kind.name(), r.a, r.b, value),
+            }
+        }
+        canonical(self) == canonical(other)
+    }
+
     /// The same relation between the objects that play `a` and `b` under `relabelling`
     /// (`relabelling[i]` is the object that plays object i).
     pub fn relabelled(&self, relabelling: &[usize]) -> Relation {

@@ -131,23 +131,6 @@ fn fmt_rect(r: &Rect) -> String {
     format!("[{}, {}, {}, {}]", r.x_min, r.y_min, r.x_max, r.y_max)
 }
 
-/// Whether two relations constrain the same thing, after rewriting each to a canonical form
-/// (`left_of(a, b)` is `right_of(b, a)`; the distance relations are symmetric).
-fn same_meaning(r: &Relation, s: &Relation) -> bool {
-    fn canonical(r: &Relation) -> (&'static str, usize, usize, Option<u64>) {
-        let value = r.kind.value().map(f64::to_bits);
-        match r.kind {
-            RelationKind::LeftOf => ("right_of", r.b, r.a, value),
-            RelationKind::Below => ("above", r.b, r.a, value),
-            RelationKind::Close | RelationKind::Distance(_) | RelationKind::FartherThan(_) => {
-                (r.kind.name(), r.a.min(r.b), r.a.max(r.b), value)
-            }
-            _ => (r.kind.name(), r.a, r.b, value),
-        }
-    }
-    canonical(r) == canonical(s)
-}
-
 /// Levenshtein distance, for "did you mean" hints on short key names.
 fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
@@ -667,7 +650,7 @@ impl Checker<'_> {
             let kind = RelationKind::from_parts(name, value)
                 .map_err(|message| self.invalid(&value_key, message))?;
             let relation = Relation::new(kind, a, b);
-            if let Some(j) = relations.iter().position(|r| same_meaning(r, &relation)) {
+            if let Some(j) = relations.iter().position(|r| r.same_meaning(&relation)) {
                 return Err(self.invalid(
                     &path,
                     format!("`{relation}` repeats goal[{j}] `{}`", relations[j]),
