@@ -379,14 +379,19 @@ impl Checker<'_> {
                 return Err(self.invalid(
                     "goal",
                     format!(
-                        "already holds in train.init ({} all hold there), so a demonstration \
+                        "already holds in train.init ({} {} there), so a demonstration \
                          planned from the goal would show nothing; move an object of the \
                          train layout",
                         goal.relations()
                             .iter()
                             .map(|r| r.to_string())
                             .collect::<Vec<_>>()
-                            .join(", ")
+                            .join(", "),
+                        if goal.relations().len() == 1 {
+                            "holds"
+                        } else {
+                            "all hold"
+                        }
                     ),
                 ));
             }
