@@ -3,28 +3,11 @@
 
 use serde_json::{json, Value};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
 mod bin_support;
 
-use bin_support::{gem, json_of};
-
-/// Asserts exit code 2, no panic, and a one-line error containing `fragment`.
-fn assert_bad_input(output: &Output, fragment: &str) {
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "stderr: {stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    assert!(
-        stderr.contains(fragment),
-        "expected `{fragment}` in: {stderr}"
-    );
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> String {
-    let path = dir.join(name);
-    std::fs::write(&path, text).expect("write test file");
-    path.to_string_lossy().into_owned()
-}
+use bin_support::{assert_bad_input, gem, json_of, write};
 
 #[test]
 fn tasks_lists_the_nine() {

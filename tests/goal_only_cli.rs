@@ -2,28 +2,10 @@
 //! for the same seed), `gem demo` demonstrates them, and goals that cannot be demonstrated,
 //! bad generator settings and unreachable targets exit with code 2, naming what is wrong.
 
-use std::path::Path;
-use std::process::Output;
 
 mod bin_support;
 
-use bin_support::{gem, json_of};
-
-fn assert_bad_input(output: &Output, fragment: &str) {
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(2), "stderr: {stderr}");
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    assert!(
-        stderr.contains(fragment),
-        "expected `{fragment}` in: {stderr}"
-    );
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> String {
-    let path = dir.join(name);
-    std::fs::write(&path, text).expect("write test file");
-    path.to_string_lossy().into_owned()
-}
+use bin_support::{assert_bad_input, gem, json_of, write};
 
 /// Two red balls and a green box; the goal is `GOAL`.
 const TASK: &str = r#"format = 1
@@ -81,7 +63,6 @@ fn generated_files_are_identical_for_a_seed_and_demonstrate() {
         "--json",
     ]));
     assert_eq!(v["satisfied"], true);
-    assert_eq!(v["source"], "goal");
     assert!(v["length"].as_u64().is_some_and(|n| n > 0));
     assert!(dir.path().join("gen-5-000.demo.json").exists());
 }

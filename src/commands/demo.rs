@@ -71,15 +71,9 @@ pub fn run(args: Args) -> Result<()> {
     animation.caption = Some(format!("{} demo", s.name));
     let gif_path = args.out.join(format!("{}.demo.gif", s.name));
     write_atomic(&gif_path, &render_gif(&animation, ANIMATION_PX)?)?;
-    let source = match scenario.demo {
-        DemoSource::Moves(_) => "moves",
-        DemoSource::FromGoal(_) => "goal",
-        DemoSource::Recorded(_) => "recorded",
-    };
     if args.json {
         print_json(&json!({
             "task": s.name,
-            "source": source,
             "length": demo.len(),
             "satisfied": satisfied,
             "final_state": state_json(demo.last()),

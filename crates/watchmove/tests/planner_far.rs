@@ -20,6 +20,27 @@ fn five() -> Vec<ObjectSpec> {
     ]
 }
 
+/// Five objects: three on the left edge, a trapezoid and a rectangle in the middle.
+fn crossing() -> (Vec<ObjectSpec>, State) {
+    let init = layout(&[
+        (9.0, 12.0),
+        (9.0, 16.0),
+        (9.0, 8.0),
+        (16.0, 12.0),
+        (16.0, 16.0),
+    ]);
+    (five(), init)
+}
+
+/// A move of `object` to (x, y), to within 0.3.
+fn mv(object: usize, x: f64, y: f64) -> DemoMove {
+    DemoMove {
+        object,
+        to: [x, y],
+        within: 0.3,
+    }
+}
+
 fn layout(points: &[(f64, f64)]) -> State {
     State::new(points.iter().map(|&(x, y)| Pose::new(x, y, 0.0)).collect())
 }
@@ -48,31 +69,8 @@ fn assert_in_place(init: &State, last: &State, moves: &[DemoMove]) {
 fn three_far_targets_past_objects_in_the_way() {
     // Three objects cross the room (14–15.5 m each) past a trapezoid and a rectangle that sit
     // on the straight lines; the old 60-step cap could not have held this.
-    let objects = five();
-    let init = layout(&[
-        (9.0, 12.0),
-        (9.0, 16.0),
-        (9.0, 8.0),
-        (16.0, 12.0),
-        (16.0, 16.0),
-    ]);
-    let moves = [
-        DemoMove {
-            object: 0,
-            to: [23.0, 12.0],
-            within: 0.3,
-        },
-        DemoMove {
-            object: 1,
-            to: [23.0, 8.0],
-            within: 0.3,
-        },
-        DemoMove {
-            object: 2,
-            to: [23.0, 16.0],
-            within: 0.3,
-        },
-    ];
+    let (objects, init) = crossing();
+    let moves = [mv(0, 23.0, 12.0), mv(1, 23.0, 8.0), mv(2, 23.0, 16.0)];
     for m in &moves {
         let p = init.poses[m.object];
         assert!((p.x - m.to[0]).hypot(p.y - m.to[1]) > 8.0);
@@ -95,26 +93,8 @@ fn three_far_targets_past_objects_in_the_way() {
 #[test]
 fn objects_trade_places() {
     // Each target is where the other object stands: one must make way first.
-    let objects = five();
-    let init = layout(&[
-        (9.0, 12.0),
-        (9.0, 16.0),
-        (9.0, 8.0),
-        (16.0, 12.0),
-        (16.0, 16.0),
-    ]);
-    let moves = [
-        DemoMove {
-            object: 0,
-            to: [16.0, 12.0],
-            within: 0.3,
-        },
-        DemoMove {
-            object: 3,
-            to: [9.0, 12.0],
-            within: 0.3,
-        },
-    ];
+    let (objects, init) = crossing();
+    let moves = [mv(0, 16.0, 12.0), mv(3, 9.0, 12.0)];
     let demo = plan_demo(
         &objects,
         WorldConfig::DEFAULT,
@@ -176,18 +156,7 @@ fn a_target_that_cannot_be_reached_is_an_error_naming_it() {
         ObjectSpec::new(Shape::Circle, Color::Blue),
     ];
     let init = layout(&[(9.0, 2.9), (20.0, 2.9)]);
-    let moves = [
-        DemoMove {
-            object: 0,
-            to: [20.0, 2.9],
-            within: 0.3,
-        },
-        DemoMove {
-            object: 1,
-            to: [9.0, 2.9],
-            within: 0.3,
-        },
-    ];
+    let moves = [mv(0, 20.0, 2.9), mv(1, 9.0, 2.9)];
     let error = plan_demo(&objects, world, &init, &moves, 0, &PlannerConfig::default())
         .expect_err("the balls cannot pass");
     let PlanError::Stuck {
@@ -213,26 +182,8 @@ fn a_target_that_cannot_be_reached_is_an_error_naming_it() {
 
 #[test]
 fn overlapping_targets_and_short_budgets_are_errors() {
-    let objects = five();
-    let init = layout(&[
-        (9.0, 12.0),
-        (9.0, 16.0),
-        (9.0, 8.0),
-        (16.0, 12.0),
-        (16.0, 16.0),
-    ]);
-    let overlapping = [
-        DemoMove {
-            object: 0,
-            to: [20.0, 12.0],
-            within: 0.3,
-        },
-        DemoMove {
-            object: 1,
-            to: [20.5, 12.5],
-            within: 0.3,
-        },
-    ];
+    let (objects, init) = crossing();
+    let overlapping = [mv(0, 20.0, 12.0), mv(1, 20.5, 12.5)];
     let error = plan_demo(
         &objects,
         WorldConfig::DEFAULT,
@@ -246,11 +197,7 @@ fn overlapping_targets_and_short_budgets_are_errors() {
         matches!(error, PlanError::TargetsOverlap { a: 0, b: 1, .. }),
         "{error}"
     );
-    let far = [DemoMove {
-        object: 0,
-        to: [23.0, 12.0],
-        within: 0.3,
-    }];
+    let far = [mv(0, 23.0, 12.0)];
     let short = PlannerConfig {
         max_steps: 20,
         ..PlannerConfig::default()
