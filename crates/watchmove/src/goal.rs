@@ -285,10 +285,14 @@ fn relabellings(
         all = next;
     }
     if all.len() == 1 {
-        Vec::new()
-    } else {
-        all
+        return Vec::new();
     }
+    // The identity first (it is among them: every part may be played by itself).
+    if let Some(k) = all.iter().position(|p| p.iter().enumerate().all(|(i, &o)| i == o)) {
+        let identity = all.remove(k);
+        all.insert(0, identity);
+    }
+    all
 }
 
 /// The ordered choices of `k` distinct members of `class`, the members' own order first.
@@ -378,5 +382,24 @@ mod tests {
             assert_eq!(sorted, vec![0, 1, 2, 3], "{p:?}");
         }
         assert_eq!(goal.involved_objects(), vec![0, 1, 2, 3]);
+        // A goal naming only the second of two look-alikes: still the identity first, and the
+        // verdict finds the swap.
+        let objects = [
+            ObjectSpec::new(Shape::Square, Color::Purple),
+            ObjectSpec::new(Shape::Circle, Color::Blue),
+            ObjectSpec::new(Shape::Square, Color::Purple),
+        ];
+        let goal = Goal::new(vec![Relation::new(RelationKind::Diagonal, 2, 1)])
+            .with_look_alikes(&objects);
+        assert_eq!(goal.relabellings, vec![vec![0, 1, 2], vec![2, 1, 0]]);
+        let s = State::new(vec![
+            Pose::new(18.0, 14.0, 0.0),
+            Pose::new(16.0, 12.0, 0.0),
+            Pose::new(14.0, 10.0, 0.0),
+        ]);
+        let v = goal.verdict(&s);
+        assert!(goal.holds(&s) && v.satisfied && v.relations[0].holds);
+        assert_eq!(v.relabelling, Some(vec![2, 1, 0]));
+        assert_eq!(goal.failing(&s), None);
     }
 }

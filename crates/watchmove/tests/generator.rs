@@ -37,6 +37,9 @@ fn check(seed: u64, index: usize, config: &GeneratorConfig) -> Vec<&'static str>
     let demo =
         planner::demonstration(s, 0).unwrap_or_else(|e| panic!("seed {seed} task {index}: {e}"));
     assert!(goal.holds(demo.last()), "seed {seed} task {index}");
+    // The verdict agrees (it is given under the relabelling that satisfies the goal).
+    assert!(goal.verdict(demo.last()).satisfied);
+    assert_eq!(task.planned_demo_warning(&demo), None);
     goal.relations().iter().map(|r| r.kind.name()).collect()
 }
 
