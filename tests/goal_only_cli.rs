@@ -2,7 +2,6 @@
 //! for the same seed), `gem demo` demonstrates them, and goals that cannot be demonstrated,
 //! bad generator settings and unreachable targets exit with code 2, naming what is wrong.
 
-
 mod bin_support;
 
 use bin_support::{assert_bad_input, gem, json_of, write};

@@ -288,7 +288,10 @@ fn relabellings(
         return Vec::new();
     }
     // The identity first (it is among them: every part may be played by itself).
-    if let Some(k) = all.iter().position(|p| p.iter().enumerate().all(|(i, &o)| i == o)) {
+    if let Some(k) = all
+        .iter()
+        .position(|p| p.iter().enumerate().all(|(i, &o)| i == o))
+    {
         let identity = all.remove(k);
         all.insert(0, identity);
     }
@@ -389,8 +392,8 @@ mod tests {
             ObjectSpec::new(Shape::Circle, Color::Blue),
             ObjectSpec::new(Shape::Square, Color::Purple),
         ];
-        let goal = Goal::new(vec![Relation::new(RelationKind::Diagonal, 2, 1)])
-            .with_look_alikes(&objects);
+        let goal =
+            Goal::new(vec![Relation::new(RelationKind::Diagonal, 2, 1)]).with_look_alikes(&objects);
         assert_eq!(goal.relabellings, vec![vec![0, 1, 2], vec![2, 1, 0]]);
         let s = State::new(vec![
             Pose::new(18.0, 14.0, 0.0),

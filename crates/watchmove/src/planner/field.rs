@@ -18,6 +18,11 @@ use std::collections::BinaryHeap;
 pub const SPACING: f64 = 0.25;
 /// Within this distance of the target the value is the straight-line distance.
 pub const EXACT_RADIUS: f64 = 0.75;
+/// Share of the inner radius a centre must keep from a wall for its node to be open.
+const WALL_SLACK: f64 = 0.9;
+/// What a point no open node reaches is worth, beyond its straight distance: far more than any
+/// route, so that the object heads straight back into the field.
+const OUTSIDE: f64 = 1e6;
 /// Gap added to the two bounding radii of a clearance disc (m).
 const CLEARANCE_GAP: f64 = 0.15;
 
@@ -68,7 +73,9 @@ impl Field {
                     .min(walls.x_max - x)
                     .min(y - walls.y_min)
                     .min(walls.y_max - y);
-                if to_wall < inner {
+                // A centre this close to a wall is impossible; the slack keeps a corridor
+                // exactly as wide as the object open despite rounding.
+                if to_wall < WALL_SLACK * inner {
                     continue;
                 }
                 // Sliding along a wall is fine, hugging it a little dearer than open floor.
@@ -153,7 +160,8 @@ impl Field {
         )
     }
 
-    /// The cost to go from `p`: infinite when no node near it reaches the target.
+    /// The cost to go from `p`; beyond the reach of every open node, a huge value that falls
+    /// towards the target.
     pub fn value(&self, p: [f64; 2]) -> f64 {
         let straight = (p[0] - self.target[0]).hypot(p[1] - self.target[1]);
         if straight < EXACT_RADIUS {
@@ -171,7 +179,11 @@ impl Field {
                 best = best.min(self.to_go[k] + (p[0] - x).hypot(p[1] - y) * self.cost[k]);
             }
         }
-        best
+        if best.is_finite() {
+            best
+        } else {
+            OUTSIDE + straight
+        }
     }
 }
 

@@ -43,7 +43,9 @@ const PENDING_WEIGHT: f64 = 5.0;
 const STALE_FIELD: f64 = 0.25;
 /// Spacing of the spots tried when an object is moved out of the way.
 const PARKING_SPACING: f64 = 0.5;
-/// Gap between a parked object and any target (m).
+/// How close an object moved out of the way comes to its spot (m).
+const PARKING_TOLERANCE: f64 = 0.3;
+/// Gap between a parked object, anywhere within its tolerance of the spot, and any target (m).
 const PARKING_GAP: f64 = 0.3;
 /// How many orders of the moves are tried.
 const ORDERS: usize = 4;
@@ -223,6 +225,7 @@ impl Expert<'_> {
 
     /// Places the objects in `order` until all are in place.
     fn run(&mut self, order: &[usize]) -> Result<(), PlanError> {
+        let mut placed_before = vec![false; self.targets.len()];
         for _ in 0..4 * order.len() + 4 {
             let state = self.current().clone();
             let pending: Vec<usize> = order
@@ -234,14 +237,24 @@ impl Expert<'_> {
                 return Ok(());
             };
             let (object, to, within) = self.next_placement(&state, &pending)?;
-            self.drive(object, to, within).map_err(|e| match e {
-                // Stuck while clearing the way: the object that needed the way is the one
-                // that could not get there.
-                PlanError::Stuck { .. } if object != first => {
-                    self.stuck_against(&state, first, Some(object))
-                }
-                e => e,
-            })?;
+            let steps = self.actions.len();
+            // An object going back to its target may not knock another off its own: two
+            // objects that can only pass by pushing each other would trade places forever.
+            let going_back = placed_before[object] && to == self.targets[object].to;
+            placed_before[object] |= to == self.targets[object].to;
+            self.drive(object, to, within, going_back)
+                .map_err(|e| match e {
+                    // Stuck while clearing the way: the object that needed the way is the one
+                    // that could not get there.
+                    PlanError::Stuck { .. } if object != first => {
+                        self.stuck_against(&state, first, Some(object))
+                    }
+                    e => e,
+                })?;
+            if self.actions.len() == steps {
+                // Already there, yet the way is not clear: nothing will change.
+                return Err(self.stuck_against(self.current(), first, Some(object)));
+            }
         }
         // Objects keep knocking each other off their targets.
         let state = self.current().clone();
@@ -275,7 +288,7 @@ impl Expert<'_> {
             // A bystander's new place is where it is parked.
             self.targets[occupant].to = spot;
         }
-        Ok((occupant, spot, DEFAULT_MOVE_TOLERANCE))
+        Ok((occupant, spot, PARKING_TOLERANCE))
     }
 
     /// The object that `object` would overlap at its target, the nearest one. Objects in
@@ -319,7 +332,10 @@ impl Expert<'_> {
                     continue;
                 }
                 let clear_of_targets = self.targets.iter().enumerate().all(|(k, t)| {
-                    let gap = radius + self.feasibility.bounding_radius(k) + PARKING_GAP;
+                    let gap = radius
+                        + self.feasibility.bounding_radius(k)
+                        + PARKING_GAP
+                        + PARKING_TOLERANCE;
                     k == object || (spot[0] - t.to[0]).hypot(spot[1] - t.to[1]) > gap
                 });
                 if !clear_of_targets {
@@ -383,8 +399,15 @@ impl Expert<'_> {
             .collect()
     }
 
-    /// Drives `object` down its field until its centre is within `within` of `to`.
-    fn drive(&mut self, object: usize, to: [f64; 2], within: f64) -> Result<(), PlanError> {
+    /// Drives `object` down its field until its centre is within `within` of `to`; with
+    /// `keep_placed`, never by a step that pushes an object in place off its target.
+    fn drive(
+        &mut self,
+        object: usize,
+        to: [f64; 2],
+        within: f64,
+        keep_placed: bool,
+    ) -> Result<(), PlanError> {
         let mut built_from = self.current().clone();
         let mut field = self.field(&built_from, object, to);
         let mut rebuilt_when_stuck = false;
@@ -405,7 +428,22 @@ impl Expert<'_> {
                 field = self.field(&built_from, object, to);
             }
             let pushes = self.push_costs(&current, object);
-            let score = |next: &State| step_cost(&field, &pushes, object, &current, next);
+            let placed: Vec<usize> = (0..current.len())
+                .filter(|&k| keep_placed && k != object && self.in_place(&current, k))
+                .collect();
+            let targets = &self.targets;
+            let knocks_off = |next: &State| {
+                placed
+                    .iter()
+                    .any(|&k| distance_to(next, k, targets[k].to) >= targets[k].within)
+            };
+            let score = |next: &State| {
+                if knocks_off(next) {
+                    f64::INFINITY
+                } else {
+                    step_cost(&field, &pushes, object, &current, next)
+                }
+            };
             let here = field.value(current.poses[object].position());
             order.shuffle(&mut self.rng);
             let mut best: Option<(f64, Action, State)> = None;
