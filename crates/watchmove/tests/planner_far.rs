@@ -171,7 +171,9 @@ fn a_target_that_cannot_be_reached_is_an_error_naming_it() {
     };
     assert!(*distance > 1.0, "{error}");
     assert_eq!(*blocked_by, Some(1 - object), "{error}");
-    assert!(error.to_string().contains(&format!("against object {}", 1 - object)));
+    assert!(error
+        .to_string()
+        .contains(&format!("against object {}", 1 - object)));
     let message = error.to_string();
     assert!(
         message.contains(&format!(
