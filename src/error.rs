@@ -1,5 +1,6 @@
-//! Exit codes: 2 for bad input (a malformed file, an unknown name, an infeasible state), 1 for
-//! everything else that fails.
+//! Exit codes: 2 for bad input (a malformed file, an unknown name, an infeasible state, a goal
+//! no state satisfies, a demonstration the expert cannot plan), 1 for everything else that
+//! fails.
 
 pub use gem_driver::bad_input;
 

@@ -21,12 +21,15 @@ pub fn bad_input(message: impl Into<String>) -> anyhow::Error {
 }
 
 /// Whether `err` is, anywhere in its chain, the user's input being wrong: a [`BadInput`], a
-/// task file or demonstration that does not load, an infeasible state.
+/// task file or demonstration that does not load, an infeasible state, a goal no state
+/// satisfies, a demonstration the expert cannot plan.
 pub fn is_bad_input(err: &anyhow::Error) -> bool {
     err.chain().any(|cause| {
         cause.is::<BadInput>()
             || cause.is::<watchmove::task::TaskError>()
             || cause.is::<watchmove::demo::DemoError>()
             || cause.is::<watchmove::Infeasible>()
+            || cause.is::<watchmove::planner::PlanError>()
+            || cause.is::<watchmove::reach::ReachError>()
     })
 }

@@ -99,7 +99,8 @@ pub const DEFAULT_BOUNDARY_BETA: f64 = 4.0;
 /// relations), `mistakes:P` (the verdict flipped with probability P), `skips:P` (the answer is
 /// Skip with probability P), `boundary:β` or `boundary` (unsure near the goal's boundary:
 /// P(accept) = 1 / (1 + e^(−β·m)) with m the state's signed margin to the goal in metres,
-/// [`goal_margin`]; β > 0, default [`DEFAULT_BOUNDARY_BETA`]) and `myopic:K` (only K of the
+/// [`Goal::margin`]: how far the pair offsets may move before the verdict changes; β > 0,
+/// default [`DEFAULT_BOUNDARY_BETA`]) and `myopic:K` (only K of the
 /// goal's relations are judged, the same K for the whole session). `boundary:4,mistakes:0.05`
 /// is a person unsure at the boundary who also clicks the wrong button one time in twenty.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -249,15 +250,6 @@ impl<'de> Deserialize<'de> for OracleSpec {
     }
 }
 
-/// The signed margin of `state` to `relations` in metres (their conjunction: the smallest
-/// relation margin, [`watchmove::Relation::margin`]): positive exactly when all hold.
-pub fn goal_margin(relations: &[Relation], state: &State) -> f64 {
-    relations
-        .iter()
-        .map(|r| r.margin(state))
-        .fold(f64::INFINITY, f64::min)
-}
-
 /// Stream of the simulated person's draws (substream: the query's index).
 pub const ORACLE_STREAM: &str = "oracle";
 /// Stream of the relations a myopic person judges (substream 0).
@@ -272,8 +264,8 @@ pub struct SimulatedOracle {
     goal: Goal,
     spec: OracleSpec,
     seeds: Seeds,
-    /// The relations judged (all of the goal's unless myopic).
-    judged: Vec<Relation>,
+    /// The goal as judged: all of it, or the part a myopic person looks at.
+    judged: Goal,
     asked: usize,
 }
 
@@ -294,19 +286,17 @@ impl SimulatedOracle {
 
     /// A simulated person for `goal` as `spec` describes, drawing from `seeds`' streams.
     pub fn with_spec(goal: Goal, spec: OracleSpec, seeds: Seeds) -> Self {
-        let mut judged = goal.relations().to_vec();
-        if let Some(k) = spec.myopic {
-            let mut rng = seeds.substream(MYOPIC_STREAM, 0);
-            judged.shuffle(&mut rng);
-            judged.truncate(k);
-            // Judged in the goal's order, so that the verdict reads as the goal does.
-            judged.sort_by_key(|r| {
-                goal.relations()
-                    .iter()
-                    .position(|g| g == r)
-                    .unwrap_or(usize::MAX)
-            });
-        }
+        let judged = match spec.myopic {
+            Some(k) if k < goal.relations().len() => {
+                let mut picked: Vec<usize> = (0..goal.relations().len()).collect();
+                picked.shuffle(&mut seeds.substream(MYOPIC_STREAM, 0));
+                picked.truncate(k);
+                // Judged in the goal's order, so that the verdict reads as the goal does.
+                picked.sort_unstable();
+                goal.with_relations(picked.iter().map(|&i| goal.relations()[i]).collect())
+            }
+            _ => goal.clone(),
+        };
         SimulatedOracle {
             goal,
             spec,
@@ -328,23 +318,22 @@ impl SimulatedOracle {
 
     /// The relations this oracle looks at (all of the goal's unless myopic).
     pub fn judged_relations(&self) -> &[Relation] {
-        &self.judged
+        self.judged.relations()
     }
 
     /// Whether `state` is a goal state for this oracle, before any random error: the judged
     /// relations under its semantics.
     pub fn judge(&self, state: &State) -> bool {
-        if self.judged.len() == self.goal.relations().len() {
-            return match self.spec.semantics {
-                Semantics::Strict => self.goal.holds(state),
-                Semantics::Lenient => self.goal.holds_lenient(state),
-            };
-        }
-        let partial = Goal::new(self.judged.clone());
         match self.spec.semantics {
-            Semantics::Strict => partial.holds(state),
-            Semantics::Lenient => partial.holds_lenient(state),
+            Semantics::Strict => self.judged.holds(state),
+            Semantics::Lenient => self.judged.holds_lenient(state),
         }
+    }
+
+    /// The exact oracle's verdict on `state` (every relation, strict): what a perfect judge
+    /// would answer.
+    pub fn truth(&self, state: &State) -> bool {
+        self.goal.holds(state)
     }
 
     /// The answer to the query of index `iteration` on `state`: a skip with probability
@@ -361,7 +350,7 @@ impl SimulatedOracle {
         }
         let mut accept = match spec.boundary {
             Some(beta) => {
-                let margin = goal_margin(&self.judged, state);
+                let margin = self.judged.margin(state);
                 hesitate < 1.0 / (1.0 + (-beta * margin).exp())
             }
             None => self.judge(state),

@@ -12,7 +12,7 @@
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
-use watchmove::sampler::perturb_many;
+use watchmove::reach::{self, SearchConfig};
 use watchmove::{Feasibility, Goal, RelationKind, Scenario, State};
 
 use crate::goal_search::{choose_goal, GoalChoice, GoalSearchConfig};
@@ -117,16 +117,8 @@ pub fn evaluate<R: Rng + ?Sized>(
 /// Settings of the oracle-line search.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OracleLineConfig {
-    /// Candidates per subset of the goal's objects and per radius.
-    pub candidates: usize,
-    /// Radii of the first search (each object of the subset moves by U(−r, r) per axis).
-    pub radii: [f64; 4],
-    /// Rounds of local refinement around the best goal-satisfying state.
-    pub refine_rounds: usize,
-    /// Candidates per refinement round.
-    pub refine_candidates: usize,
-    /// Radius factor per round.
-    pub shrink: f64,
+    /// The search for the least-displacement goal state ([`watchmove::reach`]).
+    pub search: SearchConfig,
     /// Weight of the displacement (0.02).
     pub displacement_weight: f64,
 }
@@ -134,11 +126,7 @@ pub struct OracleLineConfig {
 impl Default for OracleLineConfig {
     fn default() -> Self {
         OracleLineConfig {
-            candidates: 2000,
-            radii: [2.5, 5.0, 10.0, 16.0],
-            refine_rounds: 10,
-            refine_candidates: 400,
-            shrink: 0.7,
+            search: SearchConfig::default(),
             displacement_weight: 0.02,
         }
     }
@@ -155,9 +143,10 @@ pub struct OracleLine {
     pub displacement: f64,
 }
 
-/// The oracle line of `layout`: the least-displacement goal-satisfying feasible state found by
-/// moving every non-empty subset of the goal's objects, then refining locally. `None` when no
-/// sampled state satisfies the goal. The layout itself counts when it already satisfies it.
+/// The oracle line of `layout`: the least-displacement goal-satisfying feasible state
+/// ([`reach::goal_state`]: moving every non-empty subset of the goal's objects, refining
+/// locally, and building states relation by relation where sampling finds none). `None` when
+/// no state is found. The layout itself counts when it already satisfies the goal.
 pub fn oracle_line<R: Rng + ?Sized>(
     goal: &Goal,
     feasibility: &Feasibility,
@@ -165,70 +154,11 @@ pub fn oracle_line<R: Rng + ?Sized>(
     config: &OracleLineConfig,
     rng: &mut R,
 ) -> Option<OracleLine> {
-    let objects = goal.objects();
-    let mut best: Option<(f64, State, Vec<usize>)> = None;
-    let consider =
-        |candidates: Vec<State>, movable: &[usize], best: &mut Option<(f64, State, Vec<usize>)>| {
-            for state in candidates {
-                if !goal.holds(&state) {
-                    continue;
-                }
-                let displacement = state.displacement_from(layout);
-                if best.as_ref().is_none_or(|(d, _, _)| displacement < *d) {
-                    *best = Some((displacement, state, movable.to_vec()));
-                }
-            }
-        };
-    if feasibility.is_feasible(layout) {
-        consider(vec![layout.clone()], &objects, &mut best);
-    }
-    // Subsets as bit masks over the goal's objects (at most four objects in the benchmark).
-    for mask in 1u32..(1 << objects.len().min(16)) {
-        let movable: Vec<usize> = objects
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| mask & (1 << k) != 0)
-            .map(|(_, &o)| o)
-            .collect();
-        for &radius in &config.radii {
-            let candidates = perturb_many(
-                feasibility,
-                layout,
-                &movable,
-                radius,
-                config.candidates,
-                rng,
-            );
-            consider(candidates, &movable, &mut best);
-        }
-    }
-    let (_, mut state, movable) = best.as_ref()?.clone();
-    let mut displacement = state.displacement_from(layout);
-    // Local refinement: around the best, from a radius on the order of its displacement.
-    let mut radius = (displacement / movable.len().max(1) as f64).max(0.5);
-    for _ in 0..config.refine_rounds {
-        let mut round = None;
-        let candidates = perturb_many(
-            feasibility,
-            &state,
-            &movable,
-            radius,
-            config.refine_candidates,
-            rng,
-        );
-        consider(candidates, &movable, &mut round);
-        if let Some((d, s, _)) = round {
-            if d < displacement {
-                displacement = d;
-                state = s;
-            }
-        }
-        radius *= config.shrink;
-    }
+    let reached = reach::goal_state(goal, feasibility, layout, 0.0, &config.search, rng).ok()?;
     Some(OracleLine {
-        r_eval: 1.0 - config.displacement_weight * displacement,
-        state,
-        displacement,
+        r_eval: 1.0 - config.displacement_weight * reached.displacement,
+        state: reached.state,
+        displacement: reached.displacement,
     })
 }
 

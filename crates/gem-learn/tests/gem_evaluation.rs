@@ -121,10 +121,8 @@ fn the_oracle_line_is_a_goal_state_close_to_the_layout() {
     let (scenario, goal, _) = gem_support::task("task1");
     let feasibility = scenario.feasibility();
     let layout = &scenario.tests[0];
-    let config = OracleLineConfig {
-        candidates: 300,
-        ..OracleLineConfig::default()
-    };
+    let mut config = OracleLineConfig::default();
+    config.search.candidates = 300;
     let line = oracle_line(
         &goal,
         &feasibility,

@@ -1,9 +1,7 @@
 //! The simulated people of `--oracle SPEC`: their rates on many states, the boundary model's
 //! monotonicity in the margin, myopia, determinism, and the spec's grammar.
 
-use gem_learn::oracle::{
-    goal_margin, Answer, OracleSpec, Semantics, SimulatedOracle, DEFAULT_BOUNDARY_BETA,
-};
+use gem_learn::oracle::{Answer, OracleSpec, Semantics, SimulatedOracle, DEFAULT_BOUNDARY_BETA};
 use gem_learn::seed::Seeds;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -84,7 +82,7 @@ fn the_boundary_model_accepts_more_the_deeper_inside() {
             .filter(|&i| unsure.answer_state(i, &state) == Answer::Accept)
             .count() as f64
             / draws as f64;
-        let margin = goal_margin(goal.relations(), &state);
+        let margin = goal.margin(&state);
         let expected = 1.0 / (1.0 + (-4.0 * margin).exp());
         assert!(
             (accepted - expected).abs() < 0.04,

@@ -147,32 +147,66 @@ impl Relation {
         }
     }
 
-    /// The signed margin of `state` to the relation's boundary, in metres: positive exactly
-    /// when the relation holds (strict), its size about how far object `a` would have to move
-    /// to cross the boundary. Distances: the slack to the threshold (`close`: 2.5 − d;
-    /// `distance`: 0.5 − |d − x|; `farther_than`: d − x). Directions: the angular slack δ to
-    /// the ±18° cone, as the arc it spans at the pair's distance, d · sin δ (δ clamped to
-    /// ±90°): 5° inside the cone 3 m away is 0.26 m. `diagonal`: min(dx, dy).
+    /// How deep `state` lies inside the relation: the distance the offset between the two
+    /// centres (p_a − p_b) may move, in any direction, before the relation's truth changes —
+    /// positive inside, negative outside (the signed distance of the offset to the boundary of
+    /// the relation's region). Because it is a distance it is 1-Lipschitz in the offset: when
+    /// each centre moves by at most w, the margin changes by at most 2w, which is what lets the
+    /// expert aim for a target from which its stopping tolerance cannot leave the goal. A margin
+    /// above zero implies [`Relation::holds`].
     pub fn margin(&self, state: &State) -> f64 {
         let (pa, pb) = (&state.poses[self.a], &state.poses[self.b]);
         let (dx, dy) = (pa.x - pb.x, pa.y - pb.y);
         let d = dx.hypot(dy);
-        let angle = dy.atan2(dx);
-        let direction = |target: f64| {
-            let off = ((angle - target + PI).rem_euclid(2.0 * PI) - PI).abs();
-            let slack = (DIRECTION_TOLERANCE - off).clamp(-PI / 2.0, PI / 2.0);
-            d * slack.sin()
+        let cone = |axis: f64| {
+            // Signed distance of (dx, dy) to the cone of half-angle 0.1π around `axis`.
+            let off = ((dy.atan2(dx) - axis + PI).rem_euclid(2.0 * PI) - PI).abs();
+            let gap = DIRECTION_TOLERANCE - off;
+            if gap >= -PI / 2.0 {
+                d * gap.sin()
+            } else {
+                -d
+            }
         };
         match self.kind {
-            RelationKind::RightOf => direction(0.0),
-            RelationKind::LeftOf => direction(PI),
-            RelationKind::Above => direction(PI / 2.0),
-            RelationKind::Below => direction(-PI / 2.0),
+            RelationKind::RightOf => cone(0.0),
+            RelationKind::LeftOf => cone(PI),
+            RelationKind::Above => cone(PI / 2.0),
+            RelationKind::Below => cone(-PI / 2.0),
             RelationKind::Close => CLOSE_DISTANCE - d,
             RelationKind::Distance(x) => DISTANCE_BAND - (d - x).abs(),
             RelationKind::FartherThan(x) => d - x,
-            RelationKind::Diagonal => dx.min(dy),
+            RelationKind::Diagonal => {
+                if dx > 0.0 && dy > 0.0 {
+                    dx.min(dy)
+                } else {
+                    -dx.min(0.0).hypot(dy.min(0.0))
+                }
+            }
         }
+    }
+
+    /// Whether two relations constrain the same thing, after rewriting each to a canonical
+    /// form (`left_of(a, b)` is `right_of(b, a)`; the distance relations are symmetric).
+    pub fn same_meaning(&self, other: &Relation) -> bool {
+        fn canonical(r: &Relation) -> (&'static str, usize, usize, Option<u64>) {
+            let value = r.kind.value().map(f64::to_bits);
+            match r.kind {
+                RelationKind::LeftOf => ("right_of", r.b, r.a, value),
+                RelationKind::Below => ("above", r.b, r.a, value),
+                RelationKind::Close | RelationKind::Distance(_) | RelationKind::FartherThan(_) => {
+                    (r.kind.name(), r.a.min(r.b), r.a.max(r.b), value)
+                }
+                _ => (r.kind.name(), r.a, r.b, value),
+            }
+        }
+        canonical(self) == canonical(other)
+    }
+
+    /// The same relation between the objects that play `a` and `b` under `relabelling`
+    /// (`relabelling[i]` is the object that plays object i).
+    pub fn relabelled(&self, relabelling: &[usize]) -> Relation {
+        Relation::new(self.kind, relabelling[self.a], relabelling[self.b])
     }
 
     /// The original evaluation's lenient variant: directional relations also hold when the
@@ -256,7 +290,19 @@ mod tests {
     }
 
     #[test]
-    fn margins_are_positive_exactly_where_relations_hold() {
+    fn margins_agree_with_holds_and_measure_the_room_left() {
+        // Right of at 10° and 3 m: the cone's edge is 8° away, 3 sin 8° = 0.418.
+        let at = |deg: f64, r: f64| {
+            let a = deg.to_radians();
+            two((16.0 + r * a.cos(), 12.0 + r * a.sin()), (16.0, 12.0))
+        };
+        let right = Relation::new(RelationKind::RightOf, 0, 1);
+        assert!((right.margin(&at(10.0, 3.0)) - 3.0 * 8f64.to_radians().sin()).abs() < 1e-9);
+        assert!(right.margin(&at(25.0, 3.0)) < 0.0);
+        assert!(
+            (right.margin(&at(180.0, 3.0)) + 3.0).abs() < 1e-9,
+            "behind: -|v|"
+        );
         let kinds = [
             RelationKind::RightOf,
             RelationKind::LeftOf,
@@ -264,34 +310,34 @@ mod tests {
             RelationKind::Below,
             RelationKind::Close,
             RelationKind::Distance(3.0),
-            RelationKind::FartherThan(2.0),
+            RelationKind::FartherThan(2.8),
             RelationKind::Diagonal,
         ];
-        for i in 0..400 {
-            let t = f64::from(i) * 0.731;
-            let s = two(
-                (
-                    16.0 + 5.0 * t.cos() * (t * 0.37).sin(),
-                    12.0 + 4.0 * t.sin(),
-                ),
-                (16.0, 12.0),
-            );
-            for kind in kinds {
-                let r = Relation::new(kind, 0, 1);
-                let m = r.margin(&s);
-                if m.abs() > 1e-9 {
-                    assert_eq!(m > 0.0, r.holds(&s), "{r} margin {m} at {s:?}");
+        for kind in kinds {
+            let r = Relation::new(kind, 0, 1);
+            for step in 0..72 {
+                for radius in [1.0, 2.4, 2.9, 3.2, 6.0] {
+                    let s = at(step as f64 * 5.0 + 0.5, radius);
+                    let m = r.margin(&s);
+                    if m > 1e-12 {
+                        assert!(r.holds(&s), "{r}: margin {m} at {:?}", s.poses[0]);
+                    }
+                    if m < -1e-12 {
+                        assert!(!r.holds(&s), "{r}: margin {m} at {:?}", s.poses[0]);
+                    }
+                    // Moving one centre by 0.1 changes the margin by at most 0.1.
+                    let mut moved = s.clone();
+                    moved.poses[0].x += 0.06;
+                    moved.poses[0].y -= 0.08;
+                    assert!((r.margin(&moved) - m).abs() <= 0.1 + 1e-9, "{r}");
                 }
             }
         }
-        // 5° inside the cone, 3 m away: 3 sin 5°.
-        let r = 13f64.to_radians();
-        let s = two((16.0 + 3.0 * r.cos(), 12.0 + 3.0 * r.sin()), (16.0, 12.0));
-        let m = Relation::new(RelationKind::RightOf, 0, 1).margin(&s);
-        assert!((m - 3.0 * 5f64.to_radians().sin()).abs() < 1e-9, "{m}");
-        let close =
-            Relation::new(RelationKind::Close, 0, 1).margin(&two((14.0, 12.0), (16.0, 12.0)));
-        assert!((close - 0.5).abs() < 1e-12);
+        let d = Relation::new(RelationKind::Diagonal, 0, 1);
+        assert!((d.margin(&two((17.0, 14.0), (16.0, 12.0))) - 1.0).abs() < 1e-12);
+        assert!((d.margin(&two((17.0, 11.0), (16.0, 12.0))) + 1.0).abs() < 1e-12);
+        let swap = Relation::new(RelationKind::RightOf, 0, 2).relabelled(&[1, 0, 2]);
+        assert_eq!((swap.a, swap.b), (1, 2));
     }
 
     #[test]
