@@ -187,7 +187,7 @@ fn task_files_work_where_names_do() {
 }
 
 /// The arguments of a quick `gem run` (small budgets).
-const QUICK_RUN: [&str; 8] = [
+const QUICK_RUN: [&str; 10] = [
     "run",
     "task9",
     "--queries",
@@ -196,6 +196,8 @@ const QUICK_RUN: [&str; 8] = [
     "3000",
     "--finetune-steps",
     "50",
+    "--eval-layouts",
+    "2",
 ];
 
 /// A quick `gem run` into `runs`, returning its `--json` summary.
@@ -333,6 +335,8 @@ fn a_killed_run_resumes_to_the_same_metrics() {
         "3000",
         "--finetune-steps",
         "300",
+        "--eval-layouts",
+        "2",
     ];
     let runs = killed.path().to_string_lossy().into_owned();
     let mut child = Command::new(env!("CARGO_BIN_EXE_gem"))

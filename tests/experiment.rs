@@ -21,7 +21,14 @@ fn assert_fails(output: &Output, code: i32, fragment: &str) {
 }
 
 /// Budgets small enough for a test (phase 1 and fine-tunes a few hundred updates).
-const QUICK: [&str; 4] = ["--mairl-steps", "3000", "--finetune-steps", "50"];
+const QUICK: [&str; 6] = [
+    "--mairl-steps",
+    "3000",
+    "--finetune-steps",
+    "50",
+    "--eval-layouts",
+    "2",
+];
 
 fn experiment(runs: &Path, sweep: &[&str]) -> Output {
     let runs = runs.to_string_lossy().into_owned();
@@ -86,7 +93,9 @@ fn every_method_runs_and_the_results_come_out_once() {
         lines.next(),
         Some(
             "task,method,seed,queries,r_eval,success,lenient_success,displacement,graph,\
-             mappings,wall_s,oracle_r_eval,true_hypothesis_r_eval,true_hypothesis_success"
+             mappings,wall_s,oracle_r_eval,true_hypothesis_r_eval,true_hypothesis_success,\
+             executed_r_eval,executed_success,random_layouts_success_rate,\
+             random_layouts_r_eval,random_layouts_oracle_r_eval"
         )
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();

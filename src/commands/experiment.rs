@@ -2,7 +2,7 @@
 //! at a time), planned for a scheduler (`--plan`), or collected from finished run directories
 //! (`--collect`); then `results.csv`, `results.md` and the figure.
 
-use super::options::{parse_oracle, TuningOptions};
+use super::options::{parse_oracle, EvaluationOptions, TuningOptions};
 use crate::error::bad_input;
 use crate::experiment::plan::{self, Sweep};
 use crate::experiment::{manifest, results, runner, write_outputs};
@@ -57,7 +57,7 @@ pub struct Args {
         value_name = "DIR",
         conflicts_with_all = ["tasks", "task_dir", "methods", "seeds", "queries", "jobs",
                               "runs_dir", "mairl_steps", "finetune_steps", "edge_input",
-                              "oracle"]
+                              "oracle", "eval_layouts"]
     )]
     collect: Option<PathBuf>,
     #[command(flatten)]
@@ -66,6 +66,8 @@ pub struct Args {
     /// --oracle mistakes:0.1`). The forms: those of `gem run --oracle`.
     #[arg(long, value_name = "SPEC", value_parser = parse_oracle)]
     oracle: Vec<OracleSpec>,
+    #[command(flatten)]
+    evaluation: EvaluationOptions,
     /// Print one JSON summary on stdout (no progress display).
     #[arg(long)]
     json: bool,
@@ -96,6 +98,7 @@ pub fn run(args: Args) -> Result<()> {
         queries: args.queries,
         runs_dir: &args.runs_dir,
         tuning: &args.tuning,
+        eval_layouts: args.evaluation.eval_layouts,
     })?;
     if let Some(path) = &args.plan {
         manifest::write(path, &plan.runs)?;

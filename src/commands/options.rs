@@ -39,6 +39,16 @@ pub struct OracleOptions {
     pub oracle: Option<OracleSpec>,
 }
 
+/// How a simulated run's final goal choice is scored beyond the task's own test layouts.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct EvaluationOptions {
+    /// Random feasible layouts, drawn from the run seed, that the final goal choice is also
+    /// scored on (with their oracle line), so that success is measured wherever the objects
+    /// start (default 20; 0 skips them).
+    #[arg(long, value_name = "K")]
+    pub eval_layouts: Option<usize>,
+}
+
 /// Parses `--oracle`.
 pub fn parse_oracle(text: &str) -> Result<OracleSpec, String> {
     text.parse()
@@ -69,6 +79,7 @@ impl RunOptions {
         task_file: Option<PathBuf>,
         tuning: TuningOptions,
         oracle: OracleSpec,
+        evaluation: EvaluationOptions,
     ) -> Result<RunSpec> {
         let method: MethodName = self.method.parse().map_err(bad_input)?;
         Ok(RunSpec {
@@ -82,6 +93,7 @@ impl RunOptions {
             finetune_steps: tuning.finetune_steps,
             edge_input: tuning.edge_input,
             oracle,
+            eval_layouts: evaluation.eval_layouts,
         })
     }
 }

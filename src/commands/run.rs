@@ -7,7 +7,7 @@
 //! is there and does nothing when the run is already complete, so a scheduler may start it
 //! again after any failure.
 
-use super::options::{OracleOptions, RunOptions, TuningOptions};
+use super::options::{EvaluationOptions, OracleOptions, RunOptions, TuningOptions};
 use crate::experiment::manifest;
 use crate::files::{print_json, read_text};
 use anyhow::{Context, Result};
@@ -43,6 +43,8 @@ pub struct Args {
     tuning: TuningOptions,
     #[command(flatten)]
     oracle: OracleOptions,
+    #[command(flatten)]
+    evaluation: EvaluationOptions,
     /// Run line K (from 0) of a manifest written by `gem experiment --plan`; the line says
     /// everything else. A complete run is left as it is, an interrupted one resumed.
     #[arg(
@@ -51,7 +53,7 @@ pub struct Args {
         requires = "index",
         conflicts_with_all = [
             "task", "task_file", "method", "seed", "queries", "runs_dir", "resume",
-            "mairl_steps", "finetune_steps", "edge_input", "oracle"
+            "mairl_steps", "finetune_steps", "edge_input", "oracle", "eval_layouts"
         ]
     )]
     manifest: Option<PathBuf>,
@@ -74,9 +76,13 @@ pub fn run(args: Args) -> Result<()> {
         return execute(resolved, Start::Resume, args.json);
     }
     let oracle = args.oracle.oracle.unwrap_or_default();
-    let spec = args
-        .run
-        .spec(args.task, args.task_file, args.tuning, oracle)?;
+    let spec = args.run.spec(
+        args.task,
+        args.task_file,
+        args.tuning,
+        oracle,
+        args.evaluation,
+    )?;
     let start = if args.resume {
         Start::Resume
     } else {
@@ -139,6 +145,28 @@ fn execute(run: ResolvedRun, start: Start, json: bool) -> Result<()> {
         summary.displacement,
         summary.wall_s
     );
+    let executed = &summary.executed;
+    println!(
+        "carried out by the expert: R_eval {:+.3}, success {}, displacement {:.2}{}",
+        executed.r_eval,
+        executed.success,
+        executed.displacement,
+        executed
+            .failures
+            .iter()
+            .enumerate()
+            .filter_map(|(i, f)| f.as_ref().map(|f| format!("; test {i}: {f}")))
+            .collect::<String>()
+    );
+    if let Some(random) = &summary.random_layouts {
+        println!(
+            "on {} random layouts: solved {:.0} %, R_eval {:+.3} (oracle {:+.3})",
+            random.count,
+            100.0 * random.success_rate,
+            random.r_eval,
+            random.oracle_r_eval
+        );
+    }
     if let Some(truth) = &summary.true_hypothesis {
         println!(
             "with the true hypothesis {}: R_eval {:+.3}, success {}",

@@ -1,6 +1,6 @@
 //! `gem serve`: the human-oracle web app (see `crate::serve` and docs/serve.md).
 
-use super::options::{RunOptions, TuningOptions};
+use super::options::{EvaluationOptions, RunOptions, TuningOptions};
 use crate::serve;
 use crate::task_arg::TaskArg;
 use anyhow::Result;
@@ -30,6 +30,8 @@ pub struct Args {
     annotator: String,
     #[command(flatten)]
     tuning: TuningOptions,
+    #[command(flatten)]
+    evaluation: EvaluationOptions,
 }
 
 /// Runs `gem serve`.
@@ -39,6 +41,7 @@ pub fn run(args: Args) -> Result<()> {
         args.task.task_file,
         args.tuning,
         Default::default(),
+        args.evaluation,
     )?;
     serve::run(serve::Options {
         run: resolve(&spec)?.for_annotator(&args.annotator)?,

@@ -70,6 +70,7 @@ mod tests {
                 finetune_steps: None,
                 edge_input: None,
                 oracle: "mistakes:0.1".parse().expect("oracle"),
+                eval_layouts: Some(5),
             };
             2
         ];

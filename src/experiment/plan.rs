@@ -139,6 +139,8 @@ pub struct Sweep<'a> {
     pub runs_dir: &'a Path,
     /// Phase-1, fine-tune and network overrides.
     pub tuning: &'a TuningOptions,
+    /// Random layouts of every run's final evaluation, if not the default.
+    pub eval_layouts: Option<usize>,
 }
 
 /// The manifest of a sweep: its runs, and how many of the first ones train phase 1.
@@ -184,6 +186,7 @@ pub fn plan(sweep: &Sweep) -> Result<Plan> {
                         finetune_steps: sweep.tuning.finetune_steps,
                         edge_input: sweep.tuning.edge_input,
                         oracle,
+                        eval_layouts: sweep.eval_layouts,
                     };
                     if Some(method) == leader_method && k == 0 {
                         leaders.push(spec);
@@ -264,6 +267,7 @@ mod tests {
             queries: None,
             runs_dir: Path::new("runs"),
             tuning: &tuning,
+            eval_layouts: None,
         })
         .expect("plan");
         assert_eq!(plan.runs.len(), 2 * 3 * 2);
@@ -291,6 +295,7 @@ mod tests {
             queries: Some(3),
             runs_dir: Path::new("runs"),
             tuning: &TuningOptions::default(),
+            eval_layouts: None,
         })
         .expect("plan");
         assert_eq!((plan.runs.len(), plan.leaders), (2, 0));
@@ -309,6 +314,7 @@ mod tests {
             queries: Some(3),
             runs_dir: Path::new("runs"),
             tuning: &TuningOptions::default(),
+            eval_layouts: None,
         })
         .expect("plan");
         assert_eq!((plan.runs.len(), plan.leaders), (4, 2));

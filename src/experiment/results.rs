@@ -13,11 +13,18 @@ use std::path::{Path, PathBuf};
 
 /// The header of `results.csv`.
 pub const CSV_HEADER: &str = "task,method,seed,queries,r_eval,success,lenient_success,\
-displacement,graph,mappings,wall_s,oracle_r_eval,true_hypothesis_r_eval,true_hypothesis_success";
+displacement,graph,mappings,wall_s,oracle_r_eval,true_hypothesis_r_eval,true_hypothesis_success,\
+executed_r_eval,executed_success,random_layouts_success_rate,random_layouts_r_eval,\
+random_layouts_oracle_r_eval";
 
-/// The header of `results.csv` before the true-hypothesis columns; such files still load.
-const HEADER_BEFORE_TRUE_HYPOTHESIS: &str = "task,method,seed,queries,r_eval,success,\
-lenient_success,displacement,graph,mappings,wall_s,oracle_r_eval";
+/// Headers of older `results.csv` files, which still load: before the executed and
+/// random-layout columns, and before the true-hypothesis columns too.
+const OLDER_HEADERS: [&str; 2] = [
+    "task,method,seed,queries,r_eval,success,lenient_success,displacement,graph,mappings,\
+wall_s,oracle_r_eval,true_hypothesis_r_eval,true_hypothesis_success",
+    "task,method,seed,queries,r_eval,success,lenient_success,displacement,graph,mappings,\
+wall_s,oracle_r_eval",
+];
 
 /// One evaluation point of one run.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,9 +56,24 @@ pub struct Row {
     /// The final test with the true hypothesis in place of the method's (R_eval, success);
     /// `None` for a method without hypotheses.
     pub true_hypothesis: Option<TrueHypothesisScore>,
+    /// The final goals carried out by the expert (R_eval, success); `None` in older files.
+    pub executed: Option<TrueHypothesisScore>,
+    /// The final goal choice on random layouts; `None` when none were scored.
+    pub random_layouts: Option<RandomLayoutScore>,
 }
 
-/// The final test of a run with the experimenter's true hypothesis fitted on its evidence.
+/// The final goal choice on a run's random layouts (see `gem run --eval-layouts`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RandomLayoutScore {
+    /// Fraction of the layouts solved.
+    pub success_rate: f64,
+    /// Mean R_eval.
+    pub r_eval: f64,
+    /// Mean oracle line over them.
+    pub oracle_r_eval: f64,
+}
+
+/// A final score of a run: R_eval and success (the true hypothesis's, the executed goal's).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrueHypothesisScore {
     /// Its R_eval.
@@ -151,6 +173,20 @@ fn rows_of_run(dir: &Path) -> Result<Option<Vec<Row>>> {
         .as_f64()
         .zip(with_truth["success"].as_bool())
         .map(|(r_eval, success)| TrueHypothesisScore { r_eval, success });
+    let executed = &summary["executed"];
+    let executed = executed["r_eval"]
+        .as_f64()
+        .zip(executed["success"].as_bool())
+        .map(|(r_eval, success)| TrueHypothesisScore { r_eval, success });
+    let random = &summary["random_layouts"];
+    let random_layouts = random["success_rate"]
+        .as_f64()
+        .zip(random["r_eval"].as_f64())
+        .map(|(success_rate, r_eval)| RandomLayoutScore {
+            success_rate,
+            r_eval,
+            oracle_r_eval: random["oracle_r_eval"].as_f64().unwrap_or(f64::NAN),
+        });
     let log_path = dir.join("queries.jsonl");
     let rows = read_text(&log_path)?
         .lines()
@@ -172,6 +208,8 @@ fn rows_of_run(dir: &Path) -> Result<Option<Vec<Row>>> {
                 wall_s: m.wall_s,
                 oracle_r_eval,
                 true_hypothesis,
+                executed,
+                random_layouts,
             })
         })
         .collect::<Result<Vec<Row>, serde_json::Error>>()
@@ -223,7 +261,7 @@ pub fn to_csv(rows: &[Row]) -> String {
     out.push('\n');
     for r in rows {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{:.3},{},{},{},{},{},{},{},{}\n",
             r.task,
             r.method,
             r.seed,
@@ -240,6 +278,16 @@ pub fn to_csv(rows: &[Row]) -> String {
                 .map_or_else(String::new, |t| t.r_eval.to_string()),
             r.true_hypothesis
                 .map_or_else(String::new, |t| t.success.to_string()),
+            r.executed
+                .map_or_else(String::new, |t| t.r_eval.to_string()),
+            r.executed
+                .map_or_else(String::new, |t| t.success.to_string()),
+            r.random_layouts
+                .map_or_else(String::new, |t| t.success_rate.to_string()),
+            r.random_layouts
+                .map_or_else(String::new, |t| t.r_eval.to_string()),
+            r.random_layouts
+                .map_or_else(String::new, |t| t.oracle_r_eval.to_string()),
         ));
     }
     out
@@ -248,9 +296,9 @@ pub fn to_csv(rows: &[Row]) -> String {
 /// The rows of a `results.csv` text; `origin` names it in errors.
 pub fn from_csv(text: &str, origin: &str) -> Result<Vec<Row>> {
     let mut lines = text.lines();
-    let header = lines.next().map(str::trim);
-    let with_true_hypothesis = header == Some(CSV_HEADER);
-    if !with_true_hypothesis && header != Some(HEADER_BEFORE_TRUE_HYPOTHESIS) {
+    let header = lines.next().map(str::trim).unwrap_or("");
+    let columns = header.split(',').count();
+    if header != CSV_HEADER && !OLDER_HEADERS.contains(&header) {
         return Err(bad_input(format!(
             "{origin}: not a results.csv (its first line must be `{CSV_HEADER}`)"
         )));
@@ -259,7 +307,7 @@ pub fn from_csv(text: &str, origin: &str) -> Result<Vec<Row>> {
         .enumerate()
         .filter(|(_, line)| !line.trim().is_empty())
         .map(|(i, line)| {
-            parse_row(line, with_true_hypothesis)
+            parse_row(line, columns)
                 .ok_or_else(|| bad_input(format!("{origin} line {}: not a row of results", i + 2)))
         })
         .collect::<Result<_>>()?;
@@ -267,17 +315,33 @@ pub fn from_csv(text: &str, origin: &str) -> Result<Vec<Row>> {
     Ok(rows)
 }
 
-/// One row; `with_true_hypothesis` when the header has the true-hypothesis columns.
-fn parse_row(line: &str, with_true_hypothesis: bool) -> Option<Row> {
+/// One row of a file whose header has `columns` columns (older files have fewer).
+fn parse_row(line: &str, columns: usize) -> Option<Row> {
     let f: Vec<&str> = line.split(',').collect();
-    let true_hypothesis = match (with_true_hypothesis, f.len()) {
-        (false, 12) => None,
-        (true, 14) if f[12].is_empty() && f[13].is_empty() => None,
-        (true, 14) => Some(TrueHypothesisScore {
-            r_eval: f[12].parse().ok()?,
-            success: f[13].parse().ok()?,
+    if f.len() != columns {
+        return None;
+    }
+    // An optional score from two columns, both empty when the run has none.
+    let score = |at: usize| -> Option<Option<TrueHypothesisScore>> {
+        match (f.get(at), f.get(at + 1)) {
+            (None, _) | (Some(&""), Some(&"")) => Some(None),
+            (Some(r), Some(s)) => Some(Some(TrueHypothesisScore {
+                r_eval: r.parse().ok()?,
+                success: s.parse().ok()?,
+            })),
+            _ => None,
+        }
+    };
+    let true_hypothesis = score(12)?;
+    let executed = score(14)?;
+    let random_layouts = match f.get(16..19) {
+        None | Some(["", "", ""]) => None,
+        Some([success_rate, r_eval, oracle_r_eval]) => Some(RandomLayoutScore {
+            success_rate: success_rate.parse().ok()?,
+            r_eval: r_eval.parse().ok()?,
+            oracle_r_eval: oracle_r_eval.parse().ok()?,
         }),
-        _ => return None,
+        Some(_) => return None,
     };
     Some(Row {
         task: f[0].to_string(),
@@ -293,6 +357,8 @@ fn parse_row(line: &str, with_true_hypothesis: bool) -> Option<Row> {
         wall_s: f[10].parse().ok()?,
         oracle_r_eval: f[11].parse().ok()?,
         true_hypothesis,
+        executed,
+        random_layouts,
     })
 }
 
@@ -534,6 +600,15 @@ mod tests {
                 r_eval: 0.85,
                 success: true,
             }),
+            executed: Some(TrueHypothesisScore {
+                r_eval: r_eval - 0.01,
+                success: r_eval > 0.5,
+            }),
+            random_layouts: Some(RandomLayoutScore {
+                success_rate: 0.75,
+                r_eval: 0.5,
+                oracle_r_eval: 0.875,
+            }),
         }
     }
 
@@ -602,13 +677,21 @@ mod tests {
     }
 
     #[test]
-    fn a_results_csv_from_before_the_true_hypothesis_still_loads() {
+    fn older_results_csv_files_still_load() {
         let old = format!(
-            "{HEADER_BEFORE_TRUE_HYPOTHESIS}\ntask1,gem,0,1,0.5,true,true,2,0-1,,1.000,0.9\n"
+            "{}\ntask1,gem,0,1,0.5,true,true,2,0-1,,1.000,0.9\n",
+            OLDER_HEADERS[1]
         );
         let rows = from_csv(&old, "old").expect("loads");
         assert_eq!(rows[0].true_hypothesis, None);
         assert!((rows[0].oracle_r_eval - 0.9).abs() < 1e-12);
+        let newer = format!(
+            "{}\ntask1,gem,0,1,0.5,true,true,2,0-1,,1.000,0.9,0.8,true\n",
+            OLDER_HEADERS[0]
+        );
+        let rows = from_csv(&newer, "newer").expect("loads");
+        assert_eq!(rows[0].true_hypothesis.map(|t| t.success), Some(true));
+        assert_eq!((rows[0].executed, rows[0].random_layouts), (None, None));
         // A row must have the columns its header names.
         let mixed = format!("{CSV_HEADER}\ntask1,gem,0,1,0.5,true,true,2,0-1,,1.000,0.9\n");
         assert!(from_csv(&mixed, "mixed").is_err());

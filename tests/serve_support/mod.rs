@@ -14,13 +14,15 @@ use watchmove::demo::pose_from_slice;
 use watchmove::State;
 
 /// The quick budgets of a test session (as `gem run`'s quick runs in tests/cli.rs).
-pub const QUICK: [&str; 6] = [
+pub const QUICK: [&str; 8] = [
     "--queries",
     "3",
     "--mairl-steps",
     "3000",
     "--finetune-steps",
     "50",
+    "--eval-layouts",
+    "2",
 ];
 
 /// How long any wait in these tests may take before it fails.

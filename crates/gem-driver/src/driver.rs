@@ -6,7 +6,7 @@ use crate::learner::{Learner, Step};
 use crate::phase1;
 use crate::spec::ResolvedRun;
 use crate::summary::{
-    edges_json, mappings_json, state_json, Metrics, Summary, TrueHypothesisScore,
+    edges_json, mappings_json, state_json, ExecutedScore, Metrics, Summary, TrueHypothesisScore,
 };
 use anyhow::{Context, Result};
 use gem_learn::graph::Graph;
@@ -16,7 +16,7 @@ use gem_learn::scoring::{self, Evaluation, OracleLine, OracleLineConfig};
 use gem_learn::seed::Seeds;
 use serde_json::json;
 use std::time::Instant;
-use watchmove::render::{render_png, EdgeMark, Frame, Scene};
+use watchmove::render::{render_gif, render_png, Animation, EdgeMark, Frame, Scene};
 use watchmove::{planner, Demonstration};
 
 /// Width of the run's pictures, in pixels.
@@ -234,6 +234,17 @@ impl Driver {
             let path = run.path(&format!("pictures/test{}_goal.png", trial.layout));
             write_atomic(&path, &render_png(&scene, PICTURE_PX)?)?;
         }
+        let executed = self.execute(&evaluation)?;
+        let random_layouts = (run.config.eval_layouts > 0).then(|| {
+            scoring::evaluate_random_layouts(
+                scenario,
+                &run.goal,
+                self.learner.test_reward().as_ref(),
+                &run.config.goal_search,
+                run.config.eval_layouts,
+                &Seeds::new(run.config.seed),
+            )
+        });
         let oracle_lines = self.oracle_lines()?;
         let count = |answer: Answer| {
             self.history
@@ -260,6 +271,8 @@ impl Driver {
             lenient_success_rate: evaluation.lenient_success_rate,
             displacement: evaluation.displacement,
             oracle_r_eval: mean(oracle_lines.iter().map(|l| l.r_eval)),
+            executed,
+            random_layouts,
             true_hypothesis: self.true_hypothesis_score()?,
             wall_s: self.history.last().map_or(0.0, |m| m.wall_s),
             goal_states: evaluation
@@ -276,6 +289,54 @@ impl Driver {
         Ok(Finished {
             summary,
             evaluation,
+        })
+    }
+
+    /// The chosen goal of every test layout carried out by the expert with the real dynamics,
+    /// its trajectory drawn as `pictures/test<i>_executed.gif`.
+    fn execute(&self, evaluation: &Evaluation) -> Result<ExecutedScore> {
+        let run = &self.run;
+        let scenario = &run.scenario;
+        let weight = run.config.goal_search.displacement_weight;
+        let mut scores = Vec::new();
+        let mut failures = Vec::new();
+        for trial in &evaluation.trials {
+            let layout = &scenario.tests[trial.layout];
+            // The expert's tie-breaks from the run seed, as for the demonstration.
+            let execution = scoring::execute(
+                scenario,
+                &run.goal,
+                layout,
+                &trial.choice.state,
+                weight,
+                run.config.seed,
+            );
+            if let Some(trajectory) = &execution.trajectory {
+                let mut animation =
+                    Animation::new(&scenario.objects, &scenario.world, &trajectory.states);
+                animation.caption = Some(format!(
+                    "test {}: carried out, {}",
+                    trial.layout,
+                    if execution.score.success {
+                        "goal reached"
+                    } else {
+                        "goal missed"
+                    }
+                ));
+                let path = run.path(&format!("pictures/test{}_executed.gif", trial.layout));
+                write_atomic(&path, &render_gif(&animation, PICTURE_PX)?)?;
+            }
+            scores.push(execution.score);
+            failures.push(execution.failure);
+        }
+        let n = scores.len().max(1) as f64;
+        let solved = scores.iter().filter(|s| s.success).count();
+        Ok(ExecutedScore {
+            success: solved == scores.len(),
+            success_rate: solved as f64 / n,
+            r_eval: scores.iter().map(|s| s.r_eval).sum::<f64>() / n,
+            displacement: scores.iter().map(|s| s.displacement).sum::<f64>() / n,
+            failures,
         })
     }
 

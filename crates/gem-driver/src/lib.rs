@@ -35,7 +35,9 @@ pub use error::{bad_input, BadInput};
 pub use learner::{parse_edge_input, Learner, MethodConfig, MethodName, Step};
 pub use spec::{
     logged_queries, resolve, ResolvedRun, RunConfig, RunSpec, RunStatus, DEFAULT_BUDGET,
-    MAX_ANNOTATOR_LEN,
+    DEFAULT_EVAL_LAYOUTS, MAX_ANNOTATOR_LEN,
 };
-pub use summary::{edges_json, mappings_json, state_json, Metrics, Summary, TrueHypothesisScore};
+pub use summary::{
+    edges_json, mappings_json, state_json, ExecutedScore, Metrics, Summary, TrueHypothesisScore,
+};
 pub use task_source::TaskSource;

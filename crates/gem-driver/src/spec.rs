@@ -21,6 +21,9 @@ use watchmove::{Goal, Scenario};
 /// Queries of a task whose file names no budget.
 pub const DEFAULT_BUDGET: usize = 30;
 
+/// Random layouts the final goal choice is also scored on, unless a run says otherwise.
+pub const DEFAULT_EVAL_LAYOUTS: usize = 20;
+
 /// The longest annotator name: it is part of a directory name.
 pub const MAX_ANNOTATOR_LEN: usize = 40;
 
@@ -55,6 +58,10 @@ pub struct RunSpec {
     /// Who answers: the simulated oracle's spec (`exact` when not given).
     #[serde(default, skip_serializing_if = "OracleSpec::is_exact")]
     pub oracle: OracleSpec,
+    /// Random layouts the final goal choice is scored on besides the task's own
+    /// ([`DEFAULT_EVAL_LAYOUTS`] when not given).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eval_layouts: Option<usize>,
 }
 
 impl RunSpec {
@@ -95,6 +102,9 @@ pub struct RunConfig {
     pub request: Option<RequestConfig>,
     /// The test-time goal search the method's goals are chosen and scored with.
     pub goal_search: GoalSearchConfig,
+    /// Random feasible layouts the final goal choice is scored on besides the task's own.
+    #[serde(default)]
+    pub eval_layouts: usize,
 }
 
 /// A run spec resolved against its task: everything needed to start, check or collect it.
@@ -165,6 +175,7 @@ pub fn resolve(spec: &RunSpec) -> Result<ResolvedRun> {
         gem: method_config.gem(),
         request: method_config.request(),
         goal_search: method_config.goal_search(),
+        eval_layouts: spec.eval_layouts.unwrap_or(DEFAULT_EVAL_LAYOUTS),
     };
     let mut dir = spec.runs_dir.join(&scenario.name).join(spec.method.name());
     if !spec.oracle.is_exact() {

@@ -4,6 +4,7 @@
 
 use gem_learn::graph::Graph;
 use gem_learn::oracle::Answer;
+use gem_learn::scoring::RandomLayouts;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use watchmove::State;
@@ -80,6 +81,22 @@ pub struct TrueHypothesisScore {
     pub success: bool,
 }
 
+/// The chosen goals carried out (see [`gem_learn::scoring::execute`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExecutedScore {
+    /// Whether the goal holds in the reached state of every test layout.
+    pub success: bool,
+    /// The fraction of test layouts in which it does.
+    pub success_rate: f64,
+    /// Mean R_eval of the reached states (a layout the expert could not carry out counts 0).
+    pub r_eval: f64,
+    /// Mean displacement of the reached states.
+    pub displacement: f64,
+    /// Why the expert could not carry out a chosen goal, layout by layout (`None` where it
+    /// did).
+    pub failures: Vec<Option<String>>,
+}
+
 /// A finished run, as `summary.json` holds it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -119,6 +136,11 @@ pub struct Summary {
     pub displacement: f64,
     /// The oracle line: the mean best achievable R_eval over the test layouts.
     pub oracle_r_eval: f64,
+    /// The chosen goals carried out by the expert with the real dynamics, judged where the
+    /// objects actually ended.
+    pub executed: ExecutedScore,
+    /// The final goal choice on random feasible layouts (`None` when none were asked for).
+    pub random_layouts: Option<RandomLayouts>,
     /// The same final test with the true hypothesis; `None` for a method that holds no
     /// hypothesis of its own to swap.
     pub true_hypothesis: Option<TrueHypothesisScore>,

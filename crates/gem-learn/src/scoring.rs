@@ -114,6 +114,131 @@ pub fn evaluate<R: Rng + ?Sized>(
     }
 }
 
+/// Stream of the random layouts of the final evaluation (substream 0) and of their goal
+/// searches and oracle lines (substream k + 1 for layout k).
+pub const RANDOM_LAYOUTS_STREAM: &str = "eval.random_layouts";
+
+/// How far from its chosen pose the expert stops each object when it carries out a goal (m):
+/// the tolerance of goal-only demonstrations.
+pub const EXECUTION_TOLERANCE: f64 = watchmove::task::GOAL_MOVE_TOLERANCE;
+
+/// The chosen goal carried out: the expert drives the objects from the layout to the chosen
+/// state with the real dynamics, and the strict goal judges the state actually reached.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Execution {
+    /// The trajectory, when the expert got there.
+    pub trajectory: Option<watchmove::Demonstration>,
+    /// The score of the state reached (a failure to reach it scores as the layout: no
+    /// success, the displacement of the objects as far as they got is not counted).
+    pub score: Score,
+    /// Why the expert could not reach the chosen state, if it could not.
+    pub failure: Option<String>,
+}
+
+/// Carries out `chosen` from `layout` (see [`Execution`]); `seed` breaks the expert's ties.
+pub fn execute(
+    scenario: &Scenario,
+    goal: &Goal,
+    layout: &State,
+    chosen: &State,
+    displacement_weight: f64,
+    seed: u64,
+) -> Execution {
+    let driven = watchmove::planner::drive_to(
+        &scenario.objects,
+        scenario.world,
+        layout,
+        chosen,
+        EXECUTION_TOLERANCE,
+        seed,
+        &watchmove::planner::PlannerConfig::default(),
+    );
+    match driven {
+        Ok(trajectory) => Execution {
+            score: score(goal, layout, trajectory.last(), displacement_weight),
+            trajectory: Some(trajectory),
+            failure: None,
+        },
+        Err(e) => Execution {
+            score: Score {
+                r_eval: 0.0,
+                success: false,
+                lenient_success: false,
+                displacement: 0.0,
+            },
+            trajectory: None,
+            failure: Some(e.to_string()),
+        },
+    }
+}
+
+/// The final goal choice scored on random layouts as well as on the task's own: how often
+/// the learned goal holds wherever the objects start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RandomLayouts {
+    /// Layouts drawn.
+    pub count: usize,
+    /// Fraction of them in which the chosen state satisfies the goal (strict).
+    pub success_rate: f64,
+    /// Mean R_eval over them.
+    pub r_eval: f64,
+    /// Mean oracle line over the same layouts (layouts with no oracle line left out).
+    pub oracle_r_eval: f64,
+}
+
+/// Chooses and scores a goal state in `count` uniformly random feasible layouts drawn from
+/// `seeds`' [`RANDOM_LAYOUTS_STREAM`], and computes their oracle lines.
+pub fn evaluate_random_layouts(
+    scenario: &Scenario,
+    goal: &Goal,
+    reward: &dyn TestReward,
+    config: &GoalSearchConfig,
+    count: usize,
+    seeds: &crate::seed::Seeds,
+) -> RandomLayouts {
+    let feasibility = scenario.feasibility();
+    let mut rng = seeds.substream(RANDOM_LAYOUTS_STREAM, 0);
+    let layouts: Vec<State> = (0..count)
+        .filter_map(|_| watchmove::sampler::uniform(&feasibility, &scenario.train, &mut rng))
+        .collect();
+    let (mut solved, mut r_eval, mut oracle, mut lines) = (0usize, 0.0, 0.0, 0usize);
+    for (k, layout) in layouts.iter().enumerate() {
+        let mut rng = seeds.substream(RANDOM_LAYOUTS_STREAM, k as u64 + 1);
+        let choice = choose_goal(
+            reward,
+            &scenario.objects,
+            &feasibility,
+            layout,
+            config,
+            &mut rng,
+        );
+        let s = score(goal, layout, &choice.state, config.displacement_weight);
+        solved += usize::from(s.success);
+        r_eval += s.r_eval;
+        if let Some(line) = oracle_line(
+            goal,
+            &feasibility,
+            layout,
+            &OracleLineConfig::default(),
+            &mut rng,
+        ) {
+            oracle += line.r_eval;
+            lines += 1;
+        }
+    }
+    let n = layouts.len().max(1) as f64;
+    RandomLayouts {
+        count: layouts.len(),
+        success_rate: solved as f64 / n,
+        r_eval: r_eval / n,
+        oracle_r_eval: if lines == 0 {
+            f64::NAN
+        } else {
+            oracle / lines as f64
+        },
+    }
+}
+
 /// Settings of the oracle-line search.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OracleLineConfig {
