@@ -336,3 +336,65 @@ fn without_wall_times(csv: &str) -> Vec<String> {
         })
         .collect()
 }
+
+#[test]
+fn the_last_answer_can_be_taken_back_and_the_learner_returns_exactly() {
+    let runs = tempfile::tempdir().expect("temp dir");
+    // The reference: accept, then reject, then skip, answered straight away.
+    let reference = Server::start(runs.path(), "reference");
+    for (query_id, answer) in ["accept", "reject", "skip"].iter().enumerate() {
+        reference.wait_for_query(query_id as u64);
+        assert_eq!(reference.answer(query_id as u64, answer).0, 200);
+    }
+    reference.wait_until("the end", |s| s["status"] == "done");
+    let expected = std::fs::read_to_string(reference.run_dir.join("metrics.csv"));
+
+    // The same answers, but query 1 first answered "accept", then taken back.
+    let server = Server::start(runs.path(), "undoer");
+    let first = server.wait_for_query(0);
+    assert_eq!(first["can_undo"], false, "nothing to take back yet");
+    assert_eq!(server.answer(0, "accept").0, 200);
+    let asked = server.wait_for_query(1);
+    assert_eq!(asked["answers_left"], 2);
+    assert!(asked["next_query_s"].as_f64().is_some(), "{asked}");
+    assert_eq!(server.answer(1, "accept").0, 200);
+    server.wait_for_query(2);
+    let undo = |id: u64| {
+        request(
+            server.addr,
+            "POST",
+            "/api/undo",
+            Some(&format!("{{\"query_id\": {id}}}")),
+        )
+    };
+    assert_eq!(undo(0).0, 409, "only the last answer");
+    assert_eq!(undo(1).0, 200);
+    let again = server.wait_for_query(1);
+    assert_eq!(again["state"], asked["state"], "the same query again");
+    assert_eq!(again["can_undo"], false, "one answer back, not two");
+    assert_eq!(undo(0).0, 409);
+    assert_eq!(server.answer(1, "reject").0, 200);
+    server.wait_for_query(2);
+    assert_eq!(server.answer(2, "skip").0, 200);
+    server.wait_until("the end", |s| s["status"] == "done");
+    assert_eq!(
+        without_wall_times(
+            &std::fs::read_to_string(server.run_dir.join("metrics.csv")).expect("metrics")
+        ),
+        without_wall_times(&expected.expect("reference metrics")),
+        "the learner returned exactly to its state before the answer"
+    );
+    let lines = std::fs::read_to_string(server.run_dir.join("answers.jsonl")).expect("log");
+    let entries: Vec<Value> = lines
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    assert_eq!(
+        entries.len(),
+        5,
+        "three answers in effect, one undone, its undo"
+    );
+    assert_eq!(entries[2]["undo"], 1);
+    assert_eq!(entries[2]["annotator"], "undoer");
+    assert_eq!(undo(2).0, 409, "the session is over");
+}

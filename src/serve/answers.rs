@@ -1,4 +1,6 @@
-//! `answers.jsonl`: every answer the person gave, one JSON object a line, in order.
+//! `answers.jsonl`: every answer the person gave, one JSON object a line, in order — and every
+//! answer they took back, as a line `{"undo": <query id>, "undone_at": …, "annotator": …}`
+//! after it. The answers in effect are the answers with the undone ones removed.
 //!
 //! An answer is on disk before the server says it was taken: each append rewrites the whole file
 //! to a temporary sibling, syncs it, renames it over the old one and syncs the directory. A
@@ -34,10 +36,35 @@ pub struct AnswerRecord {
     pub annotator: String,
 }
 
+/// A line of `answers.jsonl` taking back the answer to query `undo`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UndoRecord {
+    /// The query whose answer is taken back (the last one in effect).
+    pub undo: usize,
+    /// When (RFC 3339 UTC).
+    pub undone_at: String,
+    /// Who took it back.
+    pub annotator: String,
+}
+
+/// One line of `answers.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Entry {
+    /// An answer taken back.
+    Undo(UndoRecord),
+    /// An answer.
+    Answer(AnswerRecord),
+}
+
 /// The answers of one session, in memory and on disk.
 pub struct AnswerLog {
     path: PathBuf,
+    /// The answers in effect, in order.
     records: Vec<AnswerRecord>,
+    /// Whether the last line is an undo (one answer may be taken back, not two in a row).
+    undone_last: bool,
     text: String,
 }
 
@@ -48,6 +75,7 @@ impl AnswerLog {
         let mut log = AnswerLog {
             path: path.to_path_buf(),
             records: Vec::new(),
+            undone_last: false,
             text: String::new(),
         };
         if !path.exists() {
@@ -55,41 +83,85 @@ impl AnswerLog {
         }
         let text = read_text(path)?;
         for (number, line) in text.lines().enumerate() {
-            let record: AnswerRecord = serde_json::from_str(line).with_context(|| {
+            let entry: Entry = serde_json::from_str(line).with_context(|| {
                 format!(
                     "{} line {}: not an answer record",
                     path.display(),
                     number + 1
                 )
             })?;
-            if record.query_id != number {
-                bail!(
-                    "{} line {}: answer to query {} where query {number} was expected",
-                    path.display(),
-                    number + 1,
-                    record.query_id
-                );
+            match entry {
+                Entry::Answer(record) => {
+                    let expected = log.records.len();
+                    if record.query_id != expected {
+                        bail!(
+                            "{} line {}: answer to query {} where query {expected} was expected",
+                            path.display(),
+                            number + 1,
+                            record.query_id
+                        );
+                    }
+                    log.records.push(record);
+                    log.undone_last = false;
+                }
+                Entry::Undo(undo) => {
+                    let last = log.records.last().map(|r| r.query_id);
+                    if log.undone_last || last != Some(undo.undo) {
+                        bail!(
+                            "{} line {}: takes back the answer to query {}, which is not the \
+                             last answer in effect",
+                            path.display(),
+                            number + 1,
+                            undo.undo
+                        );
+                    }
+                    log.records.pop();
+                    log.undone_last = true;
+                }
             }
-            log.records.push(record);
         }
         log.text = text;
         Ok(log)
     }
 
-    /// The answers so far.
+    /// The answers in effect so far.
     pub fn records(&self) -> &[AnswerRecord] {
         &self.records
     }
 
+    /// Whether the last answer in effect may be taken back: there is one, and the line before
+    /// is not already an undo.
+    pub fn can_undo(&self) -> bool {
+        !self.records.is_empty() && !self.undone_last
+    }
+
     /// Appends `record` durably; on failure the log (memory and disk) is unchanged.
     pub fn append(&mut self, record: AnswerRecord) -> Result<()> {
+        self.write_line(&Entry::Answer(record.clone()))?;
+        self.records.push(record);
+        self.undone_last = false;
+        Ok(())
+    }
+
+    /// Appends `undo`, which takes back the last answer in effect, durably; on failure the
+    /// log is unchanged.
+    pub fn append_undo(&mut self, undo: UndoRecord) -> Result<()> {
+        if !self.can_undo() || self.records.last().map(|r| r.query_id) != Some(undo.undo) {
+            bail!("query {} is not the last answer in effect", undo.undo);
+        }
+        self.write_line(&Entry::Undo(undo))?;
+        self.records.pop();
+        self.undone_last = true;
+        Ok(())
+    }
+
+    fn write_line(&mut self, entry: &Entry) -> Result<()> {
         let mut text = self.text.clone();
-        text.push_str(&serde_json::to_string(&record)?);
+        text.push_str(&serde_json::to_string(entry)?);
         text.push('\n');
         write_atomic(&self.path, text.as_bytes())?;
         sync_parent_directory(&self.path)?;
         self.text = text;
-        self.records.push(record);
         Ok(())
     }
 }
@@ -136,6 +208,52 @@ mod tests {
         let text = std::fs::read_to_string(&path).expect("read");
         assert_eq!(text.lines().count(), 2);
         assert!(text.contains("\"answer\":\"accept\""), "{text}");
+    }
+
+    #[test]
+    fn an_undo_takes_the_last_answer_back_once() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("answers.jsonl");
+        let mut log = AnswerLog::open(&path).expect("open empty");
+        assert!(!log.can_undo());
+        log.append(record(0, Answer::Accept)).expect("append");
+        log.append(record(1, Answer::Reject)).expect("append");
+        let undo = |query| UndoRecord {
+            undo: query,
+            undone_at: "2026-01-01T00:00:02.000Z".into(),
+            annotator: "ann".into(),
+        };
+        assert!(log.append_undo(undo(0)).is_err(), "only the last answer");
+        log.append_undo(undo(1)).expect("undo");
+        assert_eq!(log.records().len(), 1);
+        assert!(
+            !log.can_undo() && log.append_undo(undo(0)).is_err(),
+            "not twice in a row"
+        );
+        // The same query answered again.
+        log.append(record(1, Answer::Accept)).expect("append");
+        let reopened = AnswerLog::open(&path).expect("reopen");
+        assert_eq!(reopened.records(), log.records());
+        assert_eq!(reopened.records()[1].answer, Answer::Accept);
+        let text = std::fs::read_to_string(&path).expect("read");
+        assert_eq!(text.lines().count(), 4, "the undo is recorded");
+        assert!(
+            text.lines()
+                .nth(2)
+                .is_some_and(|l| l.contains("\"undo\":1")),
+            "{text}"
+        );
+        // A hand-made undo of an answer not in effect is refused on opening.
+        std::fs::write(
+            &path,
+            format!(
+                "{}\n{}\n",
+                serde_json::to_string(&Entry::Answer(record(0, Answer::Skip))).expect("json"),
+                serde_json::to_string(&Entry::Undo(undo(3))).expect("json")
+            ),
+        )
+        .expect("write");
+        assert!(AnswerLog::open(&path).is_err());
     }
 
     #[test]

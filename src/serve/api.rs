@@ -8,12 +8,13 @@
 //! | `GET /api/state` | `status` (`thinking`, `waiting`, `done`), `query_id`, `iteration`, `queries_total`, `accepted`, `state`, … |
 //! | `GET /api/query/{id}.svg` | the picture of a query (waiting or answered) |
 //! | `POST /api/answer` | `{"query_id": k, "answer": "accept" \| "reject" \| "skip"}` |
+//! | `POST /api/undo` | `{"query_id": k}`: take back the last answer (to query k) |
 //! | `GET /api/demo/{first.svg, last.svg, animation.gif}` | the demonstration |
 //! | `GET /api/result/{graph.svg, test<i>.svg}` | the outcome, once done |
 //!
-//! `POST /api/answer` refuses a request whose `Origin` header names another site than this
-//! server (403): another page open in the annotator's browser must not be able to answer. A
-//! request without an `Origin` (a script, `curl`) is taken.
+//! `POST /api/answer` and `POST /api/undo` refuse a request whose `Origin` header names another
+//! site than this server (403): another page open in the annotator's browser must not be able
+//! to answer. A request without an `Origin` (a script, `curl`) is taken.
 
 use super::pictures::{self, DemoPictures};
 use super::session::{Refusal, Session};
@@ -112,6 +113,7 @@ pub fn router(shared: Arc<Shared>) -> Router {
         .route("/api/state", get(state))
         .route("/api/query/{file}", get(query_picture))
         .route("/api/answer", post(answer))
+        .route("/api/undo", post(undo))
         .route("/api/demo/{file}", get(demo_file))
         .route("/api/result/{file}", get(result_file))
         .fallback(|| async { error(StatusCode::NOT_FOUND, "no such page".into()) })
@@ -203,15 +205,29 @@ fn parse_answer(body: &[u8]) -> Result<(usize, Answer), String> {
     Ok((query_id, answer))
 }
 
+/// The refusal of a request from another site's page, if it is one.
+fn foreign(shared: &Shared, headers: &HeaderMap) -> Option<Response> {
+    let origin = headers.get(header::ORIGIN)?;
+    let own = origin.to_str().is_ok_and(|o| shared.origins.allows(o));
+    (!own).then(|| {
+        error(
+            StatusCode::FORBIDDEN,
+            "answers are taken only from this server's own page".into(),
+        )
+    })
+}
+
+/// The HTTP response to a session's refusal.
+fn refused(refusal: Refusal) -> Response {
+    match refusal {
+        Refusal::Storage(_) => error(StatusCode::INTERNAL_SERVER_ERROR, refusal.to_string()),
+        _ => error(StatusCode::CONFLICT, refusal.to_string()),
+    }
+}
+
 async fn answer(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Bytes) -> Response {
-    if let Some(origin) = headers.get(header::ORIGIN) {
-        let own = origin.to_str().is_ok_and(|o| shared.origins.allows(o));
-        if !own {
-            return error(
-                StatusCode::FORBIDDEN,
-                "answers are taken only from this server's own page".into(),
-            );
-        }
+    if let Some(refusal) = foreign(&shared, &headers) {
+        return refusal;
     }
     let (query_id, answer) = match parse_answer(&body) {
         Ok(parsed) => parsed,
@@ -227,10 +243,41 @@ async fn answer(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Byt
             "application/json",
             Json(json!({ "ok": true, "query_id": query_id, "answer": answer.name() })),
         ),
-        Ok(Err(refusal @ Refusal::Storage(_))) => {
-            error(StatusCode::INTERNAL_SERVER_ERROR, refusal.to_string())
-        }
-        Ok(Err(refusal)) => error(StatusCode::CONFLICT, refusal.to_string()),
+        Ok(Err(refusal)) => refused(refusal),
+        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+    }
+}
+
+/// The body of `POST /api/undo`, checked: a JSON object with a non-negative integer
+/// `query_id`, the query whose answer is taken back.
+fn parse_undo(body: &[u8]) -> Result<usize, String> {
+    let value: Value =
+        serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
+    value
+        .get("query_id")
+        .and_then(Value::as_u64)
+        .and_then(|id| usize::try_from(id).ok())
+        .ok_or_else(|| "`query_id` must be a non-negative integer".into())
+}
+
+async fn undo(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Bytes) -> Response {
+    if let Some(refusal) = foreign(&shared, &headers) {
+        return refusal;
+    }
+    let query_id = match parse_undo(&body) {
+        Ok(id) => id,
+        Err(message) => return error(StatusCode::BAD_REQUEST, message),
+    };
+    let undone = {
+        let shared = Arc::clone(&shared);
+        tokio::task::spawn_blocking(move || shared.session().undo(query_id)).await
+    };
+    match undone {
+        Ok(Ok(())) => with_type(
+            "application/json",
+            Json(json!({ "ok": true, "undone": query_id })),
+        ),
+        Ok(Err(refusal)) => refused(refusal),
         Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
     }
 }

@@ -22,9 +22,8 @@ use answers::{AnswerLog, AnswerRecord};
 use anyhow::{anyhow, bail, Context, Result};
 use api::Shared;
 use gem_driver::{Driver, ResolvedRun, Start};
-use gem_learn::oracle::Answer;
 use serde_json::json;
-use session::{Outcome, Session, ShownQuery};
+use session::{Message, Outcome, Session, ShownQuery};
 use std::net::SocketAddr;
 use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
@@ -66,7 +65,8 @@ pub fn run(options: Options) -> Result<()> {
     let budget = run.config.queries;
     // Opening the run plans the demonstration and trains R0 when it is not cached yet (about
     // ten seconds, once per task and seed), before the page is served.
-    let driver = Driver::open(run, Start::Resume, true)?;
+    let mut driver = Driver::open(run, Start::Resume, true)?;
+    driver.keep_undo_points()?;
 
     let (answers_tx, answers_rx) = mpsc::channel();
     let scenario = driver.run.scenario.clone();
@@ -155,13 +155,14 @@ fn serve_until_stopped(
 struct LearnerJob {
     shared: Arc<Shared>,
     driver: Driver,
-    answers: Receiver<Answer>,
+    answers: Receiver<Message>,
 }
 
 impl LearnerJob {
     fn run(mut self) -> Result<()> {
         self.replay()?;
         let budget = self.driver.budget();
+        let mut started = std::time::Instant::now();
         while !self.driver.done() {
             self.shared.session().think(format!(
                 "computing query {} of {budget}",
@@ -170,12 +171,21 @@ impl LearnerJob {
             let query = self.prepare()?;
             // Checkpointed with the query pending, so that a restart asks this very query.
             self.driver.checkpoint()?;
-            self.shared.session().ask(query);
-            let Ok(answer) = self.answers.recv() else {
+            let mut session = self.shared.session();
+            session.record_pace(started.elapsed().as_secs_f64());
+            session.ask(query);
+            drop(session);
+            let Ok(message) = self.answers.recv() else {
                 // The server is shutting down.
                 return Ok(());
             };
-            self.driver.resolve(answer)?;
+            started = std::time::Instant::now();
+            match message {
+                Message::Answer(answer) => {
+                    self.driver.resolve(answer)?;
+                }
+                Message::Undo => self.driver.undo()?,
+            }
         }
         self.shared
             .session()
@@ -194,11 +204,14 @@ impl LearnerJob {
     }
 
     /// Applies the answers logged after the checkpoint: the server stopped between logging an
-    /// answer and checkpointing its effect.
+    /// answer and checkpointing its effect (or between logging an undo and taking it back).
     fn replay(&mut self) -> Result<()> {
         let logged: Vec<AnswerRecord> = self.shared.session().logged().to_vec();
-        let done = self.driver.answered();
         let log_path = self.driver.run.path("answers.jsonl");
+        if self.driver.answered() == logged.len() + 1 && self.driver.can_undo() {
+            self.driver.undo()?;
+        }
+        let done = self.driver.answered();
         if done > logged.len() {
             bail!(
                 "{}: the learner has {done} answers, the log only {}",

@@ -3,9 +3,11 @@
 //!
 //! Every transition happens under one mutex, so that two submissions of the same query (a double
 //! click, two tabs) cannot both be taken: the first one logs the answer and moves the session to
-//! "thinking", the second finds no query with its id waiting and is refused.
+//! "thinking", the second finds no query with its id waiting and is refused. The last answer can
+//! be taken back until the next one is given: the undo is logged, the learner returns to its
+//! state before that answer, and the same query is asked again.
 
-use super::answers::{AnswerLog, AnswerRecord};
+use super::answers::{AnswerLog, AnswerRecord, UndoRecord};
 use super::clock::rfc3339;
 use crate::commands::state_json;
 use anyhow::Result;
@@ -41,6 +43,15 @@ impl ShownQuery {
             }),
         }
     }
+}
+
+/// What the handlers hand to the learner thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Message {
+    /// The person's answer to the waiting query.
+    Answer(Answer),
+    /// Take the last answer back.
+    Undo,
 }
 
 /// The end of a session: what the learner concluded.
@@ -81,6 +92,9 @@ pub enum Refusal {
     },
     /// The answer could not be written to the log.
     Storage(String),
+    /// Nothing can be taken back: no answer yet, the one before was just taken back, the
+    /// session is over, or the id is not the last answer's.
+    NothingToUndo(usize),
 }
 
 impl std::fmt::Display for Refusal {
@@ -102,6 +116,11 @@ impl std::fmt::Display for Refusal {
                 "query {submitted} is not waiting for an answer (no query is waiting now)"
             ),
             Refusal::Storage(message) => write!(f, "the answer could not be saved: {message}"),
+            Refusal::NothingToUndo(query) => write!(
+                f,
+                "the answer to query {query} cannot be taken back (only the last answer, once, \
+                 until the next one is given and before the session ends)"
+            ),
         }
     }
 }
@@ -110,16 +129,25 @@ impl std::fmt::Display for Refusal {
 pub struct Session {
     phase: Phase,
     log: AnswerLog,
-    answers: Sender<Answer>,
+    answers: Sender<Message>,
     annotator: String,
     queries_total: usize,
+    /// The query being asked again after an undo: a query the learner computed before the
+    /// undo reached it is not shown.
+    asking_again: Option<usize>,
+    /// Seconds the learner took for the latest queries (applying an answer and computing the
+    /// next one), for the page's estimate.
+    paces: Vec<f64>,
 }
+
+/// Computation times averaged for the page's estimate of the next query's.
+const PACE_WINDOW: usize = 5;
 
 impl Session {
     /// A session over `log` that hands answers to `answers`; it starts thinking.
     pub fn new(
         log: AnswerLog,
-        answers: Sender<Answer>,
+        answers: Sender<Message>,
         annotator: String,
         queries_total: usize,
     ) -> Self {
@@ -131,6 +159,16 @@ impl Session {
             answers,
             annotator,
             queries_total,
+            asking_again: None,
+            paces: Vec::new(),
+        }
+    }
+
+    /// The learner took `seconds` to apply an answer and compute the next query.
+    pub fn record_pace(&mut self, seconds: f64) {
+        self.paces.push(seconds);
+        if self.paces.len() > PACE_WINDOW {
+            self.paces.remove(0);
         }
     }
 
@@ -146,8 +184,14 @@ impl Session {
         };
     }
 
-    /// `query` is ready and waits for the person.
+    /// `query` is ready and waits for the person (unless an undo is on its way to the
+    /// learner and `query` is not the one it brings back).
     pub fn ask(&mut self, query: ShownQuery) {
+        match self.asking_again {
+            Some(again) if again != query.iteration => return,
+            Some(_) => self.asking_again = None,
+            None => {}
+        }
         self.phase = Phase::Waiting(Waiting {
             query,
             ready_at: SystemTime::now(),
@@ -216,12 +260,38 @@ impl Session {
             .append(record)
             .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
         // The answer is on disk: if the learner is gone, a restart replays it from the log.
-        let _ = self.answers.send(answer);
+        let _ = self.answers.send(Message::Answer(answer));
         self.phase = Phase::Thinking {
             message: format!(
                 "learning from answer {} and computing the next query",
                 query_id + 1
             ),
+        };
+        Ok(())
+    }
+
+    /// Takes back the answer to `query_id`, the last one given: logs the undo durably, tells
+    /// the learner, and thinks until it asks that query again. Refused (with no change) unless
+    /// it is the last answer in effect, not already taken back, the session is not over and the
+    /// budget is not used up.
+    pub fn undo(&mut self, query_id: usize) -> Result<(), Refusal> {
+        let last = self.log.records().last().map(|r| r.query_id);
+        let open =
+            !matches!(self.phase, Phase::Done(_)) && self.log.records().len() < self.queries_total;
+        if !(open && self.log.can_undo() && last == Some(query_id)) {
+            return Err(Refusal::NothingToUndo(query_id));
+        }
+        self.log
+            .append_undo(UndoRecord {
+                undo: query_id,
+                undone_at: rfc3339(SystemTime::now()),
+                annotator: self.annotator.clone(),
+            })
+            .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
+        let _ = self.answers.send(Message::Undo);
+        self.asking_again = Some(query_id);
+        self.phase = Phase::Thinking {
+            message: format!("taking back answer {}", query_id + 1),
         };
         Ok(())
     }
@@ -256,15 +326,23 @@ impl Session {
             ),
             Phase::Done(_) => ("done", None, Value::Null, "all queries answered".into()),
         };
+        let answered = self.log.records().len();
+        let open = !matches!(self.phase, Phase::Done(_)) && answered < self.queries_total;
+        let next_query_s = (!self.paces.is_empty())
+            .then(|| self.paces.iter().sum::<f64>() / self.paces.len() as f64);
         let mut value = json!({
             "status": status,
             "query_id": query_id,
-            "iteration": self.log.records().len(),
+            "iteration": answered,
             "queries_total": self.queries_total,
+            "answers_left": self.queries_total.saturating_sub(answered),
             "accepted": accepted,
             "state": state,
             "message": message,
             "annotator": self.annotator,
+            "can_undo": open && self.log.can_undo() && self.asking_again.is_none(),
+            "last_answered": self.log.records().last().map(|r| r.query_id),
+            "next_query_s": next_query_s,
         });
         if let Phase::Done(outcome) = &self.phase {
             value["result"] = json!({
@@ -328,7 +406,7 @@ mod tests {
         );
         session.mark_shown(0);
         assert_eq!(session.submit(0, Answer::Accept), Ok(()));
-        assert_eq!(rx.try_recv(), Ok(Answer::Accept));
+        assert_eq!(rx.try_recv(), Ok(Message::Answer(Answer::Accept)));
         assert_eq!(
             session.submit(0, Answer::Reject),
             Err(Refusal::AlreadyAnswered(0))
@@ -342,5 +420,35 @@ mod tests {
         assert_eq!(state, query(0).state);
         assert_eq!(answer, Some(Answer::Accept));
         assert_eq!(session.logged()[0].annotator, "ann");
+    }
+
+    #[test]
+    fn the_last_answer_is_taken_back_once_and_its_query_asked_again() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let log = AnswerLog::open(&dir.path().join("answers.jsonl")).expect("log");
+        let (tx, rx) = mpsc::channel();
+        let mut session = Session::new(log, tx, "ann".into(), 3);
+        assert_eq!(session.undo(0), Err(Refusal::NothingToUndo(0)));
+        session.ask(query(0));
+        assert_eq!(session.submit(0, Answer::Reject), Ok(()));
+        assert_eq!(session.status()["can_undo"], true);
+        assert_eq!(
+            session.undo(1),
+            Err(Refusal::NothingToUndo(1)),
+            "not answered"
+        );
+        assert_eq!(session.undo(0), Ok(()));
+        assert_eq!(rx.try_iter().last(), Some(Message::Undo));
+        assert_eq!(session.status()["can_undo"], false);
+        assert_eq!(session.logged().len(), 0);
+        // The learner's next query, computed before the undo reached it, is not shown; the
+        // query it asks again is.
+        session.ask(query(1));
+        assert_eq!(session.status()["status"], "thinking");
+        session.ask(query(0));
+        assert_eq!(session.status()["query_id"], 0);
+        assert_eq!(session.submit(0, Answer::Accept), Ok(()));
+        assert_eq!(session.logged()[0].answer, Answer::Accept);
+        assert_eq!(session.status()["answers_left"], 2);
     }
 }

@@ -17,7 +17,8 @@ use gem_learn::seed::Seeds;
 use serde_json::json;
 use std::time::Instant;
 use watchmove::render::{render_gif, render_png, Animation, EdgeMark, Frame, Scene};
-use watchmove::{planner, Demonstration};
+use watchmove::task::Task;
+use watchmove::{planner, DemoSource, Demonstration};
 
 /// Width of the run's pictures, in pixels.
 const PICTURE_PX: u32 = 480;
@@ -40,10 +41,19 @@ pub struct Driver {
     r0: Option<EdgeMlp<f32>>,
     learner: Learner,
     logs: Logs,
-    history: Vec<Metrics>,
+    /// Every answered query's record and evaluation, in order.
+    logged: Vec<(serde_json::Value, Metrics)>,
     /// Wall time of the earlier sessions of a resumed run, and when this one began.
     wall: (f64, Instant),
+    /// Whether the learner's state before each answer is kept, so that [`Driver::undo`] can
+    /// take the answer back.
+    keep_undo_point: bool,
+    /// The learner's checkpoint before the last answer, while it may be taken back.
+    undo_point: Option<String>,
 }
+
+/// The file holding the learner's state before the last answer, while it may be taken back.
+const UNDO_POINT_FILE: &str = "state.before.json";
 
 /// What [`Driver::finish`] produced.
 pub struct Finished {
@@ -87,17 +97,83 @@ impl Driver {
         };
         let logged = read_history(&run, learner.iteration())?;
         let logs = Logs::of(&logged)?;
-        let history: Vec<Metrics> = logged.into_iter().map(|(_, m)| m).collect();
-        let previous_wall = history.last().map_or(0.0, |m| m.wall_s);
+        let previous_wall = logged.last().map_or(0.0, |(_, m)| m.wall_s);
+        if checkpoint.is_none() && !run.path(TASK_FILE).exists() {
+            write_task_copy(&run)?;
+        }
         Ok(Driver {
             run,
             demo,
             r0,
             learner,
             logs,
-            history,
+            logged,
             wall: (previous_wall, Instant::now()),
+            keep_undo_point: false,
+            undo_point: None,
         })
+    }
+
+    /// From now on, keeps the learner's state before each answer (in memory and in
+    /// `state.before.json`), so that the last answer can be taken back ([`Driver::undo`]); a
+    /// kept state from before a restart is picked up. `gem serve` does this; a simulated run
+    /// has no use for it.
+    pub fn keep_undo_points(&mut self) -> Result<()> {
+        self.keep_undo_point = true;
+        let path = self.run.path(UNDO_POINT_FILE);
+        if path.exists() {
+            self.undo_point = Some(read_text(&path)?);
+        }
+        Ok(())
+    }
+
+    /// The evaluation after every answered query, in order.
+    pub fn metrics(&self) -> impl DoubleEndedIterator<Item = &Metrics> + ExactSizeIterator {
+        self.logged.iter().map(|(_, m)| m)
+    }
+
+    /// Whether the last answer can be taken back.
+    pub fn can_undo(&self) -> bool {
+        self.undo_point.is_some() && !self.logged.is_empty()
+    }
+
+    /// Takes the last answer back: the learner returns exactly to its state before that
+    /// answer (with that query pending, so it is asked again), and the logs, the query's
+    /// picture and the checkpoint follow. One answer only: the one before it stays.
+    pub fn undo(&mut self) -> Result<()> {
+        let Some(before) = self.undo_point.take() else {
+            return Err(bad_input("there is no answer to take back"));
+        };
+        let restored = Learner::restore(
+            &self.run.method_config,
+            &self.run.scenario,
+            self.r0.as_ref(),
+            &before,
+        )
+        .with_context(|| format!("{} is damaged", self.run.path(UNDO_POINT_FILE).display()))?;
+        let undone = self.learner.iteration();
+        if restored.iteration() + 1 != undone {
+            return Err(anyhow::anyhow!(
+                "{}: the kept state is not the one before the last answer",
+                self.run.path(UNDO_POINT_FILE).display()
+            ));
+        }
+        self.learner = restored;
+        self.logged.truncate(self.learner.iteration());
+        self.logs = Logs::of(&self.logged)?;
+        self.logs.write(&self.run)?;
+        let picture = self.run.path(&format!("pictures/query_{undone:03}.png"));
+        if picture.exists() {
+            std::fs::remove_file(&picture)
+                .with_context(|| format!("cannot remove {}", picture.display()))?;
+        }
+        self.checkpoint()?;
+        let kept = self.run.path(UNDO_POINT_FILE);
+        if kept.exists() {
+            std::fs::remove_file(&kept)
+                .with_context(|| format!("cannot remove {}", kept.display()))?;
+        }
+        Ok(())
     }
 
     /// The learner.
@@ -138,19 +214,32 @@ impl Driver {
     /// picture, the logs and the checkpoint — in this order, so that a checkpoint never holds
     /// an answer whose log line is missing.
     pub fn resolve(&mut self, answer: Answer) -> Result<&Metrics> {
+        let before = self.undo_point_now()?;
         let step = self.learner.resolve(answer)?;
-        self.record(&step)
+        self.record(&step, before)
     }
 
     /// One query with `oracle` answering: prepare, ask, resolve.
     pub fn step(&mut self, oracle: &mut dyn Oracle) -> Result<&Metrics> {
+        self.learner.prepare()?;
+        let before = self.undo_point_now()?;
         let step = self.learner.step(oracle)?;
-        self.record(&step)
+        self.record(&step, before)
     }
 
-    fn record(&mut self, step: &Step) -> Result<&Metrics> {
+    /// The learner's state now, kept on disk before an answer when undo points are kept.
+    fn undo_point_now(&self) -> Result<Option<String>> {
+        if !self.keep_undo_point {
+            return Ok(None);
+        }
+        let before = self.learner.checkpoint()?;
+        write_atomic(&self.run.path(UNDO_POINT_FILE), before.as_bytes())?;
+        Ok(Some(before))
+    }
+
+    fn record(&mut self, step: &Step, before: Option<String>) -> Result<&Metrics> {
         let evaluation = self.evaluate();
-        let accepted = self.history.last().map_or(0, |m| m.accepted)
+        let accepted = self.metrics().last().map_or(0, |m| m.accepted)
             + usize::from(step.answer == Some(Answer::Accept));
         let metrics = Metrics {
             queries: step.iteration + 1,
@@ -168,10 +257,11 @@ impl Driver {
         self.write_query_picture(step)?;
         self.logs.push(&step.record, &metrics)?;
         self.logs.write(&self.run)?;
-        self.history.push(metrics);
+        self.logged.push((step.record.clone(), metrics));
         // The learner's state last: a run killed before this line redoes this query on resume.
         self.checkpoint()?;
-        Ok(self.history.last().expect("just pushed"))
+        self.undo_point = before;
+        Ok(&self.logged.last().expect("just pushed").1)
     }
 
     /// The learned goal in every test layout, scored against the true goal: the experimenter's
@@ -246,18 +336,13 @@ impl Driver {
             )
         });
         let oracle_lines = self.oracle_lines()?;
-        let count = |answer: Answer| {
-            self.history
-                .iter()
-                .filter(|m| m.answer == Some(answer))
-                .count()
-        };
+        let count = |answer: Answer| self.metrics().filter(|m| m.answer == Some(answer)).count();
         let summary = Summary {
             task: run.config.task.clone(),
             method: run.config.method.clone(),
             seed: run.config.seed,
             annotator: run.config.annotator.clone(),
-            queries: self.history.len(),
+            queries: self.logged.len(),
             accepted: count(Answer::Accept),
             rejected: count(Answer::Reject),
             skipped: count(Answer::Skip),
@@ -274,13 +359,13 @@ impl Driver {
             executed,
             random_layouts,
             true_hypothesis: self.true_hypothesis_score()?,
-            wall_s: self.history.last().map_or(0.0, |m| m.wall_s),
+            wall_s: self.metrics().last().map_or(0.0, |m| m.wall_s),
             goal_states: evaluation
                 .trials
                 .iter()
                 .map(|t| state_json(&t.choice.state))
                 .collect(),
-            curve: Summary::curve_of(&self.history),
+            curve: Summary::curve_of(self.metrics()),
         };
         write_atomic(
             &run.path("summary.json"),
@@ -412,6 +497,23 @@ impl Driver {
             .path(&format!("pictures/query_{:03}.png", step.iteration + 1));
         write_atomic(&path, &render_png(&scene, PICTURE_PX)?)
     }
+}
+
+/// The run directory's own copy of its task (with its recorded demonstration, if any), so that
+/// a run — a person's session above all — can be re-run from its directory alone.
+pub const TASK_FILE: &str = "task.toml";
+
+fn write_task_copy(run: &ResolvedRun) -> Result<()> {
+    let task = Task::new(run.scenario.clone(), run.goal.clone());
+    write_atomic(&run.path(TASK_FILE), task.to_toml().as_bytes())?;
+    if let DemoSource::Recorded(demo) = &run.scenario.demo {
+        let name = format!("{}.demo.json", run.scenario.name);
+        write_atomic(
+            &run.path(&name),
+            demo.to_json(&run.scenario.name).as_bytes(),
+        )?;
+    }
+    Ok(())
 }
 
 /// A graph's edges as the renderer marks them, coloured by their mappings.

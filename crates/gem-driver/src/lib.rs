@@ -30,7 +30,7 @@ mod spec;
 mod summary;
 mod task_source;
 
-pub use driver::{edge_marks, Driver, Finished, Start};
+pub use driver::{edge_marks, Driver, Finished, Start, TASK_FILE};
 pub use error::{bad_input, BadInput};
 pub use learner::{parse_edge_input, Learner, MethodConfig, MethodName, Step};
 pub use spec::{

@@ -154,9 +154,8 @@ pub struct Summary {
 
 impl Summary {
     /// The curve's points of `history`.
-    pub fn curve_of(history: &[Metrics]) -> Vec<Value> {
+    pub fn curve_of<'a>(history: impl Iterator<Item = &'a Metrics>) -> Vec<Value> {
         history
-            .iter()
             .map(|m| json!({"queries": m.queries, "r_eval": m.r_eval, "success": m.success}))
             .collect()
     }

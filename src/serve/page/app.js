@@ -4,6 +4,7 @@
 
 const POLL_MS = 400;
 const KEYS = { y: "accept", n: "reject", s: "skip" };
+const UNDO_KEY = "u";
 
 const $ = (id) => document.getElementById(id);
 const buttons = ["accept", "reject", "skip"].map($);
@@ -14,6 +15,8 @@ let shownId = null;
 let answerable = false;
 let finished = false;
 let disconnected = false;
+// The last answered query, while its answer may be taken back (null otherwise).
+let undoable = null;
 
 function setAnswerable(on) {
   answerable = on;
@@ -22,6 +25,18 @@ function setAnswerable(on) {
 
 function notice(text) {
   $("notice").textContent = text || "";
+}
+
+function showPace(s) {
+  const left = s.answers_left;
+  let text = left === 1 ? "1 answer left" : `${left} answers left`;
+  if (s.next_query_s != null && s.status !== "done") {
+    const seconds = Math.max(1, Math.round(s.next_query_s));
+    text += ` · a new query takes about ${seconds} s`;
+  }
+  $("pace").textContent = s.status === "done" ? "" : text;
+  undoable = s.can_undo ? s.last_answered : null;
+  $("undo").disabled = undoable === null;
 }
 
 function showProgress(s) {
@@ -36,6 +51,7 @@ function showProgress(s) {
 
 function render(s) {
   showProgress(s);
+  showPace(s);
   $("stage").dataset.status = s.status;
   if (s.status === "waiting") {
     if (s.query_id !== shownId) {
@@ -124,10 +140,41 @@ async function answer(kind) {
   }
 }
 
+async function undo() {
+  if (undoable === null) return;
+  const queryId = undoable;
+  undoable = null;
+  $("undo").disabled = true;
+  setAnswerable(false);
+  notice("");
+  try {
+    const response = await fetch("/api/undo", {
+      method: "POST",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ query_id: queryId }),
+    });
+    if (!response.ok) {
+      const body = await response.json().catch(() => ({}));
+      notice(body.error || `the server answered ${response.status}`);
+    }
+    // The same query comes back: show it afresh when the server asks it again.
+    shownId = null;
+  } catch (err) {
+    notice(`the undo was not sent (${err.message}); try again`);
+  }
+}
+
 buttons.forEach((b) => b.addEventListener("click", () => answer(b.id)));
+$("undo").addEventListener("click", undo);
 document.addEventListener("keydown", (e) => {
   if (e.ctrlKey || e.metaKey || e.altKey) return;
-  const kind = KEYS[e.key.toLowerCase()];
+  const key = e.key.toLowerCase();
+  if (key === UNDO_KEY) {
+    e.preventDefault();
+    undo();
+    return;
+  }
+  const kind = KEYS[key];
   if (kind) {
     e.preventDefault();
     answer(kind);
