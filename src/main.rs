@@ -34,6 +34,7 @@ enum Command {
     Trace(commands::trace::Args),
     Bench(commands::bench::Args),
     Serve(commands::serve::Args),
+    Replay(commands::replay::Args),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +50,7 @@ fn main() -> ExitCode {
         Command::Trace(args) => commands::trace::run(args),
         Command::Bench(args) => commands::bench::run(args),
         Command::Serve(args) => commands::serve::run(args),
+        Command::Replay(args) => commands::replay::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,6 +6,7 @@ pub mod experiment;
 pub mod judge;
 pub mod options;
 pub mod plot;
+pub mod replay;
 pub mod run;
 pub mod serve;
 pub mod show;

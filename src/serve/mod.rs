@@ -11,7 +11,7 @@
 //! restarted server restores the checkpoint, replays the answers logged after it, and shows the
 //! pending query again — no answer lost, none asked for twice.
 
-mod answers;
+pub mod answers;
 mod api;
 mod clock;
 mod pictures;

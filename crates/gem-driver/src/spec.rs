@@ -215,6 +215,62 @@ impl ResolvedRun {
         Ok(self)
     }
 
+    /// The run recorded in `dir` — its resolved `config.toml` and its own copy of the task,
+    /// `task.toml` — to be run again into `out`, with its own phase-1 cache in `out/phase1`
+    /// (M-AIRL is deterministic: the same R0). A run directory from before runs kept a copy of
+    /// their task cannot be re-run this way.
+    pub fn recorded(dir: &Path, out: &Path) -> Result<Self> {
+        let config_path = dir.join("config.toml");
+        let config: RunConfig = toml::from_str(&read_text(&config_path)?).map_err(|e| {
+            bad_input(format!(
+                "{} is not a run configuration: {e}",
+                config_path.display()
+            ))
+        })?;
+        let task_path = dir.join(crate::driver::TASK_FILE);
+        if !task_path.exists() {
+            return Err(bad_input(format!(
+                "{} holds no copy of its task ({}): it was made before runs kept one",
+                dir.display(),
+                crate::driver::TASK_FILE
+            )));
+        }
+        let (scenario, goal) = TaskSource::File(task_path).load()?.task.into_parts();
+        let method: MethodName = config.method.parse().map_err(bad_input)?;
+        let missing = |what: &str| {
+            bad_input(format!(
+                "{}: method `{method}` has no [{what}] settings",
+                config_path.display()
+            ))
+        };
+        let method_config = match method {
+            MethodName::Mairl => MethodConfig::Mairl,
+            MethodName::Gem(_) => MethodConfig::Gem(config.gem.ok_or_else(|| missing("gem"))?),
+            MethodName::Request => {
+                MethodConfig::Request(config.request.ok_or_else(|| missing("request"))?)
+            }
+        };
+        let mut run = ResolvedRun {
+            scenario,
+            goal,
+            method,
+            method_config,
+            config,
+            config_text: String::new(),
+            dir: out.to_path_buf(),
+            runs_dir: out.join("phase1"),
+        };
+        run.config_text = run.render_config()?;
+        Ok(run)
+    }
+
+    /// The same run with another budget (`gem replay --then` continues past the recording).
+    pub fn with_budget(mut self, queries: usize) -> Result<Self> {
+        self.config.queries = queries;
+        self.config_text = self.render_config()?;
+        Ok(self)
+    }
+
     fn render_config(&self) -> Result<String> {
         toml::to_string(&self.config).context("cannot write the configuration")
     }
