@@ -4,23 +4,13 @@
 //! [`WatchMoveEnv`]s from it.
 
 use crate::convert::{observation_bounds, rect, render_array};
+use crate::task::{load, object_tuples};
 use numpy::{PyArray2, PyArray3, ToPyArray};
-use pyo3::create_exception;
-use pyo3::exceptions::{PyUserWarning, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use std::ffi::CString;
-use std::path::Path;
+use std::path::PathBuf;
 use watchmove::env::{StartLayout, WatchMoveEnv};
-use watchmove::task::{load_builtin, Loaded};
-use watchmove::{Goal, Scenario, State, Task, ACTIONS_PER_OBJECT};
-
-create_exception!(
-    _core,
-    TaskError,
-    PyValueError,
-    "A task could not be loaded (unknown built-in name, unreadable or malformed task file); the \
-     message is the loader's, naming the file and the key."
-);
+use watchmove::{Goal, Scenario, State, ACTIONS_PER_OBJECT};
 
 /// A loaded task and the options of the environments made from it.
 ///
@@ -57,11 +47,7 @@ impl EnvConfig {
         max_episode_steps: Option<usize>,
         render_width: u32,
     ) -> PyResult<EnvConfig> {
-        let Loaded { task, warnings } = load(task, task_file)?;
-        for warning in warnings {
-            let message = CString::new(warning).unwrap_or_default();
-            PyErr::warn(py, &py.get_type::<PyUserWarning>(), &message, 1)?;
-        }
+        let task = load(py, task, task_file.map(PathBuf::from))?;
         if max_episode_steps == Some(0) {
             return Err(PyValueError::new_err(
                 "max_episode_steps must be at least 1",
@@ -107,11 +93,7 @@ impl EnvConfig {
     /// The objects in index order, as `(shape, colour, size)`.
     #[getter]
     fn objects(&self) -> Vec<(&'static str, &'static str, f64)> {
-        self.scenario
-            .objects
-            .iter()
-            .map(|o| (o.shape.name(), o.color.name(), o.size))
-            .collect()
+        object_tuples(&self.scenario)
     }
 
     /// Number of objects N.
@@ -202,25 +184,6 @@ impl EnvConfig {
             }
         }
     }
-}
-
-/// The task named, or in the file given: exactly one of the two.
-fn load(task: Option<&str>, task_file: Option<&str>) -> PyResult<Loaded> {
-    match (task, task_file) {
-        (Some(name), None) => load_builtin(name),
-        (None, Some(path)) => Task::load(Path::new(path)),
-        (Some(_), Some(_)) => {
-            return Err(PyValueError::new_err(
-                "give either a built-in task name or task_file, not both",
-            ))
-        }
-        (None, None) => {
-            return Err(PyValueError::new_err(
-                "no task: give a built-in task name (e.g. \"task5\") or task_file=PATH",
-            ))
-        }
-    }
-    .map_err(|e| TaskError::new_err(e.to_string()))
 }
 
 /// `train`, `random`, or `testK` (the K-th test layout; `test` is `test0`).

@@ -1,7 +1,7 @@
 //! Conversions between NumPy arrays and the crate's types, with the checks that turn bad input
 //! into Python exceptions carrying the reason.
 
-use numpy::ndarray::{Array2, Array3};
+use numpy::ndarray::{Array2, Array3, ArrayView2, Ix2, Ix3};
 use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -19,12 +19,38 @@ pub fn state_from_array(array: &PyReadonlyArrayDyn<'_, f64>, objects: usize) -> 
              got an array of shape {shape:?}"
         )));
     }
-    let poses = view
+    Ok(state_of_rows(view.into_dimensionality::<Ix2>().map_err(
+        |e| PyValueError::new_err(format!("a state: {e}")),
+    )?))
+}
+
+/// A batch of states from a `(B, N, 3)` (or `(B, N, 2)`) array.
+pub fn states_from_batch(
+    array: &PyReadonlyArrayDyn<'_, f64>,
+    objects: usize,
+) -> PyResult<Vec<State>> {
+    let view = array.as_array();
+    let shape = view.shape();
+    if shape.len() != 3 || shape[1] != objects || !(shape[2] == 2 || shape[2] == 3) {
+        return Err(PyValueError::new_err(format!(
+            "states have shape (B, {objects}, 3) — a batch of B states, x, y, angle per object — \
+             or (B, {objects}, 2); got an array of shape {shape:?}"
+        )));
+    }
+    let batch = view
+        .into_dimensionality::<Ix3>()
+        .map_err(|e| PyValueError::new_err(format!("a batch of states: {e}")))?;
+    Ok(batch.outer_iter().map(state_of_rows).collect())
+}
+
+/// A state from `[x, y, angle]` or `[x, y]` rows (checked by the caller).
+fn state_of_rows(rows: ArrayView2<'_, f64>) -> State {
+    let poses = rows
         .rows()
         .into_iter()
         .map(|row| Pose::new(row[0], row[1], if row.len() == 3 { row[2] } else { 0.0 }))
         .collect();
-    Ok(State::new(poses))
+    State::new(poses)
 }
 
 /// The `(N, 3)` array of `[x, y, angle]` rows of a state.
@@ -36,6 +62,21 @@ pub fn state_to_array<'py>(py: Python<'py>, state: &State) -> Bound<'py, PyArray
         .collect();
     let array = Array2::from_shape_vec((state.len(), 3), flat).unwrap_or_default();
     PyArray2::from_owned_array(py, array)
+}
+
+/// The `(T, N, 3)` array of a sequence of states of N objects each.
+pub fn states_to_array<'py>(
+    py: Python<'py>,
+    states: &[State],
+    objects: usize,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let flat: Vec<f64> = states
+        .iter()
+        .flat_map(|s| s.poses.iter().flat_map(|p| [p.x, p.y, p.angle]))
+        .collect();
+    let array = Array3::from_shape_vec((states.len(), objects, 3), flat)
+        .map_err(|e| PyValueError::new_err(format!("states: {e}")))?;
+    Ok(PyArray3::from_owned_array(py, array))
 }
 
 /// The state error as a Python `ValueError`.
@@ -104,7 +145,16 @@ pub fn render_array<'py>(
 ) -> PyResult<Bound<'py, PyArray3<u8>>> {
     let mut scene = Scene::new(&scenario.objects, &scenario.world, state);
     scene.caption = caption;
-    let image = render_rgb(&scene, width).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    render_scene(py, &scene, width)
+}
+
+/// An `(H, W, 3)` uint8 picture of `scene`, `width` pixels wide.
+pub fn render_scene<'py>(
+    py: Python<'py>,
+    scene: &Scene<'_>,
+    width: u32,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let image = render_rgb(scene, width).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let shape = (image.height as usize, image.width as usize, 3);
     let array = Array3::from_shape_vec(shape, image.pixels)
         .map_err(|e| PyValueError::new_err(format!("render: {e}")))?;

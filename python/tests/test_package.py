@@ -52,3 +52,35 @@ def test_the_readme_training_loop_runs():
     short = code.replace("range(400)", "range(5)")
     assert short != code
     exec(compile(short, "README.md", "exec"), {})
+
+
+def test_the_readme_gem_snippet_runs(tmp_path):
+    readme = (REPO / "README.md").read_text()
+    section = readme.split("## From Python", 1)[1].split("\n## ", 1)[0]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)[1]
+    # The same run, quick: a tiny phase 1 and budget, in a temporary directory.
+    quick = code.replace("queries=25", "queries=3").replace(
+        'runs_dir="runs"', f"runs_dir={str(tmp_path)!r}, mairl_steps=5000, finetune_steps=40"
+    )
+    assert quick.count("mairl_steps") == 2
+    exec(compile(quick, "README.md", "exec"), {})
+    assert (tmp_path / "task1" / "gem" / "seed0" / "summary.json").exists()
+
+
+def test_the_gem_package_documents_everything_public():
+    import gem
+
+    for name in gem.__all__:
+        obj = getattr(gem, name)
+        if inspect.isclass(obj) or inspect.isfunction(obj) or inspect.isbuiltin(obj):
+            assert obj.__doc__, name
+    native = (_core.Learner, _core.Query, _core.Graph, _core.SimulatedOracle, _core.Task)
+    for cls in (gem.Learner,) + native + (_core.Scenario, _core.Goal):
+        for name, member in vars(cls).items():
+            documented = callable(member) or isinstance(member, property)
+            if not name.startswith("_") and (documented or inspect.isgetsetdescriptor(member)):
+                assert member.__doc__, f"{cls.__name__}.{name}"
+    stubs = (REPO / "python/python/watchmove/_core.pyi").read_text()
+    for cls in native + (_core.Scenario, _core.Goal):
+        assert f"class {cls.__name__}:" in stubs, cls.__name__
+    assert (REPO / "python/python/gem/py.typed").exists()

@@ -9,15 +9,17 @@ use crate::summary::{
     edges_json, mappings_json, state_json, Metrics, Summary, TrueHypothesisScore,
 };
 use anyhow::{Context, Result};
+use gem_learn::goal_search::{self, GoalChoice};
 use gem_learn::graph::Graph;
 use gem_learn::nn::EdgeMlp;
 use gem_learn::oracle::{Answer, Oracle, Query};
 use gem_learn::scoring::{self, Evaluation, OracleLine, OracleLineConfig};
 use gem_learn::seed::Seeds;
+use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 use std::time::Instant;
 use watchmove::render::{render_png, EdgeMark, Frame, Scene};
-use watchmove::{planner, Demonstration};
+use watchmove::{planner, Demonstration, State};
 
 /// Width of the run's pictures, in pixels.
 const PICTURE_PX: u32 = 480;
@@ -105,6 +107,11 @@ impl Driver {
         &self.learner
     }
 
+    /// The evaluation point of every query answered so far, in order (`metrics.csv`'s lines).
+    pub fn history(&self) -> &[Metrics] {
+        &self.history
+    }
+
     /// Queries answered so far (skips included).
     pub fn answered(&self) -> usize {
         self.learner.iteration()
@@ -178,16 +185,36 @@ impl Driver {
     /// evaluation after the latest answer, its candidates drawn from the run's
     /// [`scoring::EVALUATION_STREAM`] indexed by the query.
     pub fn evaluate(&self) -> Evaluation {
-        let index = self.answered().saturating_sub(1) as u64;
-        let mut rng = Seeds::new(self.run.config.seed).substream(scoring::EVALUATION_STREAM, index);
         scoring::evaluate(
             &self.run.scenario,
             &self.run.goal,
             self.learner.test_reward().as_ref(),
             &self.run.config.goal_search,
             1,
-            &mut rng,
+            &mut self.evaluation_rng(),
         )
+    }
+
+    /// The learner's test-time goal choice from any feasible `layout`, with the method's goal
+    /// search and its candidates drawn as [`evaluate`](Self::evaluate) draws them for the first
+    /// test layout — so in that layout it is the evaluation's choice. It reads no goal: the
+    /// learner's side, for front ends that ask for the goal state in a layout of their own.
+    pub fn choose_goal(&self, layout: &State) -> GoalChoice {
+        let scenario = &self.run.scenario;
+        goal_search::choose_goal(
+            self.learner.test_reward().as_ref(),
+            &scenario.objects,
+            &scenario.feasibility(),
+            layout,
+            &self.run.config.goal_search,
+            &mut self.evaluation_rng(),
+        )
+    }
+
+    /// The stream the goal choices after the latest answer draw from.
+    fn evaluation_rng(&self) -> ChaCha8Rng {
+        let index = self.answered().saturating_sub(1) as u64;
+        Seeds::new(self.run.config.seed).substream(scoring::EVALUATION_STREAM, index)
     }
 
     /// Ends the run: writes the test networks, the pictures of the inferred graph and of the

@@ -34,8 +34,8 @@ pub use driver::{edge_marks, Driver, Finished, Start};
 pub use error::{bad_input, BadInput};
 pub use learner::{parse_edge_input, Learner, MethodConfig, MethodName, Step};
 pub use spec::{
-    logged_queries, resolve, ResolvedRun, RunConfig, RunSpec, RunStatus, DEFAULT_BUDGET,
-    MAX_ANNOTATOR_LEN,
+    logged_queries, resolve, resolve_task, ResolvedRun, RunConfig, RunSpec, RunStatus,
+    DEFAULT_BUDGET, MAX_ANNOTATOR_LEN,
 };
 pub use summary::{edges_json, mappings_json, state_json, Metrics, Summary, TrueHypothesisScore};
 pub use task_source::TaskSource;

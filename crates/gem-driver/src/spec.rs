@@ -16,7 +16,7 @@ use gem_learn::request::RequestConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use watchmove::task::Loaded;
-use watchmove::{Goal, Scenario};
+use watchmove::{Goal, Scenario, Task};
 
 /// Queries of a task whose file names no budget.
 pub const DEFAULT_BUDGET: usize = 30;
@@ -140,6 +140,13 @@ pub fn resolve(spec: &RunSpec) -> Result<ResolvedRun> {
     for warning in warnings {
         eprintln!("warning: {warning}");
     }
+    resolve_task(spec, task)
+}
+
+/// Resolves `spec` on a task the caller has loaded already (the Python package loads it
+/// itself and shows the loader's warnings its own way); the spec's `task` and `task_file`
+/// are not read. The same task gives the same run as [`resolve`], `config.toml` included.
+pub fn resolve_task(spec: &RunSpec, task: Task) -> Result<ResolvedRun> {
     let (scenario, goal) = task.into_parts();
     let budget = spec.queries.or(scenario.budget).unwrap_or(DEFAULT_BUDGET);
     let mut mairl = MairlConfig::default();
@@ -257,4 +264,31 @@ fn check_annotator(name: &str) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use watchmove::task::load_builtin;
+
+    #[test]
+    fn a_task_loaded_by_the_caller_resolves_to_the_same_run() {
+        let spec = RunSpec {
+            task: Some("task9".into()),
+            task_file: None,
+            method: MethodName::Request,
+            seed: 3,
+            queries: Some(4),
+            runs_dir: PathBuf::from("runs"),
+            mairl_steps: Some(100),
+            finetune_steps: Some(5),
+            edge_input: None,
+            oracle: OracleSpec::exact(),
+        };
+        let by_name = resolve(&spec).expect("resolves");
+        let loaded = load_builtin("task9").expect("built-in task").task;
+        let by_task = resolve_task(&spec, loaded).expect("resolves");
+        assert_eq!(by_task.config_text, by_name.config_text);
+        assert_eq!(by_task.dir, by_name.dir);
+    }
 }

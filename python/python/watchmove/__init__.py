@@ -16,7 +16,12 @@ Importing the package registers the built-in tasks with Gymnasium::
 Observations are ``(N, 13)`` float32 (x, y, angle, colour one-hot in :data:`COLOURS` order,
 shape one-hot in :data:`SHAPES` order, per object),
 actions ``Discrete(11 N)`` (``object * 11 + move``). The environment has no goal: reward 0,
-no termination; the task's owner may opt in with ``goal_reward=True``. See docs/python.md.
+no termination; the task's owner may opt in with ``goal_reward=True``.
+
+:func:`load_task` loads a task as a learner must see it: ``task.scenario`` (objects, room,
+layouts, demonstration) and ``task.goal``, an opaque handle that judges states but never shows
+its relations, for the experimenter alone. The GEM learner is the ``gem`` package beside this
+one. See docs/python.md.
 """
 
 from ._core import (
@@ -25,8 +30,12 @@ from ._core import (
     MOVES,
     OBS_PER_OBJECT,
     SHAPES,
+    Goal,
+    Scenario,
+    Task,
     TaskError,
     builtin_tasks,
+    load_task,
 )
 from ._registration import TASK_IDS, make_env, make_vector_env, register_envs, task_id
 from .env import WatchMoveEnv
@@ -41,10 +50,14 @@ __all__ = [
     "OBS_PER_OBJECT",
     "SHAPES",
     "TASK_IDS",
+    "Goal",
+    "Scenario",
+    "Task",
     "TaskError",
     "WatchMoveEnv",
     "WatchMoveVectorEnv",
     "builtin_tasks",
+    "load_task",
     "make_env",
     "make_vector_env",
     "register_envs",
