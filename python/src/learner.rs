@@ -25,7 +25,8 @@ use std::path::PathBuf;
 #[pyclass(module = "watchmove._core", name = "Learner")]
 pub struct Learner {
     driver: Driver,
-    /// Whether the waiting query was handed out (an answer is for a query someone saw).
+    /// Whether the waiting query was handed out, and so saved in `state.json` (an answer is
+    /// for a query someone saw).
     shown: bool,
 }
 
@@ -98,11 +99,13 @@ impl Learner {
         if self.driver.done() {
             return Ok(None);
         }
-        let driver = &mut self.driver;
+        let (driver, saved) = (&mut self.driver, self.shown);
         let query = py
             .detach(|| -> anyhow::Result<_> {
                 let query = driver.prepare()?.cloned();
-                driver.checkpoint()?;
+                if !saved {
+                    driver.checkpoint()?;
+                }
                 Ok(query)
             })
             .map_err(run_error)?;

@@ -60,3 +60,12 @@ def demo_final_state(task: str) -> List[List[float]]:
     """The last state of a built-in task's shipped demonstration (it satisfies the goal)."""
     demo = json.loads((TASKS / f"{task}.demo.json").read_text())
     return demo["states"][-1]
+
+
+def malformed_task_file(directory: Path) -> Path:
+    """`broken.toml` in `directory`: task 1 with an unknown shape, which the loader refuses with
+    `broken.toml: object[2].shape: unknown shape `hexagon` (...)`."""
+    source = (TASKS / "task1.toml").read_text().replace('shape = "trapezoid"', 'shape = "hexagon"')
+    path = directory / "broken.toml"
+    path.write_text(source)
+    return path

@@ -5,15 +5,13 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
-from conftest import TASKS
+from conftest import TASKS, malformed_task_file
 
 import watchmove
 
 
 def test_a_malformed_task_file_raises_the_loaders_message(tmp_path):
-    source = (TASKS / "task1.toml").read_text().replace('shape = "trapezoid"', 'shape = "hexagon"')
-    path = tmp_path / "broken.toml"
-    path.write_text(source)
+    path = malformed_task_file(tmp_path)
     message = r"broken\.toml: object\[2\]\.shape: unknown shape"
     with pytest.raises(watchmove.TaskError, match=message):
         watchmove.make_env(task_file=path)

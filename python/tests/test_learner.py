@@ -6,12 +6,13 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import TASKS
+from conftest import TASKS, malformed_task_file
 
 import gem
 import watchmove
@@ -272,9 +273,7 @@ def test_bad_settings_and_directories(task, tmp_path):
 
 
 def test_a_malformed_task_file_raises_the_loaders_message(tmp_path):
-    source = (TASKS / "task1.toml").read_text().replace('shape = "trapezoid"', 'shape = "hexagon"')
-    path = tmp_path / "broken.toml"
-    path.write_text(source)
+    path = malformed_task_file(tmp_path)
     message = r"broken\.toml: object\[2\]\.shape: unknown shape `hexagon`"
     with pytest.raises(watchmove.TaskError, match=message):
         gem.Learner(task_file=path, runs_dir=tmp_path)
@@ -290,3 +289,27 @@ def test_a_task_file_runs_like_its_built_in_task(tmp_path):
     assert task.name == TASK and task.scenario.objects == watchmove.load_task(TASK).scenario.objects
     learner = gem.Learner(task_file=TASKS / f"{TASK}.toml", queries=1, runs_dir=tmp_path, **QUICK)
     assert learner.run_dir == run_dir(tmp_path)
+
+
+def test_heavy_calls_release_the_gil(task, tmp_path):
+    learner = gem.Learner(task, queries=1, runs_dir=tmp_path, **QUICK)
+    batch = np.repeat(task.scenario.train[None], 300_000, axis=0)
+    stamps, stop = [], threading.Event()
+
+    def tick():
+        while not stop.is_set():
+            stamps.append(time.perf_counter())
+            time.sleep(0.001)
+
+    ticker = threading.Thread(target=tick)
+    ticker.start()
+    time.sleep(0.02)
+    start = time.perf_counter()
+    learner.reward(batch)
+    end = time.perf_counter()
+    stop.set()
+    ticker.join()
+    during = [t for t in stamps if start <= t <= end]
+    # With the GIL held for the whole call, the other thread would not tick at all meanwhile.
+    assert len(during) > 2
+    assert np.diff([start, *during, end]).max() < 0.5 * (end - start)

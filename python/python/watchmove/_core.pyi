@@ -5,6 +5,7 @@ are their per-step engines. The learner's classes below are the ``gem`` package'
 """
 
 import os
+from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -262,7 +263,7 @@ class Learner:
     @property
     def done(self) -> bool: ...
     @property
-    def run_dir(self) -> str: ...
+    def run_dir(self) -> Path: ...
     @property
     def method(self) -> str: ...
     @property
