@@ -76,11 +76,24 @@ impl Learner {
             oracle: parse_spec(oracle_spec)?,
         };
         let run = resolve_task(&spec, task.to_task()).map_err(run_error)?;
-        if !resume && run.status().map_err(run_error)? != RunStatus::Fresh {
-            return Err(PyValueError::new_err(format!(
-                "{} already holds a run: pass resume=True to continue it, or remove the directory",
-                run.dir.display()
-            )));
+        // The driver's own refusals name the command line's `--resume`; a Python caller is told
+        // in its terms (resuming, the driver checks the configuration itself).
+        match (run.status().map_err(run_error)?, resume) {
+            (RunStatus::Fresh, _) | (_, true) => {}
+            (RunStatus::Conflict, false) => {
+                return Err(PyValueError::new_err(format!(
+                    "{} holds a run of another configuration (queries, steps, method settings or \
+                     version): use another runs_dir, or that run's settings with resume=True",
+                    run.dir.display()
+                )))
+            }
+            (_, false) => {
+                return Err(PyValueError::new_err(format!(
+                    "{} already holds a run: pass resume=True to continue it, or remove the \
+                     directory",
+                    run.dir.display()
+                )))
+            }
         }
         let start = if resume { Start::Resume } else { Start::Fresh };
         let driver = py
@@ -167,6 +180,9 @@ impl Learner {
                         scenario.name
                     ))
                 })?;
+            // The evaluation's own goal search (its scores against the goal stay here): the
+            // test layouts draw from one stream in turn, so layout k's choice is only
+            // reproduced by the whole evaluation.
             let driver = &self.driver;
             let choice = py
                 .detach(|| {

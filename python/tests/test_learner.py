@@ -268,8 +268,9 @@ def test_bad_settings_and_directories(task, tmp_path):
     gem.Learner(task, queries=1, runs_dir=tmp_path, **QUICK)
     with pytest.raises(ValueError, match="already holds a run: pass resume=True"):
         gem.Learner(task, queries=1, runs_dir=tmp_path, **QUICK)
-    with pytest.raises(ValueError, match="holds a run of another configuration"):
-        gem.Learner(task, queries=2, runs_dir=tmp_path, resume=True, **QUICK)
+    for resume in (False, True):
+        with pytest.raises(ValueError, match="holds a run of another configuration"):
+            gem.Learner(task, queries=2, runs_dir=tmp_path, resume=resume, **QUICK)
 
 
 def test_a_malformed_task_file_raises_the_loaders_message(tmp_path):

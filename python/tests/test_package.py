@@ -84,3 +84,15 @@ def test_the_gem_package_documents_everything_public():
     for cls in native + (_core.Scenario, _core.Goal):
         assert f"class {cls.__name__}:" in stubs, cls.__name__
     assert (REPO / "python/python/gem/py.typed").exists()
+
+
+def test_the_learner_example_of_docs_python_runs(tmp_path):
+    section = (REPO / "docs/python.md").read_text().split("## The learner", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    quick = re.sub(r"queries=\d+", "queries=2", code).replace(
+        'runs_dir="runs"', f"runs_dir={str(tmp_path)!r}, mairl_steps=5000, finetune_steps=40"
+    )
+    assert quick.count("mairl_steps") == 2
+    helpers = {"ask_a_person": lambda frame: bool(frame.mean() > 0), "my_oracle": lambda q: None}
+    exec(compile(quick, "docs/python.md", "exec"), helpers)
+    assert helpers["summary"]["skipped"] == 2 and helpers["learner"].done
