@@ -381,3 +381,49 @@ fn quick_run_with(runs: &Path, budget: &[&str]) -> Value {
     let runs = runs.to_string_lossy().into_owned();
     json_of(&gem(&[budget, &["--runs-dir", &runs, "--json"]].concat()))
 }
+
+#[test]
+fn a_recorded_run_replays_bit_for_bit_and_a_tampered_log_is_caught() {
+    let runs = tempfile::tempdir().expect("dir");
+    let recorded = quick_run(runs.path(), &["--oracle", "mistakes:0.3"]);
+    let dir = runs.path().join("task9/gem/oracle-mistakes-0.3/seed0");
+    let dir_arg = dir.to_string_lossy().into_owned();
+    assert!(dir.join("task.toml").exists(), "the run keeps its task");
+    let replayed = json_of(&gem(&["replay", &dir_arg, "--json"]));
+    for key in ["goal_states", "r_eval", "graph", "curve", "true_hypothesis"] {
+        assert_eq!(replayed[key], recorded[key], "{key}");
+    }
+    // Past the recording: three more answers from the exact oracle.
+    let out = runs.path().join("longer").to_string_lossy().into_owned();
+    let longer = json_of(&gem(&[
+        "replay",
+        &dir_arg,
+        "--out",
+        &out,
+        "--then",
+        "exact",
+        "--queries",
+        "5",
+        "--json",
+    ]));
+    assert_eq!(longer["queries"], 5);
+    assert_bad_input(&gem(&["replay", &dir_arg, "--queries", "5"]), "--then");
+    // An edited log: the second query's state moved.
+    let log = dir.join("queries.jsonl");
+    let text = std::fs::read_to_string(&log).expect("log");
+    let mut lines: Vec<Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    let x = lines[1]["record"]["query"][0]["x"]
+        .as_f64()
+        .expect("a pose");
+    lines[1]["record"]["query"][0]["x"] = json!(x + 0.25);
+    let edited: String = lines.iter().map(|l| format!("{l}\n")).collect();
+    std::fs::write(&log, edited).expect("tamper");
+    let other = runs.path().join("tampered").to_string_lossy().into_owned();
+    let output = gem(&["replay", &dir_arg, "--out", &other]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("diverges at answer 2"), "{stderr}");
+}

@@ -397,4 +397,23 @@ fn the_last_answer_can_be_taken_back_and_the_learner_returns_exactly() {
     assert_eq!(entries[2]["undo"], 1);
     assert_eq!(entries[2]["annotator"], "undoer");
     assert_eq!(undo(2).0, 409, "the session is over");
+
+    // The session replays offline from its directory: the same queries, the same goal.
+    let dir = server.run_dir.to_string_lossy().into_owned();
+    let output = Command::new(env!("CARGO_BIN_EXE_gem"))
+        .args(["replay", &dir, "--json"])
+        .output()
+        .expect("gem replay runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let replayed: Value = serde_json::from_slice(&output.stdout).expect("the replay's summary");
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(server.run_dir.join("summary.json")).expect("summary"),
+    )
+    .expect("json");
+    assert_eq!(replayed["goal_states"], summary["goal_states"]);
+    assert_eq!(replayed["annotator"], "undoer");
 }

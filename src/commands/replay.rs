@@ -165,7 +165,11 @@ fn recorded_answers(dir: &Path) -> Result<Vec<Recorded>> {
             Ok(Recorded {
                 state: state_json(&watchmove::State::new(poses)),
                 answer: answer.with_context(|| {
-                    format!("{} line {}: a query without an answer", queries.display(), k + 1)
+                    format!(
+                        "{} line {}: a query without an answer",
+                        queries.display(),
+                        k + 1
+                    )
                 })?,
             })
         })
@@ -193,7 +197,10 @@ fn check_final_goal(dir: &Path, replayed: &[Value]) -> Result<()> {
     }
     let summary: Value = serde_json::from_str(&read_text(&path)?)
         .with_context(|| format!("{} is damaged", path.display()))?;
-    let recorded = summary["goal_states"].as_array().cloned().unwrap_or_default();
+    let recorded = summary["goal_states"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
     let same = recorded.len() == replayed.len()
         && recorded.iter().zip(replayed).all(|(a, b)| same_state(a, b));
     if !same {
