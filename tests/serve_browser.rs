@@ -232,6 +232,26 @@ fn a_person_answers_in_a_real_browser() {
     let second = oracle_answer(&server.state());
     browser.press(if second == "accept" { "y" } else { "n" });
 
+    // Query 3 on screen: the second answer taken back by its key, and given again.
+    browser.wait_for_query(2);
+    browser.wait_for(
+        "the undo button",
+        "!document.getElementById('undo').disabled",
+    );
+    let pace = browser.eval("document.getElementById('pace').textContent");
+    assert!(
+        pace.as_str().is_some_and(|p| p.starts_with("1 answer left")),
+        "{pace}"
+    );
+    browser.press("u");
+    browser.wait_for(
+        "query 2 again",
+        "document.getElementById('query').getAttribute('src') === '/api/query/1.svg' \
+         && !document.getElementById('accept').disabled \
+         && document.getElementById('undo').disabled",
+    );
+    browser.press(if second == "accept" { "y" } else { "n" });
+
     // Query 3: skipped by the button.
     browser.wait_for_query(2);
     browser.click("#skip");
@@ -263,11 +283,15 @@ fn a_person_answers_in_a_real_browser() {
     );
 
     let log = server.answers();
+    let undos: Vec<&Value> = log.iter().filter(|line| line.get("undo").is_some()).collect();
+    assert_eq!(undos.len(), 1, "the undo is logged");
+    assert_eq!(undos[0]["undo"], 1);
+    let log: Vec<&Value> = log.iter().filter(|line| line.get("answer").is_some()).collect();
     let answers: Vec<&str> = log
         .iter()
         .map(|line| line["answer"].as_str().expect("answer"))
         .collect();
-    assert_eq!(answers, [first, second, "skip"]);
+    assert_eq!(answers, [first, second, second, "skip"]);
     assert!(log.iter().all(|line| line["annotator"] == "browser"));
     // The page fetched each picture before the answer: shown_at is when it was shown.
     assert!(log
