@@ -240,7 +240,8 @@ fn a_person_answers_in_a_real_browser() {
     );
     let pace = browser.eval("document.getElementById('pace').textContent");
     assert!(
-        pace.as_str().is_some_and(|p| p.starts_with("1 answer left")),
+        pace.as_str()
+            .is_some_and(|p| p.starts_with("1 answer left")),
         "{pace}"
     );
     browser.press("u");
@@ -283,10 +284,16 @@ fn a_person_answers_in_a_real_browser() {
     );
 
     let log = server.answers();
-    let undos: Vec<&Value> = log.iter().filter(|line| line.get("undo").is_some()).collect();
+    let undos: Vec<&Value> = log
+        .iter()
+        .filter(|line| line.get("undo").is_some())
+        .collect();
     assert_eq!(undos.len(), 1, "the undo is logged");
     assert_eq!(undos[0]["undo"], 1);
-    let log: Vec<&Value> = log.iter().filter(|line| line.get("answer").is_some()).collect();
+    let log: Vec<&Value> = log
+        .iter()
+        .filter(|line| line.get("answer").is_some())
+        .collect();
     let answers: Vec<&str> = log
         .iter()
         .map(|line| line["answer"].as_str().expect("answer"))

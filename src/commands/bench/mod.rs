@@ -68,6 +68,8 @@ enum Part {
     Mairl,
     /// Whole `gem run`s.
     Runs,
+    /// The iteration at 3 to 6 objects, and phase 1 on a 100-step demonstration.
+    Scaling,
     /// The PyTorch comparison (needs the fine-tune part for the ratio).
     Torch,
 }
@@ -170,6 +172,10 @@ pub fn run(args: Args) -> Result<()> {
     if wanted(Part::Runs) {
         progress("GEM runs (this binary as a subprocess)");
         runs::bench(args.quick, &mut report)?;
+    }
+    if wanted(Part::Scaling) {
+        progress("scaling: generated tasks of 3 to 6 objects");
+        runs::bench_scaling(args.quick, &mut report)?;
     }
     if wanted(Part::Torch) {
         progress("PyTorch comparison");

@@ -8,6 +8,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
+use watchmove::generate::{generate, GeneratorConfig};
 
 /// A scratch directory removed when dropped.
 struct ScratchDir(PathBuf);
@@ -40,12 +41,18 @@ struct RunTiming {
 /// Runs `gem run TASK` of this binary into a fresh runs directory and reads the per-query
 /// timings back from its `queries.jsonl`.
 fn timed_run(task: &str, extra: &[&str]) -> Result<RunTiming> {
+    timed_run_of(&[task], task, extra)
+}
+
+/// Runs `gem run <task_args>` (a built-in task's name, or `--task-file PATH`) of the task
+/// named `name` into a fresh runs directory, as [`timed_run`] does.
+fn timed_run_of(task_args: &[&str], name: &str, extra: &[&str]) -> Result<RunTiming> {
     let exe = std::env::current_exe().context("cannot find the gem binary")?;
     let scratch = ScratchDir::new()?;
     let started = Instant::now();
     let output = Command::new(&exe)
         .arg("run")
-        .arg(task)
+        .args(task_args)
         .arg("--runs-dir")
         .arg(&scratch.0)
         .arg("--json")
@@ -55,14 +62,14 @@ fn timed_run(task: &str, extra: &[&str]) -> Result<RunTiming> {
     let wall_s = started.elapsed().as_secs_f64();
     if !output.status.success() {
         bail!(
-            "`gem run {task}` failed ({}): {}",
+            "`gem run {name}` failed ({}): {}",
             output.status,
             String::from_utf8_lossy(&output.stderr).trim()
         );
     }
     let queries = scratch
         .0
-        .join(task)
+        .join(name)
         .join("gem")
         .join("seed0")
         .join("queries.jsonl");
@@ -149,6 +156,117 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
         "one GEM query iteration, mean over that task-5 run",
     );
     Ok(())
+}
+
+/// Seed of the generated tasks the scaling figures are measured on.
+const SCALING_SEED: u64 = 7;
+/// Queries of each scaling run (past the cheap first ones, short of a whole budget).
+const SCALING_QUERIES: usize = 40;
+
+/// How the cost grows with the task: the mean GEM iteration on a generated task of 3, 4, 5 and
+/// 6 objects (the full graph has 3, 6, 10 and 15 edges), and phase 1 on a demonstration of
+/// about 100 steps.
+pub(super) fn bench_scaling(quick: bool, report: &mut Report) -> Result<()> {
+    let scratch = ScratchDir::new()?;
+    let queries = if quick { 6 } else { SCALING_QUERIES };
+    for objects in 3..=6 {
+        let config = GeneratorConfig {
+            objects: (objects, objects),
+            ..GeneratorConfig::default()
+        };
+        let task = generate(SCALING_SEED, 0, &config)
+            .with_context(|| format!("a generated task of {objects} objects"))?;
+        let path = scratch.0.join(format!("{}.toml", task.name()));
+        std::fs::write(&path, task.to_toml())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        let file = path.to_string_lossy().into_owned();
+        let run = timed_run_of(
+            &["--task-file", &file],
+            task.name(),
+            &[
+                "--queries",
+                &queries.to_string(),
+                // Phase 1's quality barely moves an iteration's cost; its time is below.
+                "--mairl-steps",
+                "20000",
+                "--eval-layouts",
+                "0",
+            ],
+        )?;
+        let (key, target): (&'static str, Option<f64>) = match objects {
+            3 => ("gem_iteration_3obj_s", None),
+            4 => ("gem_iteration_4obj_s", None),
+            5 => ("gem_iteration_5obj_s", None),
+            _ => ("gem_iteration_6obj_s", Some(0.6)),
+        };
+        let what = match objects {
+            3 => "one GEM iteration, generated task of 3 objects (3 edges), mean of a short run",
+            4 => "the same, 4 objects (6 edges)",
+            5 => "the same, 5 objects (10 edges)",
+            _ => "the same, 6 objects (15 edges)",
+        };
+        report.add(key, mean(&run.iterations_s), target, what);
+    }
+    if quick {
+        report.skip("mairl_phase_100steps_s", "--quick");
+        return Ok(());
+    }
+    let (scenario, steps) = task_with_demo_near(100)?;
+    let demo = watchmove::planner::demonstration(&scenario, 0)
+        .context("the demonstration of the phase-1 task")?;
+    let started = Instant::now();
+    gem_learn::mairl::train(
+        &scenario.objects,
+        scenario.world,
+        &demo,
+        &gem_learn::mairl::MairlConfig::default(),
+        &gem_learn::seed::Seeds::new(0),
+        &mut |_| std::ops::ControlFlow::Continue(()),
+    )
+    .context("M-AIRL")?;
+    let seconds = started.elapsed().as_secs_f64();
+    report.add(
+        "mairl_phase_100steps_s",
+        seconds,
+        None,
+        match steps {
+            90..=110 => "the M-AIRL phase (500 000 steps) on a generated task's ~100-step demo",
+            _ => "the M-AIRL phase (500 000 steps) on the generated demo nearest 100 steps",
+        },
+    );
+    Ok(())
+}
+
+/// The first generated task (seed [`SCALING_SEED`], 4 objects) whose demonstration is within
+/// 10 steps of `steps` (or the nearest of the first 40), and its length.
+fn task_with_demo_near(steps: usize) -> Result<(watchmove::Scenario, usize)> {
+    let config = GeneratorConfig {
+        objects: (4, 4),
+        ..GeneratorConfig::default()
+    };
+    let mut nearest: Option<(usize, watchmove::Scenario)> = None;
+    for index in 0..40 {
+        let Ok(task) = generate(SCALING_SEED, index, &config) else {
+            continue;
+        };
+        let scenario = task.scenario;
+        let Ok(demo) = watchmove::planner::demonstration(&scenario, 0) else {
+            continue;
+        };
+        let length = demo.len();
+        if length.abs_diff(steps) <= 10 {
+            return Ok((scenario, length));
+        }
+        if nearest
+            .as_ref()
+            .is_none_or(|(best, _)| length.abs_diff(steps) < best.abs_diff(steps))
+        {
+            nearest = Some((length, scenario));
+        }
+    }
+    nearest
+        .map(|(length, scenario)| (scenario, length))
+        .context("no generated task could be demonstrated")
 }
 
 #[cfg(test)]
