@@ -35,9 +35,8 @@ pub enum SelectionRule {
 pub struct SelectionConfig {
     /// The rule.
     pub rule: SelectionRule,
-    /// Largest fraction of (positive, negative) pairs ranked the wrong way round, beyond those
-    /// the best-fitting hypothesis gets wrong, for which a hypothesis still counts as
-    /// consistent (0.05).
+    /// Largest fraction of (positive, negative) pairs ranked the wrong way round for which a
+    /// hypothesis still counts as consistent (0.05).
     pub max_violation_rate: f64,
     /// Whether the chosen hypothesis' network is refitted on all the evidence.
     pub refit: bool,
@@ -188,16 +187,7 @@ pub(crate) fn choose<R: Rng + ?Sized>(
         Ok(())
     };
 
-    // Consistent up to the noise the evidence shows: pairs that no hypothesis ranks the right
-    // way round (a person's wrong answers) do not count against any, so a hypothesis may
-    // violate as many as the best explanation does and `max_violation_rate` more. With exact
-    // answers the best explanation violates none, and this is the plain threshold.
-    let floor = fits
-        .iter()
-        .map(|f| f.violation_rate)
-        .fold(f64::INFINITY, f64::min);
-    let threshold = floor + config.max_violation_rate;
-    let consistent = |fit: &EvidenceFit| fit.violation_rate <= threshold;
+    let consistent = |fit: &EvidenceFit| fit.violation_rate <= config.max_violation_rate;
     let mut chosen = None;
     let mut rescues_left = config.max_rescue_refits;
     for &index in &order {
