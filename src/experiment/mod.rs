@@ -60,6 +60,14 @@ pub fn write_summaries(dir: &Path, rows: &[Row]) -> Result<(PathBuf, PathBuf, Pa
              {table}"
         ));
     }
+    text.push_str(&format!(
+        "\n## Per run\n\nWhether each run's goal choice held at 10 and 30 queries and at its last \
+         query, and from which query on it holds to the end (`–`: it does not hold at the end); \
+         R_eval at the last query beside the oracle line and the true hypothesis's score; the \
+         random layouts (`--eval-layouts`): the fraction solved, their mean R_eval and mean \
+         oracle line.\n\n{}",
+        results::runs_table(rows)
+    ));
     write_atomic(&table_path, text.as_bytes())?;
     let (svg, png) = figure::write(dir, &results::curves(rows))?;
     Ok((table_path, png, svg))

@@ -523,6 +523,74 @@ pub fn true_hypothesis_table(rows: &[Row]) -> Option<String> {
         .then(|| table(rows, scored))
 }
 
+/// A run's place in the per-run table: task, method (in their natural orders), seed.
+type RunKey = ((u64, String), (usize, String), u64);
+
+/// Query counts at which the per-run table reports whether the goal choice held.
+const SUCCESS_AT: [usize; 2] = [10, 30];
+
+/// The per-run table: whether the goal choice held at 10 and 30 queries and at the last one,
+/// the query from which it holds to the end (the answers a person must give before the
+/// learner's goal stops flipping), the final R_eval beside the oracle line and the true
+/// hypothesis's, and the random layouts' solved fraction when they were scored.
+pub fn runs_table(rows: &[Row]) -> String {
+    let mut runs: BTreeMap<RunKey, Vec<&Row>> = BTreeMap::new();
+    for row in rows {
+        let key = (task_key(&row.task), method_key(&row.method), row.seed);
+        runs.entry(key).or_default().push(row);
+    }
+    let mut out = String::from(
+        "| task | method | seed | at 10 | at 30 | final (queries) | holds from | R_eval | oracle \
+         | true hypothesis | random layouts solved (R_eval / oracle) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for mut points in runs.into_values() {
+        points.sort_by_key(|r| r.queries);
+        let Some(last) = points.last() else { continue };
+        let verdict = |held: bool| if held { "yes" } else { "no" };
+        let at = |queries: usize| -> String {
+            if last.queries < queries {
+                return "–".into();
+            }
+            points
+                .iter()
+                .rev()
+                .find(|r| r.queries <= queries)
+                .map_or("–".into(), |r| verdict(r.success).into())
+        };
+        let failing_after = points.iter().rposition(|r| !r.success);
+        let holds_from = match failing_after {
+            None => points[0].queries.to_string(),
+            Some(k) if k + 1 < points.len() => points[k + 1].queries.to_string(),
+            Some(_) => "–".into(),
+        };
+        let truth = last.true_hypothesis.map_or("–".into(), |t| {
+            format!("{} ({})", number(t.r_eval), verdict(t.success))
+        });
+        let layouts = last.random_layouts.map_or("–".into(), |l| {
+            format!(
+                "{} ({} / {})",
+                number(l.success_rate),
+                number(l.r_eval),
+                number(l.oracle_r_eval)
+            )
+        });
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} ({}) | {holds_from} | {} | {} | {truth} | {layouts} |\n",
+            last.task,
+            last.method,
+            last.seed,
+            at(SUCCESS_AT[0]),
+            at(SUCCESS_AT[1]),
+            verdict(last.success),
+            last.queries,
+            number(last.r_eval),
+            number(last.oracle_r_eval),
+        ));
+    }
+    out
+}
+
 fn table(rows: &[Row], scored: Scored) -> String {
     let cells = final_cells(rows, scored);
     let oracles: BTreeMap<String, f64> = curves(rows)
@@ -674,6 +742,26 @@ mod tests {
         assert_eq!(lines[2], "| task1 | 0.90 | 0.85 ± 0.00 (2/2) |");
         let mairl_only: Vec<Row> = rows.into_iter().filter(|r| r.method == "mairl").collect();
         assert_eq!(true_hypothesis_table(&mairl_only), None);
+    }
+
+    #[test]
+    fn the_runs_table_says_from_which_query_a_goal_holds() {
+        let mut rows: Vec<Row> = [0.9, 0.1, 0.9, 0.9]
+            .iter()
+            .enumerate()
+            .map(|(k, &r)| row("task1", "gem", 0, (k + 1) * 10, r))
+            .collect();
+        rows.push(row("task1", "gem", 1, 10, 0.1));
+        let table = runs_table(&rows);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(
+            lines[2],
+            "| task1 | gem | 0 | yes | yes | yes (40) | 30 | 0.90 | 0.90 | 0.85 (yes) | 0.75 (0.50 / 0.88) |"
+        );
+        assert_eq!(
+            lines[3],
+            "| task1 | gem | 1 | no | – | no (10) | – | 0.10 | 0.90 | 0.85 (yes) | 0.75 (0.50 / 0.88) |"
+        );
     }
 
     #[test]
