@@ -76,7 +76,7 @@ const DOTTED: &[f32] = &[2.0, 2.5];
 
 /// How a method's line is drawn: fixed for the spec's methods so that figures compare, and
 /// within every column each line has its own dash pattern as well as its own colour.
-fn pen(method: &str, place_in_column: usize) -> Pen {
+pub(super) fn pen(method: &str, place_in_column: usize) -> Pen {
     let known = |colour, dash| Pen {
         colour,
         width: 2.0,

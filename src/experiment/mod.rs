@@ -6,6 +6,7 @@ pub mod canvas;
 pub mod figure;
 pub mod font;
 pub mod manifest;
+pub mod noise_figure;
 pub mod plan;
 pub mod results;
 pub mod runner;
@@ -68,6 +69,14 @@ pub fn write_summaries(dir: &Path, rows: &[Row]) -> Result<(PathBuf, PathBuf, Pa
          oracle line.\n\n{}",
         results::runs_table(rows)
     ));
+    if noise_figure::write(dir, rows)?.is_some() {
+        text.push_str(
+            "\n## Against the mistake rate\n\nThe fraction of runs solved at 30 queries and at \
+             the final query, per simulated mistake rate (`--oracle mistakes:P`; exact answers \
+             are rate 0), with the counts beside each point.\n\n![Runs solved against the \
+             mistake rate](noise.png)\n",
+        );
+    }
     write_atomic(&table_path, text.as_bytes())?;
     let (svg, png) = figure::write(dir, &results::curves(rows))?;
     Ok((table_path, png, svg))
