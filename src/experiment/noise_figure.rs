@@ -3,7 +3,9 @@
 //!
 //! Drawn only when some method ran with at least two mistake rates (an exact oracle counting
 //! as rate 0): `gem experiment --oracle mistakes:0.05 --oracle mistakes:0.2 …`. Other oracles
-//! (`boundary`, `skips`, combinations) have no place on this axis and are left out.
+//! (`boundary`, `skips`, combinations) have no place on this axis and are left out. The final
+//! query of a task is its longest budget among the rows, so shorter runs of the same task
+//! (a 30-query sweep collected beside the full budgets) count at 30 queries only.
 
 use super::axes::{Axis, Frame, TICK_PX};
 use super::canvas::{Anchor, Canvas, Label, Rgb};
@@ -47,8 +49,15 @@ fn series(rows: &[Row]) -> BTreeMap<String, Series> {
         let key = (row.task.as_str(), row.method.as_str(), row.seed);
         runs.entry(key).or_default().push(row);
     }
+    // The final query is the task's longest budget among the rows: a shorter run (a 30-query
+    // sweep beside the full-budget ones) counts at 30 queries only.
+    let mut budgets: BTreeMap<&str, usize> = BTreeMap::new();
+    for row in rows {
+        let budget = budgets.entry(row.task.as_str()).or_default();
+        *budget = (*budget).max(row.queries);
+    }
     let mut out: BTreeMap<String, Series> = BTreeMap::new();
-    for ((_, label, _), mut points) in runs {
+    for ((task, label, _), mut points) in runs {
         let Some((method, rate)) = mistake_rate(label) else {
             continue;
         };
@@ -65,8 +74,10 @@ fn series(rows: &[Row]) -> BTreeMap<String, Series> {
                 cell[0].1 += 1;
             }
         }
-        cell[1].0 += usize::from(last.success);
-        cell[1].1 += 1;
+        if budgets.get(task) == Some(&last.queries) {
+            cell[1].0 += usize::from(last.success);
+            cell[1].1 += 1;
+        }
     }
     out.retain(|_, rates| rates.len() >= 2);
     out
@@ -239,6 +250,7 @@ mod tests {
             row("gem@mistakes-0.1", 0, 30, false),
             row("gem@mistakes-0.1", 0, 50, true),
             row("gem@mistakes-0.1", 1, 20, true),
+            row("gem", 1, 30, false),
             row("gem@boundary-4", 0, 50, true),
             row("request", 0, 50, false),
         ];
@@ -246,13 +258,14 @@ mod tests {
         // request ran with one rate only: nothing to draw for it.
         assert_eq!(series.keys().collect::<Vec<_>>(), ["gem"]);
         let gem = &series["gem"];
-        assert_eq!(gem[&0], [(1, 1), (1, 1)]);
-        // The 20-query run has no point at 30 queries.
-        assert_eq!(gem[&100_000], [(0, 1), (2, 2)]);
+        // The 30-query run counts at 30 only, beside the 50-query one.
+        assert_eq!(gem[&0], [(1, 2), (1, 1)]);
+        // The 20-query run has no point at 30 queries, nor at the final one.
+        assert_eq!(gem[&100_000], [(0, 1), (1, 1)]);
         let dir = tempfile::tempdir().expect("dir");
         let (svg, png) = write(dir.path(), &rows).expect("write").expect("drawn");
         let svg = std::fs::read_to_string(svg).expect("svg");
-        assert!(svg.contains("at the final query") && svg.contains("2/2"));
+        assert!(svg.contains("at the final query") && svg.contains("1/2"));
         assert_eq!(&std::fs::read(png).expect("png")[1..4], b"PNG");
         let exact_only = vec![row("gem", 0, 30, true)];
         assert_eq!(write(dir.path(), &exact_only).expect("write"), None);
