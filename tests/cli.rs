@@ -90,7 +90,7 @@ fn trace_steps_the_world() {
     ]));
     let steps = v["steps"].as_array().expect("steps");
     assert_eq!(steps.len(), 3);
-    // A free circle moves 0.362658 per step (watchmove.md).
+    // A free circle moves 0.362658 per step (the original environment's figure).
     let y1 = steps[0][0][1].as_f64().expect("y");
     assert!((20.0 - y1 - 0.362658).abs() < 0.01 * 0.362658, "{y1}");
     let x3 = steps[2][0][0].as_f64().expect("x");

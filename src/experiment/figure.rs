@@ -74,7 +74,7 @@ const DASHED: &[f32] = &[7.0, 3.5];
 const DASH_DOT: &[f32] = &[9.0, 3.0, 2.0, 3.0];
 const DOTTED: &[f32] = &[2.0, 2.5];
 
-/// How a method's line is drawn: fixed for the spec's methods so that figures compare, and
+/// How a method's line is drawn: fixed for the built-in methods so that figures compare, and
 /// within every column each line has its own dash pattern as well as its own colour.
 pub(super) fn pen(method: &str, place_in_column: usize) -> Pen {
     let known = |colour, dash| Pen {
@@ -124,14 +124,14 @@ fn sample_length(dash: &[f32]) -> f32 {
     repeats * period - last_gap
 }
 
-/// One column of panels: its title and the methods it draws, in the spec's order.
+/// One column of panels: its title and the methods it draws, in the methods' order.
 #[derive(Debug, Clone, PartialEq)]
 struct Column {
     title: String,
     methods: Vec<String>,
 }
 
-/// The methods of the curves, in the spec's order (the curves' own order).
+/// The methods of the curves, in the methods' order (the curves' own order).
 fn methods_of(curves: &[TaskCurves]) -> Vec<String> {
     let spec_place = |m: &str| MethodName::ALL.iter().position(|k| k.name() == m);
     let mut methods: Vec<(usize, String)> = curves

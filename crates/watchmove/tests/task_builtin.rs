@@ -1,4 +1,4 @@
-//! The nine built-in tasks, checked against the table of `watchmove.md` written out here
+//! The nine built-in tasks, checked against the original benchmark's task table, written out here
 //! independently of the shipped TOML files.
 
 use std::path::Path;
@@ -105,7 +105,7 @@ const EXPECTED: [Expected; 9] = [
             (3, [20.0, 4.0], DEFAULT_MOVE_TOLERANCE),
         ],
         budget: 300,
-        // watchmove.md says train 6 satisfies distance(0, 1, 5.5), but with the table's own
+        // The original table says train 6 satisfies distance(0, 1, 5.5), but with the table's own
         // positions the centres are √52 ≈ 7.21 apart, outside 5.5 ± 0.5.
         single_relations_train: &[],
         single_relations_tests: &[&[]],
