@@ -427,3 +427,18 @@ fn a_recorded_run_replays_bit_for_bit_and_a_tampered_log_is_caught() {
     assert_eq!(output.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("diverges at answer 2"), "{stderr}");
 }
+
+#[test]
+fn bad_oracle_specs_exit_2_with_the_allowed_forms_and_write_nothing() {
+    let runs = tempfile::tempdir().expect("temp dir");
+    let dir = runs.path().to_string_lossy().into_owned();
+    for spec in ["mistakes:1.5", "boundary:-1", "nonsense"] {
+        let output = gem(&["run", "task1", "--oracle", spec, "--runs-dir", &dir]);
+        assert_bad_input(&output, spec);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(stderr.contains("allowed: exact, lenient"), "{stderr}");
+    }
+    let experiment = gem(&["experiment", "--oracle", "skips:2", "--runs-dir", &dir]);
+    assert_bad_input(&experiment, "skips:2");
+    assert_eq!(std::fs::read_dir(runs.path()).expect("dir").count(), 0);
+}
