@@ -271,7 +271,8 @@ fn row<'a>(task: &'a TaskCurves, columns: &[Column]) -> TaskRow<'a> {
     }
 }
 
-fn text(text: impl Into<String>, at: [f32; 2], size: f32, weight: Weight) -> Label {
+/// A label in the figures' text colour, anchored at its start.
+pub(super) fn text(text: impl Into<String>, at: [f32; 2], size: f32, weight: Weight) -> Label {
     Label {
         text: text.into(),
         at,

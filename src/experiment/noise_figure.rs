@@ -8,8 +8,8 @@
 //! (a 30-query sweep collected beside the full budgets) count at 30 queries only.
 
 use super::axes::{Axis, Frame, TICK_PX};
-use super::canvas::{Anchor, Canvas, Label, Rgb};
-use super::figure::pen;
+use super::canvas::{Anchor, Canvas, Label};
+use super::figure::{pen, text};
 use super::font::{Fonts, Weight};
 use super::results::Row;
 use crate::files::write_atomic;
@@ -24,7 +24,6 @@ const INSETS: (f32, f32, f32, f32) = (64.0, 34.0, 44.0, 52.0);
 const MARGIN: f32 = 16.0;
 const LEGEND_PX: f32 = 13.0;
 const LEGEND_ROW: f32 = 20.0;
-const TEXT_COLOUR: Rgb = Rgb(40, 40, 40);
 
 /// One method's solved fractions: per mistake rate, (solved, runs) at [`EARLY`] queries and at
 /// the final query.
@@ -81,18 +80,6 @@ fn series(rows: &[Row]) -> BTreeMap<String, Series> {
     }
     out.retain(|_, rates| rates.len() >= 2);
     out
-}
-
-fn text(text: impl Into<String>, at: [f32; 2], size: f32, weight: Weight) -> Label {
-    Label {
-        text: text.into(),
-        at,
-        size,
-        weight,
-        colour: TEXT_COLOUR,
-        anchor: Anchor::Start,
-        upwards: false,
-    }
 }
 
 fn draw(series: &BTreeMap<String, Series>) -> Canvas {
