@@ -284,6 +284,38 @@ pub(super) fn text(text: impl Into<String>, at: [f32; 2], size: f32, weight: Wei
     }
 }
 
+/// The horizontal axis' title, centred under the tick labels, `gap` pixels below them.
+pub(super) fn x_title(canvas: &mut Canvas, frame: &Frame, title: &str, size: f32, gap: f32) {
+    let at = [
+        frame.left + frame.width / 2.0,
+        frame.top + frame.height + gap + TICK_PX + size,
+    ];
+    canvas.text(Label {
+        anchor: Anchor::Middle,
+        ..text(title, at, size, Weight::Regular)
+    });
+}
+
+/// The vertical axis' title, reading upwards, centred beside the frame at `x`.
+pub(super) fn y_title(
+    canvas: &mut Canvas,
+    frame: &Frame,
+    title: impl Into<String>,
+    x: f32,
+    size: f32,
+) {
+    canvas.text(Label {
+        anchor: Anchor::Middle,
+        upwards: true,
+        ..text(
+            title,
+            [x, frame.top + frame.height / 2.0],
+            size,
+            Weight::Regular,
+        )
+    });
+}
+
 /// A legend: a line sample and a name per entry, flowing into lines of `width` pixels.
 /// Returns the entries' places (sample start, baseline) and the number of lines.
 fn legend_places(entries: &[String], width: f32, fonts: &Fonts) -> (Vec<[f32; 2]>, usize) {
@@ -444,30 +476,10 @@ fn draw_panel(
         ..text(&column.title, [after, baseline], TITLE_PX, Weight::Regular)
     });
     frame.draw(canvas);
-    let bottom = frame.top + frame.height;
-    canvas.text(Label {
-        anchor: Anchor::Middle,
-        ..text(
-            "queries",
-            [
-                frame.left + frame.width / 2.0,
-                bottom + 12.0 + TICK_PX + TEXT_PX,
-            ],
-            TEXT_PX,
-            Weight::Regular,
-        )
-    });
+    x_title(canvas, &frame, "queries", TEXT_PX, 12.0);
     if first {
-        canvas.text(Label {
-            anchor: Anchor::Middle,
-            upwards: true,
-            ..text(
-                format!("R_eval (running mean over {} queries)", row.window),
-                [left + 6.0, frame.top + frame.height / 2.0],
-                TEXT_PX,
-                Weight::Regular,
-            )
-        });
+        let title = format!("R_eval (running mean over {} queries)", row.window);
+        y_title(canvas, &frame, title, left + 6.0, TEXT_PX);
     }
     let curves: Vec<(usize, &str, &Vec<Smoothed>)> = column
         .methods

@@ -7,9 +7,9 @@
 //! query of a task is its longest budget among the rows, so shorter runs of the same task
 //! (a 30-query sweep collected beside the full budgets) count at 30 queries only.
 
-use super::axes::{Axis, Frame, TICK_PX};
-use super::canvas::{Anchor, Canvas, Label};
-use super::figure::{pen, text};
+use super::axes::{Axis, Frame};
+use super::canvas::{Canvas, Label};
+use super::figure::{pen, text, x_title, y_title};
 use super::font::{Fonts, Weight};
 use super::results::Row;
 use crate::files::write_atomic;
@@ -126,29 +126,20 @@ fn draw(series: &BTreeMap<String, Series>) -> Canvas {
         };
         canvas.text(text(title, [frame.left, top + 16.0], 14.0, Weight::Bold));
         frame.draw(&mut canvas);
-        let bottom = frame.top + frame.height;
-        canvas.text(Label {
-            anchor: Anchor::Middle,
-            ..text(
-                "mistake rate (answers flipped)",
-                [
-                    frame.left + frame.width / 2.0,
-                    bottom + 14.0 + TICK_PX + 13.0,
-                ],
-                13.0,
-                Weight::Regular,
-            )
-        });
-        canvas.text(Label {
-            anchor: Anchor::Middle,
-            upwards: true,
-            ..text(
-                "fraction of runs solved",
-                [left + 12.0, frame.top + frame.height / 2.0],
-                13.0,
-                Weight::Regular,
-            )
-        });
+        x_title(
+            &mut canvas,
+            &frame,
+            "mistake rate (answers flipped)",
+            13.0,
+            14.0,
+        );
+        y_title(
+            &mut canvas,
+            &frame,
+            "fraction of runs solved",
+            left + 12.0,
+            13.0,
+        );
         for (place, method) in methods.iter().enumerate() {
             let points: Vec<(f64, usize, usize)> = series[*method]
                 .iter()
