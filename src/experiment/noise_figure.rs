@@ -11,7 +11,7 @@ use super::axes::{Axis, Frame};
 use super::canvas::{Canvas, Label};
 use super::figure::{pen, text, x_title, y_title};
 use super::font::{Fonts, Weight};
-use super::results::Row;
+use super::results::{held_at, runs, Row};
 use crate::files::write_atomic;
 use anyhow::Result;
 use std::collections::BTreeMap;
@@ -43,11 +43,6 @@ fn mistake_rate(label: &str) -> Option<(&str, f64)> {
 
 /// Per method, per rate (in millionths, to key exactly), the solved counts of its runs.
 fn series(rows: &[Row]) -> BTreeMap<String, Series> {
-    let mut runs: BTreeMap<(&str, &str, u64), Vec<&Row>> = BTreeMap::new();
-    for row in rows {
-        let key = (row.task.as_str(), row.method.as_str(), row.seed);
-        runs.entry(key).or_default().push(row);
-    }
     // The final query is the task's longest budget among the rows: a shorter run (a 30-query
     // sweep beside the full-budget ones) counts at 30 queries only.
     let mut budgets: BTreeMap<&str, usize> = BTreeMap::new();
@@ -56,24 +51,21 @@ fn series(rows: &[Row]) -> BTreeMap<String, Series> {
         *budget = (*budget).max(row.queries);
     }
     let mut out: BTreeMap<String, Series> = BTreeMap::new();
-    for ((task, label, _), mut points) in runs {
-        let Some((method, rate)) = mistake_rate(label) else {
+    for (((_, task), (_, label), _), points) in runs(rows) {
+        let Some((method, rate)) = mistake_rate(&label) else {
             continue;
         };
-        points.sort_by_key(|r| r.queries);
         let Some(last) = points.last() else { continue };
         let cell = out
             .entry(method.to_string())
             .or_default()
             .entry((rate * 1e6).round() as u64)
             .or_default();
-        if last.queries >= EARLY {
-            if let Some(early) = points.iter().rev().find(|r| r.queries <= EARLY) {
-                cell[0].0 += usize::from(early.success);
-                cell[0].1 += 1;
-            }
+        if let Some(held) = held_at(&points, EARLY) {
+            cell[0].0 += usize::from(held);
+            cell[0].1 += 1;
         }
-        if budgets.get(task) == Some(&last.queries) {
+        if budgets.get(task.as_str()) == Some(&last.queries) {
             cell[1].0 += usize::from(last.success);
             cell[1].1 += 1;
         }

@@ -524,40 +524,53 @@ pub fn true_hypothesis_table(rows: &[Row]) -> Option<String> {
 }
 
 /// A run's place in the per-run table: task, method (in their natural orders), seed.
-type RunKey = ((u64, String), (usize, String), u64);
+pub(super) type RunKey = ((u64, String), (usize, String), u64);
 
 /// Query counts at which the per-run table reports whether the goal choice held.
 const SUCCESS_AT: [usize; 2] = [10, 30];
+
+/// Each run's rows (one per query count on its curve), keyed in the tables' order of task,
+/// method and seed, each run's rows by query count.
+pub(super) fn runs(rows: &[Row]) -> BTreeMap<RunKey, Vec<&Row>> {
+    let mut runs: BTreeMap<RunKey, Vec<&Row>> = BTreeMap::new();
+    for row in rows {
+        let key = (task_key(&row.task), method_key(&row.method), row.seed);
+        runs.entry(key).or_default().push(row);
+    }
+    for points in runs.values_mut() {
+        points.sort_by_key(|r| r.queries);
+    }
+    runs
+}
+
+/// Whether a run's goal choice held after `queries` answers (its latest row at or before that
+/// count); `None` when the run is shorter or has no row that early.
+pub(super) fn held_at(points: &[&Row], queries: usize) -> Option<bool> {
+    let last = points.last()?;
+    if last.queries < queries {
+        return None;
+    }
+    points
+        .iter()
+        .rev()
+        .find(|r| r.queries <= queries)
+        .map(|r| r.success)
+}
 
 /// The per-run table: whether the goal choice held at 10 and 30 queries and at the last one,
 /// the query from which it holds to the end (the answers a person must give before the
 /// learner's goal stops flipping), the final R_eval beside the oracle line and the true
 /// hypothesis's, and the random layouts' solved fraction when they were scored.
 pub fn runs_table(rows: &[Row]) -> String {
-    let mut runs: BTreeMap<RunKey, Vec<&Row>> = BTreeMap::new();
-    for row in rows {
-        let key = (task_key(&row.task), method_key(&row.method), row.seed);
-        runs.entry(key).or_default().push(row);
-    }
     let mut out = String::from(
         "| task | method | seed | at 10 | at 30 | final (queries) | holds from | R_eval | oracle \
          | true hypothesis | random layouts solved (R_eval / oracle) |\n\
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    for mut points in runs.into_values() {
-        points.sort_by_key(|r| r.queries);
+    for points in runs(rows).into_values() {
         let Some(last) = points.last() else { continue };
         let verdict = |held: bool| if held { "yes" } else { "no" };
-        let at = |queries: usize| -> String {
-            if last.queries < queries {
-                return "–".into();
-            }
-            points
-                .iter()
-                .rev()
-                .find(|r| r.queries <= queries)
-                .map_or("–".into(), |r| verdict(r.success).into())
-        };
+        let at = |queries: usize| held_at(&points, queries).map_or("–", verdict);
         let failing_after = points.iter().rposition(|r| !r.success);
         let holds_from = match failing_after {
             None => points[0].queries.to_string(),
