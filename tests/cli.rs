@@ -245,6 +245,18 @@ fn run_writes_a_run_directory_and_is_deterministic() {
         assert!(run_dir.join(file).exists(), "{file} missing");
     }
     assert!(a.path().join("task9/mairl/seed0/r0.safetensors").exists());
+    // The chosen goal carried out by the expert, beside the chosen state's own score.
+    let executed = &summary["executed"];
+    assert!(executed["r_eval"]
+        .as_f64()
+        .expect("executed R_eval")
+        .is_finite());
+    assert!(executed["displacement"].as_f64().expect("displacement") >= 0.0);
+    assert!(executed["success"].is_boolean() && summary["success"].is_boolean());
+    match executed["failures"][0].as_str() {
+        None => assert!(run_dir.join("pictures/test0_executed.gif").exists()),
+        Some(why) => assert!(why.contains("object"), "{why}"),
+    }
     // The experimenter's true hypothesis of close(0, 1), fitted on the run's evidence.
     let with_truth = &summary["true_hypothesis"];
     assert_eq!(with_truth["graph"], json!([[0, 1]]));

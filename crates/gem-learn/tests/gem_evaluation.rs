@@ -8,7 +8,11 @@ use gem_learn::oracle::{Answer, Oracle, Query, Semantics, SimulatedOracle};
 use gem_learn::reward::{
     objects_with_edges, rewards, GraphReward, Progress, ProgressReward, TestReward,
 };
-use gem_learn::scoring::{evaluate, oracle_line, score, true_hypothesis, OracleLineConfig};
+use gem_learn::scoring::{
+    evaluate, evaluate_random_layouts, execute, oracle_line, score, true_hypothesis,
+    OracleLineConfig, EXECUTION_TOLERANCE,
+};
+use gem_learn::seed::Seeds;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use watchmove::{Pose, State};
@@ -255,4 +259,65 @@ fn the_true_hypothesis_is_the_goal_graph_with_the_mappings_its_relations_admit()
     // right_of(2, 1) and close(1, 2) on one pair: neither mapping keeps both.
     assert_eq!(hypothesis("task5"), "{0-2 scale, 1-2}");
     assert_eq!(hypothesis("task9"), "{0-1 rot}");
+}
+
+#[test]
+fn a_goal_carried_out_is_judged_where_the_objects_end() {
+    let (scenario, goal, _) = gem_support::task("task1");
+    let layout = &scenario.tests[0];
+    // right_of(0, 1): the chosen state puts object 0 three metres right of object 1.
+    let mut chosen = layout.clone();
+    chosen.poses[0] = Pose::new(layout.poses[1].x + 3.0, layout.poses[1].y, 0.0);
+    assert!(score(&goal, layout, &chosen, 0.02).success);
+    let done = execute(&scenario, &goal, layout, &chosen, 0.02, 0);
+    assert_eq!(done.failure, None);
+    let reached = done
+        .trajectory
+        .as_ref()
+        .expect("the expert gets there")
+        .last();
+    // Judged where the objects are, not where they were meant to go.
+    assert_eq!(done.score, score(&goal, layout, reached, 0.02));
+    assert!(done.score.success && done.score.displacement > 2.0);
+    for (got, want) in reached.poses.iter().zip(&chosen.poses) {
+        let off = (got.x - want.x).hypot(got.y - want.y);
+        assert!(
+            off <= EXECUTION_TOLERANCE + 1e-9,
+            "{off} from the chosen centre"
+        );
+    }
+    assert_eq!(execute(&scenario, &goal, layout, &chosen, 0.02, 0), done);
+
+    // Two objects on one spot: the expert cannot get there, and the failure says why.
+    let mut impossible = layout.clone();
+    impossible.poses[0] = layout.poses[1];
+    let failed = execute(&scenario, &goal, layout, &impossible, 0.02, 0);
+    assert!(failed.trajectory.is_none() && !failed.score.success);
+    assert!(failed.failure.is_some_and(|why| why.contains("object")));
+}
+
+#[test]
+fn random_layouts_are_scored_beside_their_oracle_line_and_repeat_for_a_seed() {
+    let (scenario, goal, demo) = gem_support::task("task9");
+    let net = gem_support::stand_in_r0(&scenario, &demo);
+    let graph = Graph::full(scenario.objects.len());
+    let reward = GraphReward {
+        net: &net,
+        graph: &graph,
+    };
+    let config = small_search(Refinement::None);
+    let scored =
+        |seed| evaluate_random_layouts(&scenario, &goal, &reward, &config, 4, &Seeds::new(seed));
+    let a = scored(7);
+    assert_eq!(a.count, 4);
+    assert!([0.0, 0.25, 0.5, 0.75, 1.0].contains(&a.success_rate));
+    assert!(a.r_eval.is_finite());
+    // close(0, 1) is reachable from anywhere: every layout has an oracle line.
+    assert!(a.oracle_r_eval > 0.5 && a.oracle_r_eval <= 1.0);
+    assert_eq!(scored(7), a, "the same seed draws the same layouts");
+    assert_ne!(
+        scored(8).oracle_r_eval,
+        a.oracle_r_eval,
+        "another seed, other layouts"
+    );
 }
