@@ -132,6 +132,9 @@ fn draw(series: &BTreeMap<String, Series>) -> Canvas {
             left + 12.0,
             13.0,
         );
+        // Count labels already placed in this panel: a label that would overlap one is moved
+        // down below it (two methods often share a point).
+        let mut placed: Vec<[f32; 2]> = Vec::new();
         for (place, method) in methods.iter().enumerate() {
             let points: Vec<(f64, usize, usize)> = series[*method]
                 .iter()
@@ -147,14 +150,17 @@ fn draw(series: &BTreeMap<String, Series>) -> Canvas {
             for (&[x, y], &(_, solved, runs)) in pixels.iter().zip(&points) {
                 canvas.line(vec![[x - 3.0, y], [x + 3.0, y]], pen);
                 canvas.line(vec![[x, y - 3.0], [x, y + 3.0]], pen);
+                let mut at = [x + 5.0, y - 5.0];
+                while placed
+                    .iter()
+                    .any(|p| (p[0] - at[0]).abs() < 32.0 && (p[1] - at[1]).abs() < 12.0)
+                {
+                    at[1] += 12.0;
+                }
+                placed.push(at);
                 canvas.text(Label {
                     colour: pen.colour,
-                    ..text(
-                        format!("{solved}/{runs}"),
-                        [x + 5.0, y - 5.0],
-                        11.0,
-                        Weight::Regular,
-                    )
+                    ..text(format!("{solved}/{runs}"), at, 11.0, Weight::Regular)
                 });
             }
         }
