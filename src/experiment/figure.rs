@@ -133,11 +133,11 @@ struct Column {
 
 /// The methods of the curves, in the methods' order (the curves' own order).
 fn methods_of(curves: &[TaskCurves]) -> Vec<String> {
-    let spec_place = |m: &str| MethodName::ALL.iter().position(|k| k.name() == m);
+    let builtin_place = |m: &str| MethodName::ALL.iter().position(|k| k.name() == m);
     let mut methods: Vec<(usize, String)> = curves
         .iter()
         .flat_map(|t| t.methods.iter())
-        .map(|(m, _)| (spec_place(m).unwrap_or(usize::MAX), m.clone()))
+        .map(|(m, _)| (builtin_place(m).unwrap_or(usize::MAX), m.clone()))
         .collect();
     methods.sort();
     methods.dedup();
@@ -285,7 +285,13 @@ pub(super) fn text(text: impl Into<String>, at: [f32; 2], size: f32, weight: Wei
 }
 
 /// The horizontal axis' title, centred under the tick labels, `gap` pixels below them.
-pub(super) fn x_title(canvas: &mut Canvas, frame: &Frame, title: &str, size: f32, gap: f32) {
+pub(super) fn x_title(
+    canvas: &mut Canvas,
+    frame: &Frame,
+    title: impl Into<String>,
+    size: f32,
+    gap: f32,
+) {
     let at = [
         frame.left + frame.width / 2.0,
         frame.top + frame.height + gap + TICK_PX + size,

@@ -25,13 +25,18 @@ fn small_search(refinement: Refinement) -> GoalSearchConfig {
     }
 }
 
+/// Task 1's `layout` with object 0 three metres right of object 1 (`right_of(0, 1)` holds).
+fn object_0_right_of_object_1(layout: &State) -> State {
+    let mut right = layout.clone();
+    right.poses[0] = Pose::new(layout.poses[1].x + 3.0, layout.poses[1].y, 0.0);
+    right
+}
+
 #[test]
 fn r_eval_is_strict_success_minus_the_displacement_of_the_same_state() {
     let (scenario, goal, _) = gem_support::task("task1");
     let layout = &scenario.tests[0];
-    // right_of(0, 1): put object 0 three metres right of object 1.
-    let mut right = layout.clone();
-    right.poses[0] = Pose::new(layout.poses[1].x + 3.0, layout.poses[1].y, 0.0);
+    let right = object_0_right_of_object_1(layout);
     let moved = right.displacement_from(layout);
     let s = score(&goal, layout, &right, 0.02);
     assert!(s.success && s.lenient_success);
@@ -265,9 +270,7 @@ fn the_true_hypothesis_is_the_goal_graph_with_the_mappings_its_relations_admit()
 fn a_goal_carried_out_is_judged_where_the_objects_end() {
     let (scenario, goal, _) = gem_support::task("task1");
     let layout = &scenario.tests[0];
-    // right_of(0, 1): the chosen state puts object 0 three metres right of object 1.
-    let mut chosen = layout.clone();
-    chosen.poses[0] = Pose::new(layout.poses[1].x + 3.0, layout.poses[1].y, 0.0);
+    let chosen = object_0_right_of_object_1(layout);
     assert!(score(&goal, layout, &chosen, 0.02).success);
     let done = execute(&scenario, &goal, layout, &chosen, 0.02, 0);
     assert_eq!(done.failure, None);
