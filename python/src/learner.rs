@@ -85,8 +85,9 @@ impl Learner {
             (RunStatus::Fresh, _) | (_, true) => {}
             (RunStatus::Conflict, false) => {
                 return Err(PyValueError::new_err(format!(
-                    "{} holds a run of another configuration (queries, steps, method settings or \
-                     version): use another runs_dir, or that run's settings with resume=True",
+                    "{} holds a run of another configuration (queries, steps, method settings, \
+                     version or task): use another runs_dir, or that run's settings with \
+                     resume=True",
                     run.dir.display()
                 )))
             }
@@ -249,6 +250,19 @@ impl Learner {
         .map_err(run_error)
     }
 
+    /// Lets go of the run directory, so that another learner or process may open the run
+    /// (it is held from opening until then, or until the learner is gone); what would write
+    /// to the directory is refused afterwards.
+    fn close(&mut self) {
+        self.driver.close();
+    }
+
+    /// Whether the learner still holds its run directory.
+    #[getter]
+    fn open(&self) -> bool {
+        self.driver.is_open()
+    }
+
     /// Queries answered so far (skips included).
     #[getter]
     fn answered(&self) -> usize {
@@ -270,7 +284,7 @@ impl Learner {
     /// The run directory, `RUNS/<task>/<method>/seed<S>/`.
     #[getter]
     fn run_dir(&self) -> PathBuf {
-        self.driver.run.dir.clone()
+        self.driver.run.dir.to_path_buf()
     }
 
     /// The method's name.

@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use std::ffi::CString;
 use std::path::PathBuf;
 use watchmove::task::{load_builtin, Loaded};
-use watchmove::{planner, State, Task as LoadedTask};
+use watchmove::{State, Task as LoadedTask};
 
 create_exception!(
     _core,
@@ -179,7 +179,7 @@ impl Scenario {
     #[pyo3(signature = (seed=0))]
     fn demo<'py>(&self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let demo = py
-            .detach(|| planner::demonstration(&self.0, seed))
+            .detach(|| self.0.demonstration(seed))
             .map_err(|e| TaskError::new_err(format!("{}: {e}", self.0.name)))?;
         states_to_array(py, &demo.states, self.0.objects.len())
     }

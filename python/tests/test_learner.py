@@ -83,8 +83,8 @@ def test_a_python_oracle_run_is_gem_run_query_for_query(task, reference, tmp_pat
     assert without_timings(summary) == summary_of(reference) == summary_of(ours)
     assert (ours / "config.toml").read_text() == (reference / "config.toml").read_text()
     # Phase 1 was trained here again, to the same bits.
-    r0 = Path(TASK) / "mairl" / "seed0" / "r0.safetensors"
-    assert (tmp_path / r0).read_bytes() == (reference.parents[2] / r0).read_bytes()
+    (r0,) = (tmp_path / TASK / "mairl" / "seed0").glob("r0-*/r0.safetensors")
+    assert r0.read_bytes() == (reference.parents[2] / r0.relative_to(tmp_path)).read_bytes()
     assert sorted(p.name for p in (ours / "pictures").iterdir()) == sorted(
         p.name for p in (reference / "pictures").iterdir()
     )
@@ -254,6 +254,12 @@ def test_a_method_that_asks_nothing_counts_its_budget(task, tmp_path):
     learner = gem.Learner(task, method="mairl", queries=2, runs_dir=tmp_path, **QUICK)
     assert learner.next_query() is None
     assert learner.answer(None)["answer"] is None
+    # A learner holds its run directory until it is closed: another on it is refused.
+    with pytest.raises(ValueError, match="is in use by another run"):
+        gem.run(task, method="mairl", queries=2, runs_dir=tmp_path, resume=True, **QUICK)
+    learner.close()
+    with pytest.raises(RuntimeError, match="is closed"):
+        learner.next_query()
     summary = gem.run(task, method="mairl", queries=2, runs_dir=tmp_path, resume=True, **QUICK)
     assert summary["queries"] == 2 and str(learner.graph) == "{0-1, 0-2, 1-2}"
 

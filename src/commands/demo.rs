@@ -1,6 +1,5 @@
 //! `gem demo`: plan (or load) the expert demonstration, report it, and write its GIF and JSON.
 
-use super::state_json;
 use crate::error::bad_input;
 use crate::files::{print_json, write_atomic};
 use crate::task_arg::TaskArg;
@@ -8,7 +7,8 @@ use anyhow::{Context, Result};
 use serde_json::json;
 use std::path::PathBuf;
 use watchmove::render::{render_gif, Animation};
-use watchmove::{planner, task, DemoSource};
+use watchmove::state::state_json;
+use watchmove::{task, DemoSource};
 
 /// Width of the animation, in pixels.
 const ANIMATION_PX: u32 = 480;
@@ -59,7 +59,8 @@ pub fn run(args: Args) -> Result<()> {
         })?;
         scenario.demo = DemoSource::Moves(moves);
     }
-    let demo = planner::demonstration(&scenario, args.seed)
+    let demo = scenario
+        .demonstration(args.seed)
         .with_context(|| format!("cannot plan the demonstration of `{}`", s.name))?;
     let satisfied = task.goal().holds(demo.last());
     if let Some(warning) = task.planned_demo_warning(&demo) {

@@ -97,7 +97,7 @@ pub fn run(args: Args) -> Result<()> {
         oracles: &args.oracle,
         queries: args.queries,
         runs_dir: &args.runs_dir,
-        tuning: &args.tuning,
+        tuning: args.tuning.tuning(),
         eval_layouts: args.evaluation.eval_layouts,
     })?;
     if let Some(path) = &args.plan {

@@ -13,8 +13,6 @@ pub mod show;
 pub mod tasks;
 pub mod trace;
 
-pub use gem_driver::state_json;
-
 use crate::error::bad_input;
 use crate::files::read_text;
 use anyhow::{Context, Result};

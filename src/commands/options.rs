@@ -3,8 +3,8 @@
 
 use crate::error::bad_input;
 use anyhow::Result;
-use gem_driver::RunSpec;
 use gem_driver::{parse_edge_input, MethodName};
+use gem_driver::{RunSpec, Tuning};
 use gem_learn::nn::EdgeInput;
 use gem_learn::oracle::OracleSpec;
 use std::path::PathBuf;
@@ -71,13 +71,24 @@ pub struct TuningOptions {
     pub edge_input: Option<EdgeInput>,
 }
 
+impl TuningOptions {
+    /// The settings these options say.
+    pub fn tuning(&self) -> Tuning {
+        Tuning {
+            mairl_steps: self.mairl_steps,
+            finetune_steps: self.finetune_steps,
+            edge_input: self.edge_input,
+        }
+    }
+}
+
 impl RunOptions {
     /// The run these options describe on the task named by `task` or `task_file`.
     pub fn spec(
         self,
         task: Option<String>,
         task_file: Option<PathBuf>,
-        tuning: TuningOptions,
+        tuning: Tuning,
         oracle: OracleSpec,
         evaluation: EvaluationOptions,
     ) -> Result<RunSpec> {

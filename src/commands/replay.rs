@@ -7,7 +7,7 @@ use crate::error::bad_input;
 use crate::files::{print_json, read_text};
 use crate::serve::answers::AnswerLog;
 use anyhow::{bail, Context, Result};
-use gem_driver::{state_json, Driver, ResolvedRun, Start};
+use gem_driver::{state_json, Driver, ResolvedRun, RunDir, Start};
 use gem_learn::oracle::{Answer, OracleSpec, SimulatedOracle};
 use gem_learn::seed::Seeds;
 use serde_json::Value;
@@ -137,7 +137,8 @@ pub fn run(args: Args) -> Result<()> {
 /// The answers in effect of the recording: a person's `answers.jsonl` (undone answers left
 /// out), else a simulated run's `queries.jsonl`.
 fn recorded_answers(dir: &Path) -> Result<Vec<Recorded>> {
-    let answers = dir.join("answers.jsonl");
+    let dir = RunDir::new(dir);
+    let answers = dir.answers();
     if answers.exists() {
         let log = AnswerLog::open(&answers)?;
         return Ok(log
@@ -149,7 +150,7 @@ fn recorded_answers(dir: &Path) -> Result<Vec<Recorded>> {
             })
             .collect());
     }
-    let queries = dir.join("queries.jsonl");
+    let queries = dir.queries();
     let text = read_text(&queries)?;
     text.lines()
         .enumerate()
@@ -191,7 +192,7 @@ fn same_state(a: &Value, b: &Value) -> bool {
 /// Checks the replay's final goal states against the recording's `summary.json`, when the
 /// recording finished.
 fn check_final_goal(dir: &Path, replayed: &[Value]) -> Result<()> {
-    let path = dir.join("summary.json");
+    let path = RunDir::new(dir).summary();
     if !path.exists() {
         return Ok(());
     }

@@ -79,7 +79,7 @@ pub fn run(args: Args) -> Result<()> {
     let spec = args.run.spec(
         args.task,
         args.task_file,
-        args.tuning,
+        args.tuning.tuning(),
         oracle,
         args.evaluation,
     )?;
@@ -93,7 +93,7 @@ pub fn run(args: Args) -> Result<()> {
 
 /// A complete run's summary again, without redoing anything.
 fn report_complete(run: &ResolvedRun, json: bool) -> Result<()> {
-    let path = run.path("summary.json");
+    let path = run.dir.summary();
     let summary: serde_json::Value = serde_json::from_str(&read_text(&path)?)
         .with_context(|| format!("{} is damaged", path.display()))?;
     if json {

@@ -39,7 +39,7 @@ pub fn run(args: Args) -> Result<()> {
     let spec = args.run.spec(
         args.task.task,
         args.task.task_file,
-        args.tuning,
+        args.tuning.tuning(),
         Default::default(),
         args.evaluation,
     )?;

@@ -1,6 +1,6 @@
 //! `gem trace`: step the world with a list of actions and print every pose after every step.
 
-use super::{read_state, state_json};
+use super::read_state;
 use crate::error::bad_input;
 use crate::files::print_json;
 use crate::task_arg::TaskArg;
@@ -8,6 +8,7 @@ use anyhow::Result;
 use serde_json::json;
 use std::path::PathBuf;
 use watchmove::physics::World;
+use watchmove::state::state_json;
 use watchmove::{Action, Move};
 
 /// Step the world from the train layout (or a given state) and print every object's pose after

@@ -1,12 +1,11 @@
 //! Which runs an experiment is made of: task and method lists from the command line, expanded
 //! into fully resolved run specs, ordered so that phase 1 is trained once per task × seed.
 
-use crate::commands::options::TuningOptions;
 use crate::error::bad_input;
 use crate::task_arg::TaskArg;
 use anyhow::Result;
 use gem_driver::MethodName;
-use gem_driver::{RunSpec, DEFAULT_BUDGET};
+use gem_driver::{RunSpec, Tuning, DEFAULT_BUDGET};
 use gem_learn::oracle::OracleSpec;
 use std::path::Path;
 use watchmove::task;
@@ -138,7 +137,7 @@ pub struct Sweep<'a> {
     /// Root of the run directories.
     pub runs_dir: &'a Path,
     /// Phase-1, fine-tune and network overrides.
-    pub tuning: &'a TuningOptions,
+    pub tuning: Tuning,
     /// Random layouts of every run's final evaluation, if not the default.
     pub eval_layouts: Option<usize>,
 }
@@ -255,9 +254,9 @@ mod tests {
             .map(|name| TaskArg::named(name))
             .collect();
         let methods = parse_methods("request,gem,mairl").expect("methods");
-        let tuning = TuningOptions {
+        let tuning = Tuning {
             mairl_steps: Some(10),
-            ..TuningOptions::default()
+            ..Tuning::default()
         };
         let plan = plan(&Sweep {
             tasks: &tasks,
@@ -266,7 +265,7 @@ mod tests {
             oracles: &[],
             queries: None,
             runs_dir: Path::new("runs"),
-            tuning: &tuning,
+            tuning,
             eval_layouts: None,
         })
         .expect("plan");
@@ -294,7 +293,7 @@ mod tests {
             oracles: &[],
             queries: Some(3),
             runs_dir: Path::new("runs"),
-            tuning: &TuningOptions::default(),
+            tuning: Tuning::default(),
             eval_layouts: None,
         })
         .expect("plan");
@@ -313,7 +312,7 @@ mod tests {
             oracles: &oracles,
             queries: Some(3),
             runs_dir: Path::new("runs"),
-            tuning: &TuningOptions::default(),
+            tuning: Tuning::default(),
             eval_layouts: None,
         })
         .expect("plan");

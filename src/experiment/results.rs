@@ -6,7 +6,7 @@ use crate::error::bad_input;
 use crate::files::read_text;
 use anyhow::{Context, Result};
 use gem_driver::MethodName;
-use gem_driver::{Metrics, RunConfig};
+use gem_driver::{Metrics, RunConfig, RunDir};
 use gem_learn::graph::Graph;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -143,7 +143,7 @@ fn run_dirs(runs_dir: &Path) -> Result<Vec<PathBuf>> {
             parents.extend(list(&method)?.into_iter().filter(|d| named(d, "oracle-")));
             for parent in parents {
                 for seed in list(&parent)? {
-                    if named(&seed, "seed") && seed.join("config.toml").exists() {
+                    if named(&seed, "seed") && seed.join(RunDir::CONFIG).exists() {
                         dirs.push(seed);
                     }
                 }
@@ -155,10 +155,11 @@ fn run_dirs(runs_dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// The rows of one run directory, `None` when the run is not finished.
 fn rows_of_run(dir: &Path) -> Result<Option<Vec<Row>>> {
-    let config_path = dir.join("config.toml");
+    let dir = RunDir::new(dir);
+    let config_path = dir.config();
     let config: RunConfig = toml::from_str(&read_text(&config_path)?)
         .with_context(|| format!("{} is not a run configuration", config_path.display()))?;
-    let summary_path = dir.join("summary.json");
+    let summary_path = dir.summary();
     if !summary_path.exists() {
         return Ok(None);
     }
@@ -187,7 +188,7 @@ fn rows_of_run(dir: &Path) -> Result<Option<Vec<Row>>> {
             r_eval,
             oracle_r_eval: random["oracle_r_eval"].as_f64().unwrap_or(f64::NAN),
         });
-    let log_path = dir.join("queries.jsonl");
+    let log_path = dir.queries();
     let rows = read_text(&log_path)?
         .lines()
         .map(|line| {

@@ -4,14 +4,16 @@
 //! Processes rather than threads: a run that crashes or runs out of memory takes only itself
 //! down, its stderr goes to its own `run.log`, and the local and the cluster sweep are one code
 //! path. A run whose directory is complete is skipped; one that was interrupted resumes (the
-//! child is always started in resume mode). Runs of a task × seed that need R0 while it is not
-//! cached yet wait for the one run that trains it, so phase 1 is never trained twice at once.
+//! child is always started in resume mode). Runs that need an R0 that is not cached yet wait
+//! for the one run that trains it (phase 1 would make them wait for it anyway, under its lock),
+//! so that they do not hold a job slot while they wait.
 
 use crate::files::read_text;
 use anyhow::{Context, Result};
-use gem_driver::phase1::{self, Phase1Record};
+use gem_driver::phase1::Phase1Cache;
 use gem_driver::{logged_queries, resolve, ResolvedRun, RunSpec, RunStatus};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::cell::OnceCell;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -36,30 +38,27 @@ struct Job {
     index: usize,
     label: String,
     run: ResolvedRun,
+    /// The cache of the R0 the run needs, found when first asked for.
+    phase1: OnceCell<Option<Phase1Cache>>,
 }
 
 impl Job {
-    /// The task × seed whose R0 this run shares.
-    fn phase1_group(&self) -> (PathBuf, String, u64) {
-        (
-            self.run.runs_dir.clone(),
-            self.run.config.task.clone(),
-            self.run.config.seed,
-        )
+    /// The cache of the R0 this run needs; `None` for a method without R0, or when its
+    /// demonstration cannot be planned (the run then fails on its own, saying why).
+    fn phase1(&self) -> Option<&Phase1Cache> {
+        if !self.run.method.uses_r0() {
+            return None;
+        }
+        self.phase1
+            .get_or_init(|| Phase1Cache::for_run(&self.run).ok())
+            .as_ref()
     }
 
-    /// Whether R0 is cached for this run's task, seed and phase-1 settings.
-    fn r0_cached(&self) -> bool {
-        let dir = phase1::cache_dir(
-            &self.run.runs_dir,
-            &self.run.config.task,
-            self.run.config.seed,
-        );
-        let record = read_text(&dir.join("mairl.json"))
-            .ok()
-            .and_then(|text| serde_json::from_str::<Phase1Record>(&text).ok());
-        record.is_some_and(|r| r.config == self.run.config.mairl)
-            && dir.join("r0.safetensors").exists()
+    /// The R0 this run would train, when it is not cached yet: its cache directory.
+    fn trains(&self) -> Option<PathBuf> {
+        self.phase1()
+            .filter(|cache| !cache.is_cached())
+            .map(|cache| cache.dir().to_path_buf())
     }
 }
 
@@ -67,7 +66,8 @@ struct Running {
     job: Job,
     child: Child,
     started: Instant,
-    trains_r0: bool,
+    /// The cache directory of the R0 it trains, if it does.
+    trains_r0: Option<PathBuf>,
 }
 
 /// Runs every line of the manifest at `manifest` (already read as `runs`), `jobs` at a time,
@@ -92,7 +92,12 @@ pub fn run_all(manifest: &Path, runs: &[RunSpec], jobs: usize, quiet: bool) -> R
                  --runs-dir)",
                 run.dir.display()
             )),
-            RunStatus::Fresh | RunStatus::Partial { .. } => waiting.push(Job { index, label, run }),
+            RunStatus::Fresh | RunStatus::Partial { .. } => waiting.push(Job {
+                index,
+                label,
+                run,
+                phase1: OnceCell::new(),
+            }),
         }
     }
     let bar = if quiet {
@@ -110,7 +115,7 @@ pub fn run_all(manifest: &Path, runs: &[RunSpec], jobs: usize, quiet: bool) -> R
         bar.suspend(|| eprintln!("{} runs already complete, skipped", outcome.skipped));
     }
     let mut running: Vec<Running> = Vec::new();
-    let mut training: HashSet<(PathBuf, String, u64)> = HashSet::new();
+    let mut training: HashSet<PathBuf> = HashSet::new();
     while !(waiting.is_empty() && running.is_empty()) {
         // Reap finished children.
         let mut still = Vec::new();
@@ -118,8 +123,8 @@ pub fn run_all(manifest: &Path, runs: &[RunSpec], jobs: usize, quiet: bool) -> R
             match r.child.try_wait() {
                 Ok(None) => still.push(r),
                 Ok(Some(status)) => {
-                    if r.trains_r0 {
-                        training.remove(&r.job.phase1_group());
+                    if let Some(dir) = &r.trains_r0 {
+                        training.remove(dir);
                     }
                     let line = report(&r, status.success());
                     if status.success() {
@@ -133,8 +138,8 @@ pub fn run_all(manifest: &Path, runs: &[RunSpec], jobs: usize, quiet: bool) -> R
                     }
                 }
                 Err(e) => {
-                    if r.trains_r0 {
-                        training.remove(&r.job.phase1_group());
+                    if let Some(dir) = &r.trains_r0 {
+                        training.remove(dir);
                     }
                     outcome
                         .failed
@@ -145,19 +150,18 @@ pub fn run_all(manifest: &Path, runs: &[RunSpec], jobs: usize, quiet: bool) -> R
         running = still;
         // Start what may start.
         while running.len() < jobs.max(1) {
-            let Some(position) = waiting.iter().position(|job| {
-                !job.run.method.uses_r0()
-                    || job.r0_cached()
-                    || !training.contains(&job.phase1_group())
-            }) else {
+            let Some(position) = waiting
+                .iter()
+                .position(|job| job.trains().is_none_or(|dir| !training.contains(&dir)))
+            else {
                 break;
             };
             let job = waiting.remove(position);
-            let trains_r0 = job.run.method.uses_r0() && !job.r0_cached();
+            let trains_r0 = job.trains();
             match start(&exe, manifest, &job, threads_per_run) {
                 Ok(child) => {
-                    if trains_r0 {
-                        training.insert(job.phase1_group());
+                    if let Some(dir) = &trains_r0 {
+                        training.insert(dir.clone());
                     }
                     running.push(Running {
                         job,
@@ -185,7 +189,7 @@ pub fn run_all(manifest: &Path, runs: &[RunSpec], jobs: usize, quiet: bool) -> R
 fn start(exe: &Path, manifest: &Path, job: &Job, threads: usize) -> Result<Child> {
     std::fs::create_dir_all(&job.run.dir)
         .with_context(|| format!("cannot create {}", job.run.dir.display()))?;
-    let log_path = job.run.dir.join("run.log");
+    let log_path = job.run.dir.log();
     let log = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -210,14 +214,14 @@ fn start(exe: &Path, manifest: &Path, job: &Job, threads: usize) -> Result<Child
 fn report(r: &Running, success: bool) -> String {
     let seconds = r.started.elapsed().as_secs_f64();
     if success {
-        let r_eval = read_text(&r.job.run.dir.join("summary.json"))
+        let r_eval = read_text(&r.job.run.dir.summary())
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
             .and_then(|s| s["r_eval"].as_f64());
         let r_eval = r_eval.map_or_else(|| "–".to_string(), |v| format!("{v:+.3}"));
         format!("done    {}: R_eval {r_eval} ({seconds:.1} s)", r.job.label)
     } else {
-        let log = r.job.run.dir.join("run.log");
+        let log = r.job.run.dir.log();
         let last = read_text(&log)
             .ok()
             .and_then(|t| {

@@ -60,7 +60,7 @@ pub fn run(options: Options) -> Result<()> {
     listener.set_nonblocking(true)?;
     let local = listener.local_addr()?;
 
-    let log = AnswerLog::open(&run.path("answers.jsonl"))?;
+    let log = AnswerLog::open(&run.dir.answers())?;
     let resumed_answers = log.records().len();
     let budget = run.config.queries;
     // Opening the run plans the demonstration and trains R0 when it is not cached yet (about
@@ -207,7 +207,7 @@ impl LearnerJob {
     /// answer and checkpointing its effect (or between logging an undo and taking it back).
     fn replay(&mut self) -> Result<()> {
         let logged: Vec<AnswerRecord> = self.shared.session().logged().to_vec();
-        let log_path = self.driver.run.path("answers.jsonl");
+        let log_path = self.driver.run.dir.answers();
         if self.driver.answered() == logged.len() + 1 && self.driver.can_undo() {
             self.driver.undo()?;
         }

@@ -9,13 +9,13 @@
 
 use super::answers::{AnswerLog, AnswerRecord, UndoRecord};
 use super::clock::rfc3339;
-use crate::commands::state_json;
 use anyhow::Result;
 use gem_learn::oracle::{Answer, Query};
 use serde_json::{json, Value};
 use std::sync::mpsc::Sender;
 use std::time::SystemTime;
 use watchmove::demo::pose_from_slice;
+use watchmove::state::state_json;
 use watchmove::State;
 
 /// A query as the person sees it and as the answers log records it.

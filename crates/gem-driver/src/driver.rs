@@ -4,9 +4,10 @@ use crate::error::bad_input;
 use crate::files::{read_text, write_atomic};
 use crate::learner::{Learner, Step};
 use crate::phase1;
+use crate::run_dir::{RunDir, RunLock};
 use crate::spec::ResolvedRun;
 use crate::summary::{
-    edges_json, mappings_json, state_json, ExecutedScore, Metrics, Summary, TrueHypothesisScore,
+    edges_json, mappings_json, ExecutedScore, Metrics, Summary, TrueHypothesisScore,
 };
 use anyhow::{Context, Result};
 use gem_learn::goal_search::{self, GoalChoice};
@@ -19,8 +20,8 @@ use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 use std::time::Instant;
 use watchmove::render::{render_gif, render_png, Animation, EdgeMark, Frame, Scene};
-use watchmove::task::Task;
-use watchmove::{planner, DemoSource, Demonstration, State};
+use watchmove::state::state_json;
+use watchmove::{Demonstration, State};
 
 /// Width of the run's pictures, in pixels.
 const PICTURE_PX: u32 = 480;
@@ -52,10 +53,10 @@ pub struct Driver {
     keep_undo_point: bool,
     /// The learner's checkpoint before the last answer, while it may be taken back.
     undo_point: Option<String>,
+    /// The run directory, held for this driver alone until it is dropped or closed
+    /// ([`Driver::close`]).
+    lock: Option<RunLock>,
 }
-
-/// The file holding the learner's state before the last answer, while it may be taken back.
-const UNDO_POINT_FILE: &str = "state.before.json";
 
 /// What [`Driver::finish`] produced.
 pub struct Finished {
@@ -66,13 +67,17 @@ pub struct Finished {
 }
 
 impl Driver {
-    /// Opens the run: the directory checked (a fresh run needs it free of a run; resuming
-    /// needs the same configuration), the demonstration, R0 (trained once per task × seed,
-    /// with a progress bar unless `quiet`), and the learner, restored from `state.json` when
-    /// the directory holds one.
+    /// Opens the run: the directory taken for this driver (refused while another process, or
+    /// another driver, holds it) and checked (a fresh run needs it free of a run; resuming
+    /// needs the same configuration and the same task), the demonstration, R0 (trained once
+    /// for its inputs, with a progress bar unless `quiet`), and the learner, restored from
+    /// `state.json` when the directory holds one.
     pub fn open(run: ResolvedRun, start: Start, quiet: bool) -> Result<Self> {
+        let lock = run.dir.lock()?;
         let checkpoint = prepare_directory(&run, start)?;
-        let demo = planner::demonstration(&run.scenario, run.config.seed)
+        let demo = run
+            .scenario
+            .demonstration(run.config.seed)
             .with_context(|| format!("cannot plan the demonstration of `{}`", run.scenario.name))?;
         let r0 = if run.method.uses_r0() {
             Some(phase1::reward(
@@ -88,7 +93,7 @@ impl Driver {
         };
         let learner = match &checkpoint {
             Some(text) => Learner::restore(&run.method_config, &run.scenario, r0.as_ref(), text)
-                .with_context(|| format!("{} is damaged", run.path("state.json").display()))?,
+                .with_context(|| format!("{} is damaged", run.dir.state().display()))?,
             None => Learner::new(
                 &run.method_config,
                 &run.scenario,
@@ -100,8 +105,10 @@ impl Driver {
         let logged = read_history(&run, learner.iteration())?;
         let logs = Logs::of(&logged)?;
         let previous_wall = logged.last().map_or(0.0, |(_, m)| m.wall_s);
-        if checkpoint.is_none() && !run.path(TASK_FILE).exists() {
-            write_task_copy(&run)?;
+        if checkpoint.is_none() && !run.dir.task().exists() {
+            for (path, text) in run.task_copy() {
+                write_atomic(&path, text.as_bytes())?;
+            }
         }
         Ok(Driver {
             run,
@@ -113,6 +120,7 @@ impl Driver {
             wall: (previous_wall, Instant::now()),
             keep_undo_point: false,
             undo_point: None,
+            lock: Some(lock),
         })
     }
 
@@ -121,8 +129,9 @@ impl Driver {
     /// kept state from before a restart is picked up. `gem serve` does this; a simulated run
     /// has no use for it.
     pub fn keep_undo_points(&mut self) -> Result<()> {
+        self.held()?;
         self.keep_undo_point = true;
-        let path = self.run.path(UNDO_POINT_FILE);
+        let path = self.run.dir.undo_point();
         if path.exists() {
             self.undo_point = Some(read_text(&path)?);
         }
@@ -143,6 +152,7 @@ impl Driver {
     /// answer (with that query pending, so it is asked again), and the logs, the query's
     /// picture and the checkpoint follow. One answer only: the one before it stays.
     pub fn undo(&mut self) -> Result<()> {
+        self.held()?;
         let Some(before) = self.undo_point.take() else {
             return Err(bad_input("there is no answer to take back"));
         };
@@ -152,25 +162,25 @@ impl Driver {
             self.r0.as_ref(),
             &before,
         )
-        .with_context(|| format!("{} is damaged", self.run.path(UNDO_POINT_FILE).display()))?;
+        .with_context(|| format!("{} is damaged", self.run.dir.undo_point().display()))?;
         let undone = self.learner.iteration();
         if restored.iteration() + 1 != undone {
             return Err(anyhow::anyhow!(
                 "{}: the kept state is not the one before the last answer",
-                self.run.path(UNDO_POINT_FILE).display()
+                self.run.dir.undo_point().display()
             ));
         }
         self.learner = restored;
         self.logged.truncate(self.learner.iteration());
         self.logs = Logs::of(&self.logged)?;
         self.logs.write(&self.run)?;
-        let picture = self.run.path(&format!("pictures/query_{undone:03}.png"));
+        let picture = self.run.dir.query_picture(undone);
         if picture.exists() {
             std::fs::remove_file(&picture)
                 .with_context(|| format!("cannot remove {}", picture.display()))?;
         }
         self.checkpoint()?;
-        let kept = self.run.path(UNDO_POINT_FILE);
+        let kept = self.run.dir.undo_point();
         if kept.exists() {
             std::fs::remove_file(&kept)
                 .with_context(|| format!("cannot remove {}", kept.display()))?;
@@ -201,21 +211,21 @@ impl Driver {
     /// The query waiting for an answer, computed first if none is waiting; `None` for a
     /// method that asks nothing.
     pub fn prepare(&mut self) -> Result<Option<&Query>> {
+        self.held()?;
         self.learner.prepare()
     }
 
     /// Writes the learner's whole state (with a pending query, if any) to `state.json`.
     pub fn checkpoint(&self) -> Result<()> {
-        write_atomic(
-            &self.run.path("state.json"),
-            self.learner.checkpoint()?.as_bytes(),
-        )
+        self.held()?;
+        write_atomic(&self.run.dir.state(), self.learner.checkpoint()?.as_bytes())
     }
 
     /// Applies `answer` to the waiting query, scores the learned goal, and writes the query's
     /// picture, the logs and the checkpoint — in this order, so that a checkpoint never holds
     /// an answer whose log line is missing.
     pub fn resolve(&mut self, answer: Answer) -> Result<&Metrics> {
+        self.held()?;
         let before = self.undo_point_now()?;
         let step = self.learner.resolve(answer)?;
         self.record(&step, before)
@@ -223,10 +233,35 @@ impl Driver {
 
     /// One query with `oracle` answering: prepare, ask, resolve.
     pub fn step(&mut self, oracle: &mut dyn Oracle) -> Result<&Metrics> {
+        self.held()?;
         self.learner.prepare()?;
         let before = self.undo_point_now()?;
         let step = self.learner.step(oracle)?;
         self.record(&step, before)
+    }
+
+    /// Lets go of the run directory before the driver is dropped, so that another process
+    /// (or driver) may open the run: a front end whose driver may outlive its use (a Python
+    /// learner kept alive by a traceback) closes it. What it has read stays readable; what
+    /// would write to the directory is refused from now on.
+    pub fn close(&mut self) {
+        self.lock = None;
+    }
+
+    /// Whether the driver still holds its run directory ([`Driver::close`]).
+    pub fn is_open(&self) -> bool {
+        self.lock.is_some()
+    }
+
+    /// An error once the driver is closed: it no longer owns the directory.
+    fn held(&self) -> Result<()> {
+        if self.lock.is_none() {
+            return Err(anyhow::anyhow!(
+                "the run in {} is closed: open it again to continue",
+                self.run.dir.display()
+            ));
+        }
+        Ok(())
     }
 
     /// The learner's state now, kept on disk before an answer when undo points are kept.
@@ -235,7 +270,7 @@ impl Driver {
             return Ok(None);
         }
         let before = self.learner.checkpoint()?;
-        write_atomic(&self.run.path(UNDO_POINT_FILE), before.as_bytes())?;
+        write_atomic(&self.run.dir.undo_point(), before.as_bytes())?;
         Ok(Some(before))
     }
 
@@ -306,10 +341,11 @@ impl Driver {
     /// final goal in every test layout, and `summary.json` with the oracle line and the true
     /// hypothesis's score.
     pub fn finish(&self) -> Result<Finished> {
+        self.held()?;
         let run = &self.run;
         let scenario = &run.scenario;
         for (name, bytes) in self.learner.checkpoints()? {
-            write_atomic(&run.path(&name), &bytes)?;
+            write_atomic(&run.dir.network(&name), &bytes)?;
         }
         let graph = self.learner.inferred_graph();
         let no_edges = Graph::empty(scenario.objects.len());
@@ -325,7 +361,7 @@ impl Driver {
             .with_edges(edge_marks(drawn))
             .with_caption(caption);
         write_atomic(
-            &run.path("pictures/graph.png"),
+            &run.dir.graph_picture(),
             &render_png(&graph_scene, PICTURE_PX)?,
         )?;
         let evaluation = self.evaluate();
@@ -343,7 +379,7 @@ impl Driver {
                     "test {}: R_eval {:+.3}",
                     trial.layout, trial.score.r_eval
                 ));
-            let path = run.path(&format!("pictures/test{}_goal.png", trial.layout));
+            let path = run.dir.test_goal_picture(trial.layout);
             write_atomic(&path, &render_png(&scene, PICTURE_PX)?)?;
         }
         let executed = self.execute(&evaluation)?;
@@ -390,7 +426,7 @@ impl Driver {
             curve: Summary::curve_of(self.metrics()),
         };
         write_atomic(
-            &run.path("summary.json"),
+            &run.dir.summary(),
             serde_json::to_string_pretty(&summary)?.as_bytes(),
         )?;
         Ok(Finished {
@@ -430,7 +466,7 @@ impl Driver {
                         "goal missed"
                     }
                 ));
-                let path = run.path(&format!("pictures/test{}_executed.gif", trial.layout));
+                let path = run.dir.test_executed_picture(trial.layout);
                 write_atomic(&path, &render_gif(&animation, PICTURE_PX)?)?;
             }
             scores.push(execution.score);
@@ -473,7 +509,7 @@ impl Driver {
     /// The best achievable R_eval per test layout (the experimenter's reference), cached in
     /// `oracle.json`.
     fn oracle_lines(&self) -> Result<Vec<OracleLine>> {
-        let path = self.run.path("oracle.json");
+        let path = self.run.dir.oracle_line();
         if path.exists() {
             return serde_json::from_str(&read_text(&path)?)
                 .with_context(|| format!("{} is damaged", path.display()));
@@ -514,28 +550,9 @@ impl Driver {
             .with_edges(edge_marks(&step.tested))
             .with_frame(frame)
             .with_caption(format!("query {}: {}", step.iteration + 1, step.caption));
-        let path = self
-            .run
-            .path(&format!("pictures/query_{:03}.png", step.iteration + 1));
+        let path = self.run.dir.query_picture(step.iteration + 1);
         write_atomic(&path, &render_png(&scene, PICTURE_PX)?)
     }
-}
-
-/// The run directory's own copy of its task (with its recorded demonstration, if any), so that
-/// a run — a person's session above all — can be re-run from its directory alone.
-pub const TASK_FILE: &str = "task.toml";
-
-fn write_task_copy(run: &ResolvedRun) -> Result<()> {
-    let task = Task::new(run.scenario.clone(), run.goal.clone());
-    write_atomic(&run.path(TASK_FILE), task.to_toml().as_bytes())?;
-    if let DemoSource::Recorded(demo) = &run.scenario.demo {
-        let name = format!("{}.demo.json", run.scenario.name);
-        write_atomic(
-            &run.path(&name),
-            demo.to_json(&run.scenario.name).as_bytes(),
-        )?;
-    }
-    Ok(())
 }
 
 /// A graph's edges as the renderer marks them, coloured by their mappings.
@@ -547,12 +564,13 @@ pub fn edge_marks(graph: &Graph) -> Vec<EdgeMark> {
 }
 
 /// Checks the run directory: a fresh run needs it free of a run; resuming needs the same
-/// configuration. Writes `config.toml` for a new run; returns the learner's checkpoint to
-/// resume from, if there is one.
+/// configuration and the same task. Writes `config.toml` for a new run; returns the learner's
+/// checkpoint to resume from, if there is one.
 fn prepare_directory(run: &ResolvedRun, start: Start) -> Result<Option<String>> {
-    let config_path = run.path("config.toml");
+    let dir: &RunDir = &run.dir;
+    let config_path = dir.config();
     if !config_path.exists() {
-        if run.path("state.json").exists() || run.path("answers.jsonl").exists() {
+        if dir.state().exists() || dir.answers().exists() {
             return Err(bad_input(format!(
                 "{} holds a run but no config.toml: the run directory is incomplete",
                 run.dir.display()
@@ -574,7 +592,16 @@ fn prepare_directory(run: &ResolvedRun, start: Start) -> Result<Option<String>> 
             run.dir.display()
         )));
     }
-    let state_path = run.path("state.json");
+    if let Some(copy) = run.changed_task_file()? {
+        return Err(bad_input(format!(
+            "{} holds a run of another task `{}`: the task changed since the run began ({} \
+             differs): resume it with the task as it was, or use another run directory",
+            run.dir.display(),
+            run.config.task,
+            copy.display()
+        )));
+    }
+    let state_path = dir.state();
     if !state_path.exists() {
         return Ok(None);
     }
@@ -584,7 +611,7 @@ fn prepare_directory(run: &ResolvedRun, start: Start) -> Result<Option<String>> 
 /// The queries already logged (the method's record and the metrics), cut to the learner's
 /// completed iterations.
 fn read_history(run: &ResolvedRun, completed: usize) -> Result<Vec<(serde_json::Value, Metrics)>> {
-    let path = run.path("queries.jsonl");
+    let path = run.dir.queries();
     if completed == 0 || !path.exists() {
         return Ok(Vec::new());
     }
@@ -650,7 +677,7 @@ impl Logs {
 
     /// Writes both files.
     fn write(&self, run: &ResolvedRun) -> Result<()> {
-        write_atomic(&run.path("queries.jsonl"), self.jsonl.as_bytes())?;
-        write_atomic(&run.path("metrics.csv"), self.csv.as_bytes())
+        write_atomic(&run.dir.queries(), self.jsonl.as_bytes())?;
+        write_atomic(&run.dir.metrics(), self.csv.as_bytes())
     }
 }

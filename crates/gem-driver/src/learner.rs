@@ -6,6 +6,7 @@
 //! R0 itself, never updated — it asks no query, but is evaluated at every point of the budget
 //! like the others, so that every method has a curve of the same length.
 
+use crate::run_dir::RunDir;
 use anyhow::{Context, Result};
 use gem_learn::gem::{GemConfig, GemLoop, GemState, Method};
 use gem_learn::goal_search::GoalSearchConfig;
@@ -406,22 +407,17 @@ impl Learner {
     pub fn checkpoints(&self) -> Result<Vec<(String, Vec<u8>)>> {
         Ok(match self {
             Learner::Fixed(fixed) => {
-                vec![("accepted.safetensors".into(), fixed.r0.to_safetensors()?)]
+                vec![(RunDir::ACCEPTED.into(), fixed.r0.to_safetensors()?)]
             }
             Learner::Gem(gem) => vec![(
-                "accepted.safetensors".into(),
+                RunDir::ACCEPTED.into(),
                 gem.test_reward().1.to_safetensors()?,
             )],
             Learner::Request(request) => request
                 .members()
                 .iter()
                 .enumerate()
-                .map(|(k, m)| {
-                    Ok((
-                        format!("request_member{k}.safetensors"),
-                        m.to_safetensors()?,
-                    ))
-                })
+                .map(|(k, m)| Ok((RunDir::request_member(k), m.to_safetensors()?)))
                 .collect::<Result<_>>()?,
         })
     }

@@ -5,6 +5,7 @@
 use crate::error::bad_input;
 use crate::files::read_text;
 use crate::learner::{MethodConfig, MethodName};
+use crate::run_dir::RunDir;
 use crate::task_source::TaskSource;
 use anyhow::{Context, Result};
 use gem_learn::gem::GemConfig;
@@ -16,7 +17,7 @@ use gem_learn::request::RequestConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use watchmove::task::Loaded;
-use watchmove::{Goal, Scenario, Task};
+use watchmove::{DemoSource, Goal, Scenario, Task};
 
 /// Queries of a task whose file names no budget.
 pub const DEFAULT_BUDGET: usize = 30;
@@ -26,6 +27,10 @@ pub const DEFAULT_EVAL_LAYOUTS: usize = 20;
 
 /// The longest annotator name: it is part of a directory name.
 pub const MAX_ANNOTATOR_LEN: usize = 40;
+
+/// Where a re-run of a recorded run ([`ResolvedRun::recorded`]) keeps its own phase-1 cache,
+/// inside its output directory.
+pub const REPLAY_PHASE1_DIR: &str = "phase1";
 
 /// One run, fully described: what `gem run`'s flags say, or one line of a manifest (where the
 /// budget is always resolved).
@@ -62,6 +67,19 @@ pub struct RunSpec {
     /// ([`DEFAULT_EVAL_LAYOUTS`] when not given).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub eval_layouts: Option<usize>,
+}
+
+/// Settings below the methods' defaults, for quick looks and for reproducing measurements:
+/// what a front end's tuning options say (`gem run --mairl-steps`, …), in the form a
+/// [`RunSpec`] and a sweep take them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Tuning {
+    /// Generator steps of phase 1, when not the default.
+    pub mairl_steps: Option<usize>,
+    /// Fine-tune (GEM) or pre-training (ReQueST) updates, when not the default.
+    pub finetune_steps: Option<usize>,
+    /// What the reward networks' first layer reads of the two centres, when not the default.
+    pub edge_input: Option<EdgeInput>,
 }
 
 impl RunSpec {
@@ -122,7 +140,7 @@ pub struct ResolvedRun {
     /// `config.toml`'s exact text.
     pub config_text: String,
     /// The run directory.
-    pub dir: PathBuf,
+    pub dir: RunDir,
     /// Root of the run directories (the phase-1 cache lives there too).
     pub runs_dir: PathBuf,
 }
@@ -139,7 +157,8 @@ pub enum RunStatus {
     },
     /// Finished with this configuration.
     Complete,
-    /// The directory holds a run of another configuration.
+    /// The directory holds a run of another configuration, or of another task of the same
+    /// name (or of the same task file since edited).
     Conflict,
 }
 
@@ -184,12 +203,15 @@ pub fn resolve_task(spec: &RunSpec, task: Task) -> Result<ResolvedRun> {
         goal_search: method_config.goal_search(),
         eval_layouts: spec.eval_layouts.unwrap_or(DEFAULT_EVAL_LAYOUTS),
     };
-    let mut dir = spec.runs_dir.join(&scenario.name).join(spec.method.name());
-    if !spec.oracle.is_exact() {
-        // Runs with other simulated people beside the exact oracle's, never among them.
-        dir.push(format!("oracle-{}", spec.oracle.slug()));
-    }
-    let dir = dir.join(format!("seed{}", spec.seed));
+    // Runs with other simulated people beside the exact oracle's, never among them.
+    let who = (!spec.oracle.is_exact()).then(|| format!("oracle-{}", spec.oracle.slug()));
+    let dir = RunDir::of(
+        &spec.runs_dir,
+        &scenario.name,
+        spec.method.name(),
+        who.as_deref(),
+        spec.seed,
+    );
     let mut run = ResolvedRun {
         scenario,
         goal,
@@ -211,12 +233,13 @@ impl ResolvedRun {
     /// a person's answers.
     pub fn for_annotator(mut self, annotator: &str) -> Result<Self> {
         check_annotator(annotator)?;
-        self.dir = self
-            .runs_dir
-            .join(&self.config.task)
-            .join(self.method.name())
-            .join(format!("human-{annotator}"))
-            .join(format!("seed{}", self.config.seed));
+        self.dir = RunDir::of(
+            &self.runs_dir,
+            &self.config.task,
+            self.method.name(),
+            Some(&format!("human-{annotator}")),
+            self.config.seed,
+        );
         self.config.annotator = Some(annotator.to_string());
         self.config_text = self.render_config()?;
         Ok(self)
@@ -227,19 +250,20 @@ impl ResolvedRun {
     /// (M-AIRL is deterministic: the same R0). A run directory from before runs kept a copy of
     /// their task cannot be re-run this way.
     pub fn recorded(dir: &Path, out: &Path) -> Result<Self> {
-        let config_path = dir.join("config.toml");
+        let recorded = RunDir::new(dir);
+        let config_path = recorded.config();
         let config: RunConfig = toml::from_str(&read_text(&config_path)?).map_err(|e| {
             bad_input(format!(
                 "{} is not a run configuration: {e}",
                 config_path.display()
             ))
         })?;
-        let task_path = dir.join(crate::driver::TASK_FILE);
+        let task_path = recorded.task();
         if !task_path.exists() {
             return Err(bad_input(format!(
                 "{} holds no copy of its task ({}): it was made before runs kept one",
                 dir.display(),
-                crate::driver::TASK_FILE
+                RunDir::TASK
             )));
         }
         let (scenario, goal) = TaskSource::File(task_path).load()?.task.into_parts();
@@ -264,8 +288,8 @@ impl ResolvedRun {
             method_config,
             config,
             config_text: String::new(),
-            dir: out.to_path_buf(),
-            runs_dir: out.join("phase1"),
+            dir: RunDir::new(out),
+            runs_dir: out.join(REPLAY_PHASE1_DIR),
         };
         run.config_text = run.render_config()?;
         Ok(run)
@@ -282,21 +306,43 @@ impl ResolvedRun {
         toml::to_string(&self.config).context("cannot write the configuration")
     }
 
-    /// A file of the run directory.
-    pub fn path(&self, name: &str) -> PathBuf {
-        self.dir.join(name)
+    /// The run directory's copy of the task as this run's task writes it: `(path, text)` of
+    /// [`RunDir::TASK`] and, for a recorded demonstration, of the demonstration's file.
+    pub fn task_copy(&self) -> Vec<(PathBuf, String)> {
+        let task = Task::new(self.scenario.clone(), self.goal.clone());
+        let mut files = vec![(self.dir.task(), task.to_toml())];
+        if let DemoSource::Recorded(demo) = &self.scenario.demo {
+            let name = &self.scenario.name;
+            files.push((self.dir.demo_copy(name), demo.to_json(name)));
+        }
+        files
+    }
+
+    /// The first file of the directory's copy of the task that differs from this run's task
+    /// (an edited task file, or another task of the same name); `None` when they agree, or
+    /// when the directory keeps no copy (a run from before runs kept one).
+    pub fn changed_task_file(&self) -> Result<Option<PathBuf>> {
+        if !self.dir.task().exists() {
+            return Ok(None);
+        }
+        for (path, text) in self.task_copy() {
+            if !path.exists() || read_text(&path)? != text {
+                return Ok(Some(path));
+            }
+        }
+        Ok(None)
     }
 
     /// How far its directory is.
     pub fn status(&self) -> Result<RunStatus> {
-        let config_path = self.path("config.toml");
+        let config_path = self.dir.config();
         if !config_path.exists() {
             return Ok(RunStatus::Fresh);
         }
-        if read_text(&config_path)? != self.config_text {
+        if read_text(&config_path)? != self.config_text || self.changed_task_file()?.is_some() {
             return Ok(RunStatus::Conflict);
         }
-        let summary_path = self.path("summary.json");
+        let summary_path = self.dir.summary();
         if summary_path.exists() {
             let summary: serde_json::Value = serde_json::from_str(&read_text(&summary_path)?)
                 .with_context(|| format!("{} is damaged", summary_path.display()))?;
@@ -312,7 +358,7 @@ impl ResolvedRun {
 
 /// Queries logged in a run directory so far (0 when it has no log).
 pub fn logged_queries(dir: &Path) -> usize {
-    std::fs::read_to_string(dir.join("metrics.csv"))
+    std::fs::read_to_string(dir.join(RunDir::METRICS))
         .map(|text| text.lines().count().saturating_sub(1))
         .unwrap_or(0)
 }

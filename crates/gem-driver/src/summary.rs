@@ -7,7 +7,6 @@ use gem_learn::oracle::Answer;
 use gem_learn::scoring::RandomLayouts;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
-use watchmove::State;
 
 /// One evaluation point: the experimenter's score of the learned goal after a query.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -173,15 +172,4 @@ pub fn mappings_json(graph: &Graph) -> serde_json::Map<String, Value> {
         .filter(|(_, m)| !m.is_empty())
         .map(|((a, b), m)| (format!("{a}-{b}"), json!(m.names())))
         .collect()
-}
-
-/// A state as JSON: a list of `[x, y, angle]`.
-pub fn state_json(state: &State) -> Value {
-    Value::from(
-        state
-            .poses
-            .iter()
-            .map(|p| vec![p.x, p.y, p.angle])
-            .collect::<Vec<_>>(),
-    )
 }

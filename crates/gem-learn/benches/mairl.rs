@@ -19,7 +19,7 @@ fn mairl_rounds(c: &mut Criterion) {
     for name in ["task1", "task5"] {
         let task = watchmove::task::builtin(name).expect("built-in task");
         let scenario = task.scenario;
-        let demo = watchmove::planner::demonstration(&scenario, 0).expect("planned demo");
+        let demo = scenario.demonstration(0).expect("planned demo");
         for (label, cache_nodes) in [
             ("cached", MairlConfig::default().cache_nodes),
             ("uncached", 0),

@@ -9,7 +9,7 @@ use watchmove::{Demonstration, Scenario};
 
 fn task1() -> (Scenario, Demonstration) {
     let task = watchmove::task::builtin("task1").expect("built-in task");
-    let demo = watchmove::planner::demonstration(&task.scenario, 0).expect("planned demo");
+    let demo = task.scenario.demonstration(0).expect("planned demo");
     (task.scenario, demo)
 }
 

@@ -175,7 +175,7 @@ fn draw(seed: u64, index: usize, config: &GeneratorConfig, rng: &mut ChaCha8Rng)
         demo_max_steps: None,
         budget: None,
     };
-    let demo = planner::demonstration(&scenario, BUILTIN_DEMO_SEED).ok()?;
+    let demo = scenario.demonstration(BUILTIN_DEMO_SEED).ok()?;
     if !goal.holds(demo.last()) {
         return None;
     }

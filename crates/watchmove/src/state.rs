@@ -118,6 +118,18 @@ pub fn observations(states: &[State], objects: &[ObjectSpec]) -> Vec<f32> {
     out
 }
 
+/// A state as JSON rows, `[[x, y, angle], ...]`: the form run logs, summaries and the web app
+/// write states in.
+pub fn state_json(state: &State) -> serde_json::Value {
+    serde_json::Value::from(
+        state
+            .poses
+            .iter()
+            .map(|p| vec![p.x, p.y, p.angle])
+            .collect::<Vec<_>>(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -50,15 +50,18 @@ pub use builtin::{
 use crate::demo::Demonstration;
 use crate::feasibility::Feasibility;
 use crate::goal::Goal;
+use crate::planner::{plan_demo, PlanError, PlannerConfig, DEFAULT_MAX_STEPS};
 use crate::shape::ObjectSpec;
 use crate::state::State;
 use crate::world::WorldConfig;
 use std::path::Path;
 
+/// The planner's moves, which a task's `[demo]` lists; here too, since the task format
+/// names them.
+pub use crate::planner::{DemoMove, DEFAULT_MOVE_TOLERANCE};
+
 /// The only task-file format this program reads and writes.
 pub const FORMAT_VERSION: i64 = 1;
-/// The planner's default tolerance for a demo move: the original expert's 0.566.
-pub const DEFAULT_MOVE_TOLERANCE: f64 = 0.566;
 /// Largest accepted `within` of a demo move.
 pub const MAX_MOVE_TOLERANCE: f64 = 2.0;
 /// Largest accepted `demo.max_steps`.
@@ -134,18 +137,6 @@ pub const GOAL_TARGET_MARGIN: f64 = 2.0 * GOAL_MOVE_TOLERANCE + 0.02;
 /// The seed of the loader's search for a goal-only task's target, so that loading is
 /// deterministic.
 pub const GOAL_TARGET_SEED: u64 = 0;
-
-/// One expert move for the planner: bring `object`'s centre within `within` of `to`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DemoMove {
-    /// The object to move.
-    pub object: usize,
-    /// Target centre (x, y), inside the sampling bounds.
-    pub to: [f64; 2],
-    /// The move is done once the centre is closer than this to `to` (task-file key `within`,
-    /// default [`DEFAULT_MOVE_TOLERANCE`]).
-    pub within: f64,
-}
 
 /// A successfully loaded task and the warnings about it (each names the file and the key).
 #[derive(Debug, Clone, PartialEq)]
@@ -296,6 +287,20 @@ impl Scenario {
     /// The feasibility checker for this scenario's objects and room.
     pub fn feasibility(&self) -> Feasibility {
         Feasibility::new(&self.objects, self.world)
+    }
+
+    /// The expert demonstration: the recorded one, or else planned from the moves (given, or
+    /// derived from the goal by the loader) with `seed`, within the task's `demo.max_steps`.
+    pub fn demonstration(&self, seed: u64) -> Result<Demonstration, PlanError> {
+        let moves = match &self.demo {
+            DemoSource::Recorded(demo) => return Ok(demo.clone()),
+            DemoSource::Moves(moves) | DemoSource::FromGoal(moves) => moves,
+        };
+        let config = PlannerConfig {
+            max_steps: self.demo_max_steps.unwrap_or(DEFAULT_MAX_STEPS),
+            ..PlannerConfig::default()
+        };
+        plan_demo(&self.objects, self.world, &self.train, moves, seed, &config)
     }
 }
 

@@ -10,7 +10,6 @@
 use std::collections::BTreeSet;
 use std::path::Path;
 use watchmove::generate::{generate, GeneratorConfig};
-use watchmove::planner;
 use watchmove::task::{DemoSource, Task};
 
 /// Checks one generated task end to end and returns its relations' kinds.
@@ -34,8 +33,9 @@ fn check(seed: u64, index: usize, config: &GeneratorConfig) -> Vec<&'static str>
     assert!((1..=3).contains(&goal.relations().len()));
     assert!(!goal.holds(&s.train));
     assert!(s.tests.iter().all(|t| !goal.holds(t)));
-    let demo =
-        planner::demonstration(s, 0).unwrap_or_else(|e| panic!("seed {seed} task {index}: {e}"));
+    let demo = s
+        .demonstration(0)
+        .unwrap_or_else(|e| panic!("seed {seed} task {index}: {e}"));
     assert!(goal.holds(demo.last()), "seed {seed} task {index}");
     // The verdict agrees (it is given under the relabelling that satisfies the goal).
     assert!(goal.verdict(demo.last()).satisfied);

@@ -3,7 +3,7 @@
 //! contradictory, unfindable and already-satisfied goals are rejected naming the relations.
 
 use std::path::Path;
-use watchmove::planner::{self, PlanError};
+use watchmove::planner::PlanError;
 use watchmove::task::{DemoSource, Task, TaskError, GOAL_MOVE_TOLERANCE};
 
 /// Task 5's objects with far layouts and a three-relation goal, no `[demo]`.
@@ -62,7 +62,7 @@ fn a_goal_only_file_is_demonstrated() {
     // Every object of the goal gets a move, the farthest first.
     assert_eq!(moves.len(), 3);
     assert!(moves.iter().all(|m| m.within == GOAL_MOVE_TOLERANCE));
-    let demo = planner::demonstration(&task.scenario, 0).expect("plans");
+    let demo = task.scenario.demonstration(0).expect("plans");
     assert!(
         task.goal().holds(demo.last()),
         "{:?}",
@@ -71,7 +71,7 @@ fn a_goal_only_file_is_demonstrated() {
     assert!(task.planned_demo_warning(&demo).is_none());
     // Other seeds plan other demonstrations, which reach the goal too.
     for seed in 1..3 {
-        let demo = planner::demonstration(&task.scenario, seed).expect("plans");
+        let demo = task.scenario.demonstration(seed).expect("plans");
         assert!(task.goal().holds(demo.last()), "seed {seed}");
     }
 }
@@ -98,10 +98,7 @@ fn from_goal_and_max_steps_round_trip() {
     // A budget too small for the moves is the planner's error.
     let short = GOAL_ONLY.replace("[train]", "[demo]\nmax_steps = 5\n\n[train]");
     let task = parse(&short).expect("loads");
-    assert_eq!(
-        planner::demonstration(&task.scenario, 0),
-        Err(PlanError::TooLong(5))
-    );
+    assert_eq!(task.scenario.demonstration(0), Err(PlanError::TooLong(5)));
 }
 
 #[test]

@@ -34,10 +34,14 @@ class Learner:
         summary = learner.finish()
 
     Opening it trains phase 1's R0 (M-AIRL), or loads it from the cache that ``gem run``
-    shares in ``RUNS/<task>/mairl/seed<S>/``. The run directory is
+    shares in ``RUNS/<task>/mairl/seed<S>/r0-<key>/``. The run directory is
     ``RUNS/<task>/<method>/seed<S>/``; a run stopped anywhere continues with ``resume=True``
     here or with ``gem run ... --resume``, and a ``gem run`` directory continues here, to the
     end an uninterrupted run reaches.
+
+    The learner holds its run directory from opening until :meth:`close` (or until it is
+    gone): another learner or process on it is refused meanwhile. ``with gem.Learner(...) as
+    learner:`` closes it at the end of the block.
 
     The learner never sees the task's goal: it is handed the task, whose goal stays inside the
     run driver for the experimenter's evaluation after every query (``R_eval`` in
@@ -65,8 +69,9 @@ class Learner:
 
     Raises:
         watchmove.TaskError: the task does not load (the loader's message).
-        ValueError: a bad setting, or a run directory that holds another run (another
-            configuration, or any run without ``resume=True``).
+        ValueError: a bad setting, a run directory that holds another run (another
+            configuration or task, or any run without ``resume=True``), or one in use by
+            another learner or process.
     """
 
     def __init__(
@@ -102,6 +107,18 @@ class Learner:
             eval_layouts=eval_layouts,
             progress=progress,
         )
+
+    def close(self) -> None:
+        """Lets go of the run directory, so that another learner or process may open the run;
+        the learner's answers so far stay readable, and what would write to the directory
+        (``next_query``, ``answer``, ``finish``) raises a RuntimeError from now on."""
+        self._core.close()
+
+    def __enter__(self) -> "Learner":
+        return self
+
+    def __exit__(self, *_exc: Any) -> None:
+        self.close()
 
     def next_query(self) -> Optional[Query]:
         """The query waiting for an answer, computed now if none is (0.1 s to a few seconds).
@@ -287,7 +304,9 @@ def run(
         oracle = SimulatedOracle(loaded.goal, oracle_spec or "exact", seed)
     if oracle_spec is None:
         oracle_spec = oracle.spec if isinstance(oracle, SimulatedOracle) else "exact"
-    learner = Learner(
+    # Closed however the run ends, so that a traceback that keeps the learner alive does not
+    # keep the run directory from a resume.
+    with Learner(
         loaded,
         method=method,
         seed=seed,
@@ -296,9 +315,9 @@ def run(
         resume=resume,
         oracle_spec=oracle_spec,
         **settings,
-    )
-    learner.ask(oracle)
-    return learner.finish()
+    ) as learner:
+        learner.ask(oracle)
+        return learner.finish()
 
 
 def as_task(task: Optional[TaskLike], task_file: Optional[PathLike] = None) -> Task:

@@ -255,6 +255,10 @@ class Learner:
         """The learned test reward of ``(B, N, 3)`` states, ``(B,)``."""
     def history(self) -> str:
         """Every evaluation point so far, as JSON text."""
+    def close(self) -> None:
+        """Lets go of the run directory; what would write to it is refused afterwards."""
+    @property
+    def open(self) -> bool: ...
     def finish(self) -> str:
         """Ends the run; the summary as JSON text."""
     @property

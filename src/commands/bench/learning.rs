@@ -13,7 +13,7 @@ use gem_learn::seed::Seeds;
 use std::hint::black_box;
 use watchmove::state::observations;
 use watchmove::task::Scenario;
-use watchmove::{planner, sampler, Feasibility, OBS_PER_OBJECT};
+use watchmove::{sampler, Feasibility, OBS_PER_OBJECT};
 
 /// Updates of one fine-tune, as in the paper's phase 2.
 const FINETUNE_UPDATES: usize = 5000;
@@ -26,7 +26,8 @@ const BATCH_POOL: usize = 32;
 /// Evidence shaped like a run's: the demonstration's states with a rising regression target,
 /// its last two states as positives, and random layouts as negatives.
 fn evidence(scenario: &Scenario) -> Result<Evidence> {
-    let demo = planner::demonstration(scenario, BENCH_SEED)
+    let demo = scenario
+        .demonstration(BENCH_SEED)
         .with_context(|| format!("planning the demonstration of `{}`", scenario.name))?;
     let steps = demo.states.len();
     let regression = demo

@@ -6,13 +6,14 @@ use anyhow::{Context, Result};
 use gem_learn::mairl::{self, MairlConfig};
 use gem_learn::seed::Seeds;
 use std::ops::ControlFlow;
-use watchmove::planner;
 
 /// M-AIRL on task 5: the first rounds (256 generator steps and 4 discriminator updates each)
 /// and, unless quick, the whole 500 000-step phase.
 pub(super) fn bench(reps: &Repetitions, quick: bool, report: &mut Report) -> Result<()> {
     let scenario = builtin_scenario("task5")?;
-    let demo = planner::demonstration(&scenario, BENCH_SEED).context("task-5 demonstration")?;
+    let demo = scenario
+        .demonstration(BENCH_SEED)
+        .context("task-5 demonstration")?;
     let train = |config: &MairlConfig| -> Result<()> {
         mairl::train(
             &scenario.objects,

@@ -4,6 +4,7 @@
 use super::timing::median;
 use super::Report;
 use anyhow::{bail, Context, Result};
+use gem_driver::RunDir;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -67,12 +68,8 @@ fn timed_run_of(task_args: &[&str], name: &str, extra: &[&str]) -> Result<RunTim
             String::from_utf8_lossy(&output.stderr).trim()
         );
     }
-    let queries = scratch
-        .0
-        .join(name)
-        .join("gem")
-        .join("seed0")
-        .join("queries.jsonl");
+    // `gem run`'s default method and seed.
+    let queries = RunDir::of(&scratch.0, name, "gem", None, 0).queries();
     Ok(RunTiming {
         wall_s,
         iterations_s: iteration_times(&queries)?,
@@ -212,7 +209,8 @@ pub(super) fn bench_scaling(quick: bool, report: &mut Report) -> Result<()> {
         return Ok(());
     }
     let (scenario, steps) = task_with_demo_near(100)?;
-    let demo = watchmove::planner::demonstration(&scenario, 0)
+    let demo = scenario
+        .demonstration(0)
         .context("the demonstration of the phase-1 task")?;
     let started = Instant::now();
     gem_learn::mairl::train(
@@ -250,7 +248,7 @@ fn task_with_demo_near(steps: usize) -> Result<(watchmove::Scenario, usize)> {
             continue;
         };
         let scenario = task.scenario;
-        let Ok(demo) = watchmove::planner::demonstration(&scenario, 0) else {
+        let Ok(demo) = scenario.demonstration(0) else {
             continue;
         };
         let length = demo.len();

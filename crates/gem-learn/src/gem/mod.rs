@@ -46,9 +46,10 @@ use watchmove::{Demonstration, Feasibility, ObjectSpec, Scenario, State};
 
 pub use config::{GemConfig, Method, QueryMode};
 pub use records::{
-    GemState, Hypothesis, IterationRecord, PendingQuery, QueryKind, QueryScores, Timings,
+    GemState, Hypothesis, IterationRecord, PendingQuery, QueryKind, QueryScores, TestChoice,
+    Timings,
 };
-pub use selection::{SelectionConfig, SelectionRule, TestChoice};
+pub use selection::{SelectionConfig, SelectionRule};
 pub use training::{
     fine_tune, Evidence, EvidenceFit, FitPlan, LossSummary, ObservedEvidence, Target,
 };

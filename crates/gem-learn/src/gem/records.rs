@@ -5,9 +5,8 @@
 use serde::{Deserialize, Serialize};
 use watchmove::State;
 
-use super::selection::TestChoice;
 use super::serde_defs::network;
-use super::training::{Evidence, LossSummary};
+use super::training::{Evidence, EvidenceFit, LossSummary};
 use super::GemError;
 use crate::graph::Graph;
 use crate::nn::EdgeMlp;
@@ -25,6 +24,30 @@ pub enum QueryKind {
     Verification,
     /// A uniformly random feasible state (`random-query`).
     Random,
+}
+
+/// The hypothesis used at test time, and how it was chosen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TestChoice {
+    /// Index into the run's accepted hypotheses (0 = the initial full graph with R0).
+    pub hypothesis: usize,
+    /// Its graph and mappings.
+    pub graph: Graph,
+    /// The query whose accept added it (`None` for the initial hypothesis).
+    pub accepted_at: Option<usize>,
+    /// Whether its test network is a refit rather than the network stored at the accept.
+    pub refitted: bool,
+    /// How well the test network explains the evidence.
+    pub fit: EvidenceFit,
+    /// Whether the fit met the consistency threshold (reported under the paper's rule too,
+    /// which does not use it).
+    pub consistent: bool,
+    /// Refits run while choosing, and how many of them were kept.
+    pub refits_run: usize,
+    /// Refits kept because they explained the evidence at least as well.
+    pub refits_kept: usize,
+    /// Losses of the last refit run, if any.
+    pub refit_losses: Option<LossSummary>,
 }
 
 /// An accepted hypothesis with its networks.

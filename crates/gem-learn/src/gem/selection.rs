@@ -12,11 +12,10 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use super::records::{Hypothesis, TestChoice};
 use super::training::{
     fine_tune, Evidence, EvidenceFit, FitCache, FitMeter, FitPlan, LossSummary, ObservedEvidence,
 };
-use super::Hypothesis;
-use crate::graph::Graph;
 use crate::nn::NnError;
 
 /// The rule that picks the test-time hypothesis.
@@ -80,30 +79,6 @@ impl SelectionConfig {
             ..SelectionConfig::default()
         }
     }
-}
-
-/// The hypothesis used at test time, and how it was chosen.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TestChoice {
-    /// Index into the run's accepted hypotheses (0 = the initial full graph with R0).
-    pub hypothesis: usize,
-    /// Its graph and mappings.
-    pub graph: Graph,
-    /// The query whose accept added it (`None` for the initial hypothesis).
-    pub accepted_at: Option<usize>,
-    /// Whether its test network is a refit rather than the network stored at the accept.
-    pub refitted: bool,
-    /// How well the test network explains the evidence.
-    pub fit: EvidenceFit,
-    /// Whether the fit met the consistency threshold (reported under the paper's rule too,
-    /// which does not use it).
-    pub consistent: bool,
-    /// Refits run while choosing, and how many of them were kept.
-    pub refits_run: usize,
-    /// Refits kept because they explained the evidence at least as well.
-    pub refits_kept: usize,
-    /// Losses of the last refit run, if any.
-    pub refit_losses: Option<LossSummary>,
 }
 
 /// What a choice needs besides the hypotheses.
@@ -266,6 +241,7 @@ fn choice_of(
 mod tests {
     use super::*;
     use crate::gem::training::Target;
+    use crate::graph::Graph;
     use crate::mappings::MappingConfig;
     use crate::nn::{EdgeMlp, EdgeMlpConfig, FineTuneConfig};
     use rand::SeedableRng;

@@ -37,7 +37,7 @@
 //!
 //! let task = watchmove::task::builtin("task1").unwrap();
 //! let scenario = &task.scenario;
-//! let demo = watchmove::planner::demonstration(scenario, 0).unwrap();
+//! let demo = scenario.demonstration(0).unwrap();
 //! let result = train(
 //!     &scenario.objects,
 //!     scenario.world,

@@ -13,7 +13,7 @@ use watchmove::{Demonstration, Goal, Scenario};
 /// A built-in task's scenario, goal and planned demonstration.
 pub fn task(name: &str) -> (Scenario, Goal, Demonstration) {
     let task = watchmove::task::builtin(name).expect("built-in task");
-    let demo = watchmove::planner::demonstration(&task.scenario, 0).expect("planned demo");
+    let demo = task.scenario.demonstration(0).expect("planned demo");
     let (scenario, goal) = task.into_parts();
     (scenario, goal, demo)
 }

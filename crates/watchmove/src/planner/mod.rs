@@ -20,7 +20,8 @@
 //! (a push is undone); otherwise the error names the object, its target and where it got
 //! stuck.
 //!
-//! [`DEFAULT_MOVE_TOLERANCE`]: crate::task::DEFAULT_MOVE_TOLERANCE
+//! A task's demonstration ([`crate::task::Scenario::demonstration`]) is planned here; the
+//! planner knows nothing of tasks.
 
 mod field;
 mod rearrange;
@@ -30,7 +31,6 @@ use crate::demo::Demonstration;
 use crate::physics::Dynamics;
 use crate::shape::ObjectSpec;
 use crate::state::State;
-use crate::task::{DemoMove, DemoSource, Scenario};
 use crate::world::WorldConfig;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -39,6 +39,21 @@ use rand_chacha::ChaCha8Rng;
 /// A demonstration's default longest length (steps): generous for moves across the room round
 /// other objects (a step moves an object 0.29–0.57 m).
 pub const DEFAULT_MAX_STEPS: usize = 300;
+
+/// The planner's default tolerance for a demo move: the original expert's 0.566.
+pub const DEFAULT_MOVE_TOLERANCE: f64 = 0.566;
+
+/// One expert move for the planner: bring `object`'s centre within `within` of `to`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemoMove {
+    /// The object to move.
+    pub object: usize,
+    /// Target centre (x, y), inside the sampling bounds.
+    pub to: [f64; 2],
+    /// The move is done once the centre is closer than this to `to` (task-file key `within`,
+    /// default [`DEFAULT_MOVE_TOLERANCE`]).
+    pub within: f64,
+}
 
 /// How the expert plans.
 #[derive(Debug, Clone, PartialEq)]
@@ -347,24 +362,3 @@ pub fn drive_to(
 
 /// The seed the shipped demonstrations of the built-in tasks were planned with.
 pub const BUILTIN_DEMO_SEED: u64 = 0;
-
-/// A scenario's demonstration: the recorded one, or else planned from its moves (given, or
-/// derived from the goal by the loader) with `seed`, within the task's `demo.max_steps`.
-pub fn demonstration(scenario: &Scenario, seed: u64) -> Result<Demonstration, PlanError> {
-    let moves = match &scenario.demo {
-        DemoSource::Recorded(demo) => return Ok(demo.clone()),
-        DemoSource::Moves(moves) | DemoSource::FromGoal(moves) => moves,
-    };
-    let config = PlannerConfig {
-        max_steps: scenario.demo_max_steps.unwrap_or(DEFAULT_MAX_STEPS),
-        ..PlannerConfig::default()
-    };
-    plan_demo(
-        &scenario.objects,
-        scenario.world,
-        &scenario.train,
-        moves,
-        seed,
-        &config,
-    )
-}

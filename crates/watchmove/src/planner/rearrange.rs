@@ -16,14 +16,13 @@
 //! orders of the moves are tried when one fails; the first success is the plan.
 
 use super::field::{Field, Obstacle};
-use super::{distance_to, fine_steps, PlanError, PlannerConfig};
+use super::{distance_to, fine_steps, DemoMove, PlanError, PlannerConfig, DEFAULT_MOVE_TOLERANCE};
 use crate::action::{Action, Move};
 use crate::demo::Demonstration;
 use crate::feasibility::Feasibility;
 use crate::physics::Dynamics;
 use crate::shape::ObjectSpec;
 use crate::state::State;
-use crate::task::{DemoMove, DEFAULT_MOVE_TOLERANCE};
 use crate::world::WorldConfig;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
