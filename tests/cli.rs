@@ -205,6 +205,27 @@ fn quick_run(runs: &Path, extra: &[&str]) -> Value {
     quick_run_with(runs, &[&QUICK_RUN[..], extra].concat())
 }
 
+/// The cache directories of task 9's R0s (seed 0) under `runs`, sorted.
+fn r0_dirs(runs: &Path) -> Vec<std::path::PathBuf> {
+    let mut dirs: Vec<_> = std::fs::read_dir(runs.join("task9/mairl/seed0"))
+        .expect("phase 1's cache")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("r0-"))
+        })
+        .collect();
+    dirs.sort();
+    dirs
+}
+
+/// The one R0 of task 9 (seed 0) under `runs`.
+fn r0_of(runs: &Path) -> std::path::PathBuf {
+    let dirs = r0_dirs(runs);
+    assert_eq!(dirs.len(), 1, "{dirs:?}");
+    dirs[0].join("r0.safetensors")
+}
+
 /// `metrics.csv` without its wall-time column.
 fn metrics_without_wall_time(run_dir: &Path) -> String {
     std::fs::read_to_string(run_dir.join("metrics.csv"))
@@ -244,7 +265,8 @@ fn run_writes_a_run_directory_and_is_deterministic() {
     ] {
         assert!(run_dir.join(file).exists(), "{file} missing");
     }
-    assert!(a.path().join("task9/mairl/seed0/r0.safetensors").exists());
+    let r0 = r0_of(a.path());
+    assert!(r0.ends_with("r0.safetensors"), "{}", r0.display());
     // The chosen goal carried out by the expert, beside the chosen state's own score.
     let executed = &summary["executed"];
     assert!(executed["r_eval"]
@@ -278,10 +300,7 @@ fn run_writes_a_run_directory_and_is_deterministic() {
             run_dir.join("accepted.safetensors"),
             other_dir.join("accepted.safetensors"),
         ),
-        (
-            a.path().join("task9/mairl/seed0/r0.safetensors"),
-            b.path().join("task9/mairl/seed0/r0.safetensors"),
-        ),
+        (r0_of(a.path()), r0_of(b.path())),
     ] {
         let read = |path: &Path| std::fs::read(path).expect("checkpoint");
         assert!(read(&one) == read(&other), "{} differs", one.display());
@@ -320,12 +339,19 @@ fn the_absolute_edge_input_reaches_phase_1_and_is_deterministic() {
         metrics_without_wall_time(&run_dir),
         metrics_without_wall_time(&b.path().join("task9/gem/seed0"))
     );
-    // The cached R0 of an absolute network is not reused for the default (bounded) one.
+    // The cached R0 of an absolute network is not reused for the default (bounded) one: each
+    // has its own.
     let default = quick_run(a.path(), &["--method", "mairl"]);
     assert_eq!(default["method"], "mairl");
-    let record =
-        std::fs::read_to_string(a.path().join("task9/mairl/seed0/mairl.json")).expect("record");
-    assert!(record.contains("\"input\": \"bounded\""), "{record}");
+    let records: Vec<String> = r0_dirs(a.path())
+        .iter()
+        .map(|dir| std::fs::read_to_string(dir.join("mairl.json")).expect("record"))
+        .collect();
+    assert_eq!(records.len(), 2);
+    for input in ["bounded", "absolute"] {
+        let needle = format!("\"input\": \"{input}\"");
+        assert!(records.iter().any(|r| r.contains(&needle)), "{records:?}");
+    }
     assert_bad_input(
         &gem(&["run", "task9", "--edge-input", "sideways"]),
         "unknown edge input",
@@ -368,6 +394,16 @@ fn a_killed_run_resumes_to_the_same_metrics() {
     while logged() < 2 && std::time::Instant::now() < deadline {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
+    // One process per run directory: a second one is refused while the first runs.
+    let second = gem(&[&budget[..], &["--runs-dir", &runs, "--resume"]].concat());
+    let killed_early = child.try_wait().expect("the run").is_some();
+    if !killed_early {
+        assert_bad_input(&second, "is in use by another run");
+        assert!(
+            String::from_utf8_lossy(&second.stderr).contains(&format!("process {}", child.id())),
+            "the message names the process"
+        );
+    }
     child.kill().expect("kill the run");
     let _ = child.wait();
     let done_before_kill = logged();
@@ -387,6 +423,45 @@ fn a_killed_run_resumes_to_the_same_metrics() {
         metrics_without_wall_time(&killed.path().join("task9/gem/seed0")),
         metrics_without_wall_time(&whole.path().join("task9/gem/seed0"))
     );
+}
+
+#[test]
+fn an_edited_task_file_is_another_task_for_resume_and_for_phase_1() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let source = watchmove::task::builtin_source("task9").expect("task9 source");
+    let path = write(dir.path(), "t.toml", source);
+    let runs = dir.path().join("runs").to_string_lossy().into_owned();
+    let tiny = [
+        "--queries",
+        "1",
+        "--mairl-steps",
+        "2000",
+        "--finetune-steps",
+        "20",
+        "--eval-layouts",
+        "0",
+        "--runs-dir",
+        &runs,
+        "--json",
+    ];
+    let run = |extra: &[&str]| gem(&[&["run", "--task-file", &path][..], &tiny, extra].concat());
+    json_of(&run(&[]));
+    // The same name, another object: the run will not resume on it, and nothing changes.
+    write(
+        dir.path(),
+        "t.toml",
+        &source.replace("\"red\"", "\"purple\""),
+    );
+    let run_dir = Path::new(&runs).join("task9/gem/seed0");
+    let summary = std::fs::read(run_dir.join("summary.json")).expect("summary");
+    assert_bad_input(&run(&["--resume"]), "the task changed since the run began");
+    assert_eq!(
+        std::fs::read(run_dir.join("summary.json")).expect("summary"),
+        summary
+    );
+    // Another method of the edited task trains its own R0 beside the first task's.
+    json_of(&run(&["--method", "mairl"]));
+    assert_eq!(r0_dirs(Path::new(&runs)).len(), 2);
 }
 
 fn quick_run_with(runs: &Path, budget: &[&str]) -> Value {
