@@ -223,7 +223,7 @@ fn thinned(curve: Vec<Smoothed>, budget: usize) -> Vec<Smoothed> {
     curve
         .into_iter()
         .enumerate()
-        .filter(|(i, p)| *i == 0 || *i == last || p.queries as usize % stride == 0)
+        .filter(|(i, p)| *i == 0 || *i == last || (p.queries as usize).is_multiple_of(stride))
         .map(|(_, p)| p)
         .collect()
 }

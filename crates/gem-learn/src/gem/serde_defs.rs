@@ -182,7 +182,7 @@ mod base64 {
     /// The bytes of padded base64 `text`; an error names the first thing wrong with it.
     pub(super) fn decode(text: &str) -> Result<Vec<u8>, String> {
         let text = text.as_bytes();
-        if text.len() % 4 != 0 {
+        if !text.len().is_multiple_of(4) {
             return Err(format!(
                 "base64 text of {} characters is not a multiple of 4",
                 text.len()

@@ -121,7 +121,7 @@ impl<T: Float> EdgeBatch<T> {
     pub fn from_states(observations: &[T], num_objects: usize, pairs: &[(usize, usize)]) -> Self {
         let state_len = num_objects * OBS_PER_OBJECT;
         assert!(
-            state_len > 0 && observations.len() % state_len == 0,
+            state_len > 0 && observations.len().is_multiple_of(state_len),
             "observations must hold whole states of {num_objects} objects"
         );
         let mut batch = Self::with_capacity(pairs.len(), observations.len() / state_len);

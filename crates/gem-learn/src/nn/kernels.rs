@@ -454,7 +454,7 @@ fn rows_times_matrix<T: Float, const W: usize, const R: usize, const C: usize>(
 /// Whether blocks of `C` columns tile a row of `W`.
 #[inline(always)]
 const fn divides<const C: usize, const W: usize>() -> bool {
-    C <= W && W % C == 0
+    C <= W && W.is_multiple_of(C)
 }
 
 /// Rows `e0..e0 + R` of [`rows_times_matrix`], `C` columns at a time.

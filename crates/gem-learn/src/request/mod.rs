@@ -436,7 +436,7 @@ impl RequestLoop {
         self.state.query_centre = query.clone();
         self.state.iteration += 1;
         let mut timings = pending.timings;
-        let train_loss = if self.state.iteration % self.config.train_every == 0 {
+        let train_loss = if self.state.iteration.is_multiple_of(self.config.train_every) {
             let trained_at = Instant::now();
             let mut rng = self.seeds.substream(TRAIN_STREAM, iteration as u64);
             let loss = train(
