@@ -145,6 +145,33 @@ fn demo_plans_and_writes_files() {
 }
 
 #[test]
+fn demo_and_show_write_to_folders_of_their_own_by_default() {
+    // Run from a fresh directory (as from a checkout's root): nothing lands beside the caller.
+    let dir = tempfile::tempdir().expect("temp dir");
+    for args in [["demo", "task4"], ["show", "task4"]] {
+        let output = Command::new(env!("CARGO_BIN_EXE_gem"))
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .expect("the gem binary runs");
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    let top: Vec<String> = std::fs::read_dir(dir.path())
+        .expect("list")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(top, ["runs"], "only the ignored runs/ folder is made");
+    let runs = dir.path().join("runs");
+    assert!(runs.join("demos/task4.demo.gif").is_file());
+    assert!(runs.join("demos/task4.demo.json").is_file());
+    assert!(runs.join("pictures/task4_train.png").is_file());
+}
+
+#[test]
 fn show_writes_pictures() {
     let dir = tempfile::tempdir().expect("temp dir");
     let out = dir.path().to_string_lossy().into_owned();
@@ -405,6 +432,35 @@ fn a_recorded_run_replays_bit_for_bit_and_a_tampered_log_is_caught() {
     for key in ["goal_states", "r_eval", "graph", "curve", "true_hypothesis"] {
         assert_eq!(replayed[key], recorded[key], "{key}");
     }
+    assert_eq!(replayed["replay"]["final_goal_checked"], true);
+    // A recording that did not finish has no summary to check the final goal against: the
+    // replay says so instead of claiming it.
+    let unfinished = runs.path().join("unfinished");
+    std::fs::create_dir_all(&unfinished).expect("dir");
+    for entry in std::fs::read_dir(&dir).expect("run dir") {
+        let path = entry.expect("entry").path();
+        if path.is_file() && path.file_name() != Some("summary.json".as_ref()) {
+            std::fs::copy(&path, unfinished.join(path.file_name().expect("name"))).expect("copy");
+        }
+    }
+    let unfinished_arg = unfinished.to_string_lossy().into_owned();
+    let output = gem(&["replay", &unfinished_arg]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(stdout.contains("the final goal is not checked"), "{stdout}");
+    assert!(!stdout.contains("and the final goal"), "{stdout}");
+    let unfinished_json = json_of(&gem(&[
+        "replay",
+        &unfinished_arg,
+        "--out",
+        &format!("{unfinished_arg}/again"),
+        "--json",
+    ]));
+    assert_eq!(unfinished_json["replay"]["final_goal_checked"], false);
     // Past the recording: three more answers from the exact oracle.
     let out = runs.path().join("longer").to_string_lossy().into_owned();
     let longer = json_of(&gem(&[

@@ -31,8 +31,9 @@ pub struct Args {
     /// the moves of its shipped task file).
     #[arg(long)]
     replan: bool,
-    /// Directory for the demo's JSON and GIF.
-    #[arg(long, default_value = ".")]
+    /// Directory for the demo's JSON and GIF (made if missing; by default a folder of its own
+    /// under the git-ignored `runs/`, so a run from a checkout never writes into the tree).
+    #[arg(long, default_value = "runs/demos")]
     out: PathBuf,
     /// Print one JSON object on stdout.
     #[arg(long)]

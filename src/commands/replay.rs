@@ -10,7 +10,7 @@ use anyhow::{bail, Context, Result};
 use gem_driver::{state_json, Driver, ResolvedRun, Start};
 use gem_learn::oracle::{Answer, OracleSpec, SimulatedOracle};
 use gem_learn::seed::Seeds;
-use serde_json::Value;
+use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
 /// Re-run a recorded run (a `gem serve` session or a `gem run`) from its directory and check
@@ -97,11 +97,19 @@ pub fn run(args: Args) -> Result<()> {
     }
     let finished = driver.finish()?;
     let summary = &finished.summary;
-    if !continues {
-        check_final_goal(&args.dir, &summary.goal_states)?;
-    }
+    let final_goal = if continues {
+        FinalGoal::Continued
+    } else {
+        check_final_goal(&args.dir, &summary.goal_states)?
+    };
     if args.json {
-        print_json(&serde_json::to_value(summary)?);
+        let mut value = serde_json::to_value(summary)?;
+        value["replay"] = json!({
+            "answers": recorded.len(),
+            "queries_checked": true,
+            "final_goal_checked": final_goal == FinalGoal::Checked,
+        });
+        print_json(&value);
         return Ok(());
     }
     println!(
@@ -117,10 +125,13 @@ pub fn run(args: Args) -> Result<()> {
         } else {
             String::new()
         },
-        if continues {
-            ""
-        } else {
-            ", and the final goal"
+        match final_goal {
+            FinalGoal::Checked => ", and the final goal",
+            FinalGoal::NoSummary => {
+                "; the final goal is not checked: the recording has no summary.json (it did \
+                 not finish)"
+            }
+            FinalGoal::Continued => "",
         }
     );
     println!(
@@ -188,12 +199,23 @@ fn same_state(a: &Value, b: &Value) -> bool {
     numbers(a).is_some() && numbers(a) == numbers(b)
 }
 
+/// What the replay could say of the final goal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FinalGoal {
+    /// The recording's `summary.json` holds the same goal states, bit for bit.
+    Checked,
+    /// The recording has no `summary.json` (it did not finish): nothing to check against.
+    NoSummary,
+    /// The replay went on past the recording (`--then`), so its final goal is its own.
+    Continued,
+}
+
 /// Checks the replay's final goal states against the recording's `summary.json`, when the
-/// recording finished.
-fn check_final_goal(dir: &Path, replayed: &[Value]) -> Result<()> {
+/// recording finished; a different goal is an error.
+fn check_final_goal(dir: &Path, replayed: &[Value]) -> Result<FinalGoal> {
     let path = dir.join("summary.json");
     if !path.exists() {
-        return Ok(());
+        return Ok(FinalGoal::NoSummary);
     }
     let summary: Value = serde_json::from_str(&read_text(&path)?)
         .with_context(|| format!("{} is damaged", path.display()))?;
@@ -212,5 +234,5 @@ fn check_final_goal(dir: &Path, replayed: &[Value]) -> Result<()> {
             summary["goal_states"]
         );
     }
-    Ok(())
+    Ok(FinalGoal::Checked)
 }

@@ -18,8 +18,9 @@ pub struct Args {
     /// Also draw the true goal's edges (reads the goal: for people, not learners).
     #[arg(long)]
     goal: bool,
-    /// Directory for the pictures.
-    #[arg(long, default_value = ".")]
+    /// Directory for the pictures (made if missing; by default a folder of its own under the
+    /// git-ignored `runs/`, so a run from a checkout never writes into the tree).
+    #[arg(long, default_value = "runs/pictures")]
     out: PathBuf,
     /// Print one JSON object on stdout (the files written) instead of their paths.
     #[arg(long)]

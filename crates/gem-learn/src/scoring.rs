@@ -176,8 +176,12 @@ pub fn execute(
 /// the learned goal holds wherever the objects start.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RandomLayouts {
-    /// Layouts drawn.
+    /// Layouts scored.
     pub count: usize,
+    /// Layouts drawn and skipped because the goal already held in them: a state the learner
+    /// need not move says nothing of what it learned (task files warn of such test layouts).
+    #[serde(default)]
+    pub already_satisfied: usize,
     /// Fraction of them in which the chosen state satisfies the goal (strict).
     pub success_rate: f64,
     /// Mean R_eval over them.
@@ -186,8 +190,38 @@ pub struct RandomLayouts {
     pub oracle_r_eval: f64,
 }
 
+/// How many draws each random layout may take before the evaluation settles for fewer: a goal
+/// that holds almost everywhere (two objects merely farther apart than 2 m) still ends.
+const DRAWS_PER_RANDOM_LAYOUT: usize = 50;
+
+/// Up to `count` uniformly random feasible layouts from `seeds`' [`RANDOM_LAYOUTS_STREAM`]
+/// in which the goal does not already hold, and how many draws were skipped because it did.
+pub fn random_layouts(
+    scenario: &Scenario,
+    goal: &Goal,
+    count: usize,
+    seeds: &crate::seed::Seeds,
+) -> (Vec<State>, usize) {
+    let feasibility = scenario.feasibility();
+    let mut rng = seeds.substream(RANDOM_LAYOUTS_STREAM, 0);
+    let mut layouts: Vec<State> = Vec::with_capacity(count);
+    let mut already_satisfied = 0;
+    for _ in 0..count * DRAWS_PER_RANDOM_LAYOUT {
+        if layouts.len() == count {
+            break;
+        }
+        match watchmove::sampler::uniform(&feasibility, &scenario.train, &mut rng) {
+            Some(layout) if goal.holds(&layout) => already_satisfied += 1,
+            Some(layout) => layouts.push(layout),
+            None => {}
+        }
+    }
+    (layouts, already_satisfied)
+}
+
 /// Chooses and scores a goal state in `count` uniformly random feasible layouts drawn from
-/// `seeds`' [`RANDOM_LAYOUTS_STREAM`], and computes their oracle lines.
+/// `seeds`' [`RANDOM_LAYOUTS_STREAM`] in which the goal does not already hold, and computes
+/// their oracle lines.
 pub fn evaluate_random_layouts(
     scenario: &Scenario,
     goal: &Goal,
@@ -197,10 +231,7 @@ pub fn evaluate_random_layouts(
     seeds: &crate::seed::Seeds,
 ) -> RandomLayouts {
     let feasibility = scenario.feasibility();
-    let mut rng = seeds.substream(RANDOM_LAYOUTS_STREAM, 0);
-    let layouts: Vec<State> = (0..count)
-        .filter_map(|_| watchmove::sampler::uniform(&feasibility, &scenario.train, &mut rng))
-        .collect();
+    let (layouts, already_satisfied) = random_layouts(scenario, goal, count, seeds);
     let (mut solved, mut r_eval, mut oracle, mut lines) = (0usize, 0.0, 0.0, 0usize);
     for (k, layout) in layouts.iter().enumerate() {
         let mut rng = seeds.substream(RANDOM_LAYOUTS_STREAM, k as u64 + 1);
@@ -229,6 +260,7 @@ pub fn evaluate_random_layouts(
     let n = layouts.len().max(1) as f64;
     RandomLayouts {
         count: layouts.len(),
+        already_satisfied,
         success_rate: solved as f64 / n,
         r_eval: r_eval / n,
         oracle_r_eval: if lines == 0 {

@@ -9,8 +9,8 @@ use gem_learn::reward::{
     objects_with_edges, rewards, GraphReward, Progress, ProgressReward, TestReward,
 };
 use gem_learn::scoring::{
-    evaluate, evaluate_random_layouts, execute, oracle_line, score, true_hypothesis,
-    OracleLineConfig, EXECUTION_TOLERANCE,
+    evaluate, evaluate_random_layouts, execute, oracle_line, random_layouts, score,
+    true_hypothesis, OracleLineConfig, EXECUTION_TOLERANCE,
 };
 use gem_learn::seed::Seeds;
 use rand::SeedableRng;
@@ -323,4 +323,26 @@ fn random_layouts_are_scored_beside_their_oracle_line_and_repeat_for_a_seed() {
         a.oracle_r_eval,
         "another seed, other layouts"
     );
+}
+
+#[test]
+fn random_layouts_in_which_the_goal_already_holds_are_skipped() {
+    use watchmove::{Goal, Relation, RelationKind};
+    let (scenario, _, _) = gem_support::task("task9");
+    // Objects 0 and 1 farther apart than 8 m: true of many random layouts, false of some.
+    let goal = Goal::new(vec![Relation::new(RelationKind::FartherThan(8.0), 0, 1)]);
+    let (layouts, skipped) = random_layouts(&scenario, &goal, 20, &Seeds::new(3));
+    assert_eq!(layouts.len(), 20);
+    assert!(skipped > 0, "a loose goal holds in some random draws");
+    assert!(layouts.iter().all(|layout| !goal.holds(layout)));
+    assert_eq!(
+        random_layouts(&scenario, &goal, 20, &Seeds::new(3)),
+        (layouts, skipped),
+        "the same seed, the same layouts"
+    );
+    // A goal that holds everywhere leaves no layout to score, and the draws still end.
+    let everywhere = Goal::new(vec![Relation::new(RelationKind::FartherThan(0.0), 0, 1)]);
+    let (none, skipped) = random_layouts(&scenario, &everywhere, 3, &Seeds::new(3));
+    assert!(none.is_empty());
+    assert_eq!(skipped, 150);
 }
