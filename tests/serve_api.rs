@@ -4,8 +4,12 @@
 mod serve_support;
 
 use serde_json::Value;
-use serve_support::{oracle_answer, read_answers, request, request_with_headers, Server};
+use serve_support::{
+    oracle_answer, read_answers, request, request_to, request_with_headers, Server,
+};
+use std::net::{IpAddr, SocketAddr, UdpSocket};
 use std::process::Command;
+use std::time::Duration;
 
 /// Answers every query of the session from the true goal, checking each step; returns the
 /// answers given.
@@ -188,9 +192,11 @@ fn bad_submissions_are_refused_and_change_nothing() {
         assert!(message.contains(fragment), "{body}: {message}");
         assert_eq!(snapshot(&server), before, "{body} changed something");
     }
-    // Another site's page open in the annotator's browser cannot answer; the server's own can.
+    // Another page open in the annotator's browser cannot answer, not even one under another
+    // address or port of this machine; the server's own page can.
     let body = r#"{"query_id": 0, "answer": "accept"}"#;
-    for foreign in ["http://evil.example", "http://evil.example:8080", "null"] {
+    let foreign_origins = foreign_origins(&server);
+    for foreign in &foreign_origins {
         let (got, _, response) = serve_support::request_sending(
             server.addr,
             "POST",
@@ -201,13 +207,22 @@ fn bad_submissions_are_refused_and_change_nothing() {
         assert_eq!(got, 403, "{foreign}: {response}");
         assert_eq!(snapshot(&server), before, "{foreign} changed something");
     }
-    let own = format!("http://{}", server.addr);
-    let (got, _, _) = serve_support::request_sending(
+    // A request naming another host (DNS rebinding) is refused, reading or answering.
+    refuses_other_hosts(&server, "/api/answer", body);
+    assert_eq!(
+        snapshot(&server),
+        before,
+        "a foreign host changed something"
+    );
+    // The page opened as http://localhost:PORT/ posts under that host.
+    let localhost = format!("localhost:{}", server.addr.port());
+    let (got, _, _) = request_to(
         server.addr,
+        &localhost,
         "POST",
         "/api/answer",
         Some(r#"{"query_id": 0, "answer": "skip"}"#),
-        &[("Origin", &own)],
+        &[("Origin", &format!("http://{localhost}"))],
     );
     assert_eq!(got, 200, "the page's own origin answers");
     server.wait_for_query(1);
@@ -218,6 +233,227 @@ fn bad_submissions_are_refused_and_change_nothing() {
     assert_eq!(log.len(), 1);
     assert_eq!(log[0]["answer"], "skip");
     assert_eq!(request(server.addr, "GET", "/api/nothing", None).0, 404);
+
+    // Nor can another page take the answer back.
+    let before = snapshot(&server);
+    assert_eq!(before.0["can_undo"], true);
+    let undo = r#"{"query_id": 0}"#;
+    for foreign in &foreign_origins {
+        let (got, _, response) = serve_support::request_sending(
+            server.addr,
+            "POST",
+            "/api/undo",
+            Some(undo),
+            &[("Origin", foreign)],
+        );
+        assert_eq!(got, 403, "{foreign}: {response}");
+        assert_eq!(snapshot(&server), before, "{foreign} changed something");
+    }
+    refuses_other_hosts(&server, "/api/undo", undo);
+    assert_eq!(
+        snapshot(&server),
+        before,
+        "a foreign host changed something"
+    );
+    let own = format!("http://{}", server.addr);
+    let (got, _, _) = serve_support::request_sending(
+        server.addr,
+        "POST",
+        "/api/undo",
+        Some(undo),
+        &[("Origin", &own)],
+    );
+    assert_eq!(got, 200, "the page's own origin takes it back");
+    server.wait_for_query(0);
+    assert_eq!(server.answers().len(), 2, "the answer and its undo");
+}
+
+/// `Origin`s of pages that are not this server's (reached as `127.0.0.1:PORT`): other sites,
+/// other addresses and ports, another scheme, the same page under another host name.
+fn foreign_origins(server: &Server) -> Vec<String> {
+    let port = server.addr.port();
+    vec![
+        "http://evil.example".into(),
+        format!("http://evil.example:{port}"),
+        format!("http://10.0.0.5:{port}"),
+        format!("http://127.0.0.1:{}", port.wrapping_add(1)),
+        format!("http://localhost:{port}"),
+        format!("https://127.0.0.1:{port}"),
+        format!("http://127.0.0.1:{port}/"),
+        "null".into(),
+    ]
+}
+
+/// Requests naming another host than this server's get 421 on every route, one without a
+/// `Host` 400; a POST of `body` to `path` among them.
+fn refuses_other_hosts(server: &Server, path: &str, body: &str) {
+    let port = server.addr.port();
+    let other_hosts = [
+        format!("evil.example:{port}"),
+        "evil.example".into(),
+        format!("10.0.0.5:{port}"),
+        format!("127.0.0.1:{}", port.wrapping_add(1)),
+        format!("localhost.:{port}"),
+        format!("127.1:{port}"),
+    ];
+    let routes = [
+        ("GET", "/", None),
+        ("GET", "/api/state", None),
+        ("GET", "/api/query/0.svg", None),
+        ("GET", "/api/nothing", None),
+        ("POST", path, Some(body)),
+    ];
+    for host in &other_hosts {
+        for (method, route, body) in routes {
+            let (got, _, response) = request_to(server.addr, host, method, route, body, &[]);
+            assert_eq!(got, 421, "{method} {route} as {host}: {response}");
+            assert!(response.contains("--allow-host"), "{response}");
+        }
+    }
+    for (method, route, body) in routes {
+        let (got, _, response) = request_to(server.addr, "", method, route, body, &[]);
+        assert_eq!(got, 400, "{method} {route} without Host: {response}");
+    }
+}
+
+/// An address of this machine other than loopback, if it has one (the one it would send from).
+fn non_loopback_address() -> Option<IpAddr> {
+    let socket = UdpSocket::bind("0.0.0.0:0").ok()?;
+    // Connecting a UDP socket sends nothing; it only picks the route.
+    socket.connect("192.0.2.1:9").ok()?;
+    let ip = socket.local_addr().ok()?.ip();
+    (!ip.is_loopback() && !ip.is_unspecified()).then_some(ip)
+}
+
+#[test]
+fn served_on_all_addresses_the_page_answers_to_this_machine_and_allowed_names_only() {
+    // A bad --allow-host is refused before anything starts.
+    for bad in ["lab.example:8080", "a/b", ""] {
+        let output = Command::new(env!("CARGO_BIN_EXE_gem"))
+            .args(["serve", "task9", "--allow-host", bad])
+            .output()
+            .expect("gem runs");
+        assert_eq!(output.status.code(), Some(2), "{bad}");
+    }
+    let runs = tempfile::tempdir().expect("temp dir");
+    let server = Server::start_with(
+        runs.path(),
+        "lan",
+        &["--bind", "0.0.0.0", "--allow-host", "GEM-test.example"],
+    );
+    assert!(
+        server.addr.ip().is_loopback(),
+        "{}: the URL to open here",
+        server.addr
+    );
+    let port = server.addr.port();
+    server.wait_for_query(0);
+    let named = format!("gem-test.example:{port}");
+    let get =
+        |addr: SocketAddr, host: &str, path: &str| request_to(addr, host, "GET", path, None, &[]).0;
+    assert_eq!(get(server.addr, &named, "/api/state"), 200);
+    assert_eq!(
+        get(server.addr, &format!("Gem-Test.Example:{port}"), "/"),
+        200
+    );
+    assert_eq!(get(server.addr, &format!("test.example:{port}"), "/"), 421);
+    assert_eq!(
+        get(
+            server.addr,
+            &format!("gem-test.example:{}", port.wrapping_add(1)),
+            "/"
+        ),
+        421
+    );
+
+    // Reached at an address of this machine, the page answers to that address; a page served
+    // from another address on the same port cannot answer.
+    if let Some(ip) = non_loopback_address() {
+        let there = SocketAddr::new(ip, port);
+        assert_eq!(get(there, &there.to_string(), "/api/state"), 200, "{there}");
+        assert_eq!(get(there, &format!("192.0.2.1:{port}"), "/api/state"), 421);
+        let (got, _, response) = request_to(
+            there,
+            &there.to_string(),
+            "POST",
+            "/api/answer",
+            Some(r#"{"query_id": 0, "answer": "accept"}"#),
+            &[("Origin", &format!("http://192.0.2.1:{port}"))],
+        );
+        assert_eq!(got, 403, "{response}");
+    } else {
+        println!("no address but loopback: the test of a request to one is left out");
+    }
+
+    // Fetching the picture, twice, records nothing: without the page's report, the answer is
+    // timed from when the query was ready.
+    let before = server.state();
+    for _ in 0..2 {
+        std::thread::sleep(Duration::from_millis(30));
+        assert_eq!(get(server.addr, &named, "/api/query/0.svg"), 200);
+    }
+    assert_eq!(server.state(), before);
+    std::thread::sleep(Duration::from_millis(30));
+    let post = |host: &str, origin: &str, body: &str| {
+        request_to(
+            server.addr,
+            host,
+            "POST",
+            "/api/answer",
+            Some(body),
+            &[("Origin", origin)],
+        )
+        .0
+    };
+    let own = format!("http://{named}");
+    assert_eq!(
+        post(
+            &named,
+            &format!("http://127.0.0.1:{port}"),
+            r#"{"query_id": 0, "answer": "accept"}"#
+        ),
+        403,
+        "the origin must be the request's own host"
+    );
+    assert_eq!(
+        post(&named, &own, r#"{"query_id": 0, "answer": "reject"}"#),
+        200
+    );
+    let log = server.answers();
+    let (ready, shown, answered) = times(&log[0]);
+    assert_eq!(
+        shown, ready,
+        "the GETs of the picture are not the time it was shown"
+    );
+    assert!(ready < answered, "{ready} {answered}");
+
+    // The page reports how long it showed the query: that is the answer's think time.
+    server.wait_for_query(1);
+    std::thread::sleep(Duration::from_millis(150));
+    for bad in ["-5", "\"soon\""] {
+        let body = format!(r#"{{"query_id": 1, "answer": "skip", "shown_for_ms": {bad}}}"#);
+        assert_eq!(post(&named, &own, &body), 400, "{bad}");
+    }
+    let body = r#"{"query_id": 1, "answer": "skip", "shown_for_ms": 40}"#;
+    assert_eq!(post(&named, &own, body), 200);
+    let log = server.answers();
+    assert_eq!(log.len(), 2);
+    let (ready, shown, answered) = times(&log[1]);
+    assert!(
+        ready < shown && shown < answered,
+        "{ready} {shown} {answered}"
+    );
+}
+
+/// An answer's `ready_at`, `shown_at` and `answered_at` (RFC 3339 UTC, which sort as text).
+fn times(line: &Value) -> (String, String, String) {
+    let field = |name: &str| {
+        line[name]
+            .as_str()
+            .unwrap_or_else(|| panic!("no {name}: {line}"))
+            .to_string()
+    };
+    (field("ready_at"), field("shown_at"), field("answered_at"))
 }
 
 #[test]

@@ -300,10 +300,17 @@ fn a_person_answers_in_a_real_browser() {
         .collect();
     assert_eq!(answers, [first, second, second, "skip"]);
     assert!(log.iter().all(|line| line["annotator"] == "browser"));
-    // The page fetched each picture before the answer: shown_at is when it was shown.
-    assert!(log
-        .iter()
-        .all(|line| line["shown_at"].as_str() <= line["answered_at"].as_str()));
+    // The page reports how long each query was on screen: shown_at lies between when the
+    // query was ready and when it was answered.
+    for line in &log {
+        let time = |name: &str| {
+            line[name]
+                .as_str()
+                .unwrap_or_else(|| panic!("{name}: {line}"))
+        };
+        let (ready, shown, answered) = (time("ready_at"), time("shown_at"), time("answered_at"));
+        assert!(ready <= shown && shown <= answered, "{line}");
+    }
 }
 
 #[test]

@@ -25,8 +25,13 @@ pub struct AnswerRecord {
     pub state: serde_json::Value,
     /// What the query tested: the change, the current and the proposed graph with mappings.
     pub proposal: serde_json::Value,
-    /// When the query's picture was first served (RFC 3339 UTC); when the query was ready, if
-    /// it was answered without being looked at.
+    /// When the server made the query available to the page (RFC 3339 UTC; after a restart,
+    /// when the restarted server asked it). Absent in logs written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ready_at: Option<String>,
+    /// When the page showed the query (RFC 3339 UTC): `answered_at` less the time the page
+    /// reports having shown it (`shown_for_ms`), never before `ready_at`; `ready_at` itself for
+    /// an answer that reports none (a script). Older logs: when its picture was first served.
     pub shown_at: String,
     /// When the answer arrived (RFC 3339 UTC).
     pub answered_at: String,
@@ -188,6 +193,7 @@ mod tests {
             iteration: query_id,
             state: json!([[1.0, 2.0, 0.0]]),
             proposal: json!({"change": "remove 0-1"}),
+            ready_at: Some("2026-01-01T00:00:00.000Z".into()),
             shown_at: "2026-01-01T00:00:00.000Z".into(),
             answered_at: "2026-01-01T00:00:01.000Z".into(),
             answer,
@@ -269,5 +275,19 @@ mod tests {
         );
         std::fs::write(&path, "{\"query_id\": 0\n").expect("write");
         assert!(AnswerLog::open(&path).is_err());
+    }
+
+    #[test]
+    fn logs_from_before_ready_at_was_recorded_still_open() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("answers.jsonl");
+        let mut old = serde_json::to_value(record(0, Answer::Reject)).expect("json");
+        old.as_object_mut().expect("an object").remove("ready_at");
+        let new = serde_json::to_string(&record(1, Answer::Accept)).expect("json");
+        assert!(new.contains("\"ready_at\":"), "{new}");
+        std::fs::write(&path, format!("{old}\n{new}\n")).expect("write");
+        let log = AnswerLog::open(&path).expect("both forms open");
+        assert_eq!(log.records()[0].ready_at, None);
+        assert_eq!(log.records()[1], record(1, Answer::Accept));
     }
 }

@@ -12,22 +12,30 @@
 //! | `GET /api/demo/{first.svg, last.svg, animation.gif}` | the demonstration |
 //! | `GET /api/result/{graph.svg, test<i>.svg}` | the outcome, once done |
 //!
-//! `POST /api/answer` and `POST /api/undo` refuse a request whose `Origin` header names another
-//! site than this server (403): another page open in the annotator's browser must not be able
-//! to answer. A request without an `Origin` (a script, `curl`) is taken.
+//! Every route first checks the request's `Host` (see [`super::hosts`]): none is 400, one that
+//! is not this server's is 421 Misdirected Request, so that a DNS-rebinding page reads nothing.
+//! `POST /api/answer` and `POST /api/undo` then refuse a request whose `Origin` is not this
+//! server's page under that host (403): another page open in the annotator's browser must not
+//! be able to answer. A request without an `Origin` (a script, `curl`) is taken. No `GET`
+//! changes anything.
 
+use super::hosts::{own_origin, Hosts};
 use super::pictures::{self, DemoPictures};
 use super::session::{Refusal, Session};
 use axum::body::Bytes;
-use axum::extract::{Path, State};
+use axum::extract::connect_info::{ConnectInfo, Connected};
+use axum::extract::{Path, Request, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
+use axum::serve::IncomingStream;
 use axum::{Json, Router};
 use gem_learn::oracle::Answer;
 use serde_json::{json, Value};
-use std::net::{IpAddr, SocketAddr};
+use std::net::{IpAddr, Ipv4Addr};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::time::Duration;
 use watchmove::render::Frame;
 use watchmove::Scenario;
 
@@ -45,47 +53,26 @@ pub struct Shared {
     pub demo: DemoPictures,
     /// `GET /api/info`.
     pub info: Value,
-    /// The origins whose pages may post answers.
-    pub origins: Origins,
+    /// The hosts that name this server (its page's origins are `http://` and one of them).
+    pub hosts: Hosts,
 }
 
-/// The origins of this server's own page: `http://HOST:PORT` with the port it listens on and a
-/// host that reaches it — the address it is bound to, a loopback address or `localhost` (any
-/// IP address when bound to all of them). Host names other than `localhost` are refused, so
-/// that a page elsewhere cannot pass for this one by pointing its own name at this machine.
+/// What a handler knows of the connection a request came on: the address of this server's end,
+/// which is an address of this machine that the client reached it at.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Origins {
-    local: SocketAddr,
+pub struct Connection {
+    local: IpAddr,
 }
 
-impl Origins {
-    /// The origins of a server listening on `local`.
-    pub fn of(local: SocketAddr) -> Self {
-        Origins { local }
-    }
-
-    /// Whether a page of `origin` (an `Origin` header's value) is this server's own.
-    pub fn allows(&self, origin: &str) -> bool {
-        let Some(authority) = origin.strip_prefix("http://") else {
-            return false;
-        };
-        let Some((host, port)) = authority.rsplit_once(':') else {
-            return false;
-        };
-        if port.parse::<u16>().ok() != Some(self.local.port()) {
-            return false;
-        }
-        let host = host
-            .strip_prefix('[')
-            .and_then(|h| h.strip_suffix(']'))
-            .unwrap_or(host);
-        if host.eq_ignore_ascii_case("localhost") {
-            return true;
-        }
-        match host.parse::<IpAddr>() {
-            Ok(ip) => ip.is_loopback() || ip == self.local.ip() || self.local.ip().is_unspecified(),
-            Err(_) => false,
-        }
+impl Connected<IncomingStream<'_, tokio::net::TcpListener>> for Connection {
+    fn connect_info(stream: IncomingStream<'_, tokio::net::TcpListener>) -> Self {
+        // A stream without a local address is refused by every host check but the loopback
+        // names' (the unspecified address is no request's host).
+        let local = stream
+            .io()
+            .local_addr()
+            .map_or(IpAddr::V4(Ipv4Addr::UNSPECIFIED), |a| a.ip());
+        Connection { local }
     }
 }
 
@@ -117,7 +104,47 @@ pub fn router(shared: Arc<Shared>) -> Router {
         .route("/api/demo/{file}", get(demo_file))
         .route("/api/result/{file}", get(result_file))
         .fallback(|| async { error(StatusCode::NOT_FOUND, "no such page".into()) })
+        .layer(middleware::from_fn_with_state(
+            Arc::clone(&shared),
+            this_servers_host,
+        ))
         .with_state(shared)
+}
+
+/// Serves a request only if it names this server in its `Host` (and in its target, when that
+/// is absolute): 400 without a `Host` (HTTP/1.1 requires one), 421 Misdirected Request for
+/// another host. Runs before every route, so that a page under another name (DNS rebinding)
+/// can read nothing.
+async fn this_servers_host(
+    State(shared): State<Arc<Shared>>,
+    request: Request,
+    next: Next,
+) -> Response {
+    let local = request
+        .extensions()
+        .get::<ConnectInfo<Connection>>()
+        .map(|info| info.0.local);
+    let mut hosts = request.headers().get_all(header::HOST).iter();
+    let (Some(host), None) = (hosts.next(), hosts.next()) else {
+        return error(
+            StatusCode::BAD_REQUEST,
+            "the request must have one Host header".into(),
+        );
+    };
+    let host = host.to_str().unwrap_or("");
+    let target = request.uri().authority().map(|a| a.as_str());
+    let ours = |authority: &str| local.is_some_and(|ip| shared.hosts.allows(authority, ip));
+    if !ours(host) || target.is_some_and(|t| !ours(t)) {
+        let named = target.unwrap_or(host);
+        return error(
+            StatusCode::MISDIRECTED_REQUEST,
+            format!(
+                "{named:?} is not this server's host; to reach it under another name, start \
+                 `gem serve` with `--allow-host NAME` (see docs/serve.md)"
+            ),
+        );
+    }
+    next.run(request).await
 }
 
 fn html(body: &'static str) -> Response {
@@ -162,11 +189,8 @@ async fn query_picture(State(shared): State<Arc<Shared>>, Path(file): Path<Strin
     else {
         return not_found("such picture (ask for /api/query/<id>.svg)");
     };
-    let found = {
-        let mut session = shared.session();
-        session.mark_shown(query_id);
-        session.query_state(query_id)
-    };
+    // Serving the picture records nothing: a GET from anywhere must not change the session.
+    let found = shared.session().query_state(query_id);
     let Some((query_state, answer)) = found else {
         return not_found(&format!("query {query_id} (not asked yet)"));
     };
@@ -181,9 +205,20 @@ async fn query_picture(State(shared): State<Arc<Shared>>, Path(file): Path<Strin
     }
 }
 
+/// A checked `POST /api/answer`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Submission {
+    query_id: usize,
+    answer: Answer,
+    /// How long the page had shown the query when the person answered, as the page measured
+    /// it; `None` from a script that does not say.
+    shown_for: Option<Duration>,
+}
+
 /// The body of `POST /api/answer`, checked: a JSON object with a non-negative integer
-/// `query_id` and an `answer` of `accept`, `reject` or `skip`.
-fn parse_answer(body: &[u8]) -> Result<(usize, Answer), String> {
+/// `query_id`, an `answer` of `accept`, `reject` or `skip`, and optionally `shown_for_ms`, a
+/// non-negative number of milliseconds.
+fn parse_answer(body: &[u8]) -> Result<Submission, String> {
     let value: Value =
         serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
     let query_id = value
@@ -202,13 +237,32 @@ fn parse_answer(body: &[u8]) -> Result<(usize, Answer), String> {
         }
         None => return Err("`answer` must be \"accept\", \"reject\" or \"skip\"".into()),
     };
-    Ok((query_id, answer))
+    let shown_for = match value.get("shown_for_ms") {
+        None | Some(Value::Null) => None,
+        Some(ms) => {
+            let ms = ms
+                .as_f64()
+                .filter(|ms| *ms >= 0.0)
+                .ok_or("`shown_for_ms` must be a non-negative number of milliseconds")?;
+            // Far too long to be true is clamped by the session (to when the query was ready).
+            Some(Duration::try_from_secs_f64(ms / 1000.0).unwrap_or(Duration::MAX))
+        }
+    };
+    Ok(Submission {
+        query_id,
+        answer,
+        shown_for,
+    })
 }
 
-/// The refusal of a request from another site's page, if it is one.
-fn foreign(shared: &Shared, headers: &HeaderMap) -> Option<Response> {
+/// The refusal of a request from another page than this server's, if it is one: its `Origin`
+/// must be exactly `http://` and the request's `Host` (which [`this_servers_host`] checked).
+fn foreign(headers: &HeaderMap) -> Option<Response> {
     let origin = headers.get(header::ORIGIN)?;
-    let own = origin.to_str().is_ok_and(|o| shared.origins.allows(o));
+    let host = headers.get(header::HOST).and_then(|h| h.to_str().ok());
+    let own = origin
+        .to_str()
+        .is_ok_and(|o| host.is_some_and(|h| own_origin(o, h)));
     (!own).then(|| {
         error(
             StatusCode::FORBIDDEN,
@@ -226,17 +280,22 @@ fn refused(refusal: Refusal) -> Response {
 }
 
 async fn answer(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Bytes) -> Response {
-    if let Some(refusal) = foreign(&shared, &headers) {
+    if let Some(refusal) = foreign(&headers) {
         return refusal;
     }
-    let (query_id, answer) = match parse_answer(&body) {
+    let Submission {
+        query_id,
+        answer,
+        shown_for,
+    } = match parse_answer(&body) {
         Ok(parsed) => parsed,
         Err(message) => return error(StatusCode::BAD_REQUEST, message),
     };
     // Logging syncs the disk: keep it off the async workers.
     let submitted = {
         let shared = Arc::clone(&shared);
-        tokio::task::spawn_blocking(move || shared.session().submit(query_id, answer)).await
+        tokio::task::spawn_blocking(move || shared.session().submit(query_id, answer, shown_for))
+            .await
     };
     match submitted {
         Ok(Ok(())) => with_type(
@@ -261,7 +320,7 @@ fn parse_undo(body: &[u8]) -> Result<usize, String> {
 }
 
 async fn undo(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Bytes) -> Response {
-    if let Some(refusal) = foreign(&shared, &headers) {
+    if let Some(refusal) = foreign(&headers) {
         return refusal;
     }
     let query_id = match parse_undo(&body) {
@@ -319,40 +378,30 @@ mod tests {
     use super::*;
 
     #[test]
-    fn only_the_servers_own_page_is_an_allowed_origin() {
-        let loopback = Origins::of("127.0.0.1:8080".parse().expect("address"));
-        for own in [
-            "http://127.0.0.1:8080",
-            "http://localhost:8080",
-            "http://LOCALHOST:8080",
-            "http://[::1]:8080",
-        ] {
-            assert!(loopback.allows(own), "{own}");
-        }
-        for other in [
-            "http://127.0.0.1:8081",
-            "https://127.0.0.1:8080",
-            "http://evil.example:8080",
-            "http://10.0.0.5:8080",
-            "null",
-            "http://127.0.0.1",
-            "",
-        ] {
-            assert!(!loopback.allows(other), "{other}");
-        }
-        let everywhere = Origins::of("0.0.0.0:9000".parse().expect("address"));
-        assert!(everywhere.allows("http://10.0.0.5:9000"));
-        assert!(!everywhere.allows("http://attacker.example:9000"));
-        let one = Origins::of("192.168.1.4:9000".parse().expect("address"));
-        assert!(one.allows("http://192.168.1.4:9000") && !one.allows("http://192.168.1.5:9000"));
-    }
-
-    #[test]
     fn answer_bodies_are_checked() {
         assert_eq!(
             parse_answer(br#"{"query_id": 3, "answer": "skip"}"#),
-            Ok((3, Answer::Skip))
+            Ok(Submission {
+                query_id: 3,
+                answer: Answer::Skip,
+                shown_for: None
+            })
         );
+        let timed = |ms: &str| {
+            parse_answer(
+                format!(r#"{{"query_id": 1, "answer": "accept", "shown_for_ms": {ms}}}"#)
+                    .as_bytes(),
+            )
+            .map(|s| s.shown_for)
+        };
+        assert_eq!(timed("1500"), Ok(Some(Duration::from_millis(1500))));
+        assert_eq!(timed("0.5"), Ok(Some(Duration::from_micros(500))));
+        assert_eq!(timed("null"), Ok(None));
+        assert_eq!(timed("1e300"), Ok(Some(Duration::MAX)));
+        for bad in ["-1", "\"12\"", "true"] {
+            let message = timed(bad).expect_err("refused");
+            assert!(message.contains("shown_for_ms"), "{bad}: {message}");
+        }
         for (body, fragment) in [
             (&b"{"[..], "not JSON"),
             (br#"{"answer": "accept"}"#, "query_id"),

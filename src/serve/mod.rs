@@ -14,6 +14,7 @@
 pub mod answers;
 mod api;
 mod clock;
+pub mod hosts;
 mod pictures;
 mod session;
 
@@ -22,9 +23,10 @@ use answers::{AnswerLog, AnswerRecord};
 use anyhow::{anyhow, bail, Context, Result};
 use api::Shared;
 use gem_driver::{Driver, ResolvedRun, Start};
+use hosts::{AllowedHost, Hosts};
 use serde_json::json;
 use session::{Message, Outcome, Session, ShownQuery};
-use std::net::SocketAddr;
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
 
@@ -36,11 +38,18 @@ pub struct Options {
     pub run: ResolvedRun,
     /// Where to listen.
     pub addr: SocketAddr,
+    /// Names (or addresses) besides the loopback ones and the address a request comes in on
+    /// under which the page may be reached (`--allow-host`).
+    pub allowed_hosts: Vec<AllowedHost>,
 }
 
 /// Runs the server until Ctrl-C (or until the learner fails).
 pub fn run(options: Options) -> Result<()> {
-    let Options { run, addr } = options;
+    let Options {
+        run,
+        addr,
+        allowed_hosts,
+    } = options;
     if !run.method.asks_queries() {
         return Err(bad_input(format!(
             "method `{}` asks no query: serve a method that learns from answers",
@@ -87,7 +96,7 @@ pub fn run(options: Options) -> Result<()> {
             "legend": pictures::legend(),
         }),
         scenario,
-        origins: api::Origins::of(local),
+        hosts: Hosts::new(local.port(), allowed_hosts),
     });
     println!(
         "gem serve: {} with {}, {budget} queries, annotator {annotator}",
@@ -97,8 +106,7 @@ pub fn run(options: Options) -> Result<()> {
     if resumed_answers > 0 {
         println!("resuming after {resumed_answers} answers");
     }
-    // The URL last, on a line of its own: scripts and tests wait for it.
-    println!("open http://{local}/");
+    print_where_to_open(local, &shared.hosts);
 
     let (failure_tx, failure_rx) = tokio::sync::oneshot::channel::<anyhow::Error>();
     let job = LearnerJob {
@@ -116,6 +124,46 @@ pub fn run(options: Options) -> Result<()> {
         .context("cannot start the learner thread")?;
 
     serve_until_stopped(listener, api::router(shared), failure_rx)
+}
+
+/// Says where the page is: which hosts it answers to when it listens beyond this machine, and
+/// last, on a line of its own (scripts and tests wait for it), a URL to open here.
+fn print_where_to_open(local: SocketAddr, hosts: &Hosts) {
+    let port = local.port();
+    let names: Vec<String> = hosts
+        .extra()
+        .iter()
+        .map(|h| format!("http://{h}:{port}/"))
+        .collect();
+    if !local.ip().is_loopback() {
+        println!("listening on {local}: anyone who reaches it can answer (docs/serve.md)");
+        let by_address = if local.ip().is_unspecified() {
+            format!("http://ADDRESS:{port}/ with an IP address of this machine")
+        } else {
+            format!("http://{local}/")
+        };
+        if names.is_empty() {
+            println!(
+                "from another machine open {by_address}; a host name is refused (421) unless \
+                 given with --allow-host NAME"
+            );
+        } else {
+            println!(
+                "from another machine open {by_address}, or {}",
+                names.join(", ")
+            );
+        }
+    } else if !names.is_empty() {
+        println!("also served as {}", names.join(", "));
+    }
+    // Under the address it is bound to, or under loopback when bound to all of them (a browser
+    // may not open `0.0.0.0`, and this server does not answer to it).
+    let here = match local.ip() {
+        IpAddr::V4(ip) if ip.is_unspecified() => SocketAddr::new(Ipv4Addr::LOCALHOST.into(), port),
+        IpAddr::V6(ip) if ip.is_unspecified() => SocketAddr::new(Ipv6Addr::LOCALHOST.into(), port),
+        _ => local,
+    };
+    println!("open http://{here}/");
 }
 
 /// Serves `router` on `listener` until Ctrl-C (a clean stop) or until the learner reports a
@@ -136,7 +184,9 @@ fn serve_until_stopped(
             let _ = tokio::signal::ctrl_c().await;
             eprintln!("stopped; run the same command again to resume");
         };
-        let server = axum::serve(listener, router).with_graceful_shutdown(ctrl_c);
+        // Each request learns the address its connection came in on, for the Host check.
+        let service = router.into_make_service_with_connect_info::<api::Connection>();
+        let server = axum::serve(listener, service).with_graceful_shutdown(ctrl_c);
         let learner_failed = async {
             match learner_failure.await {
                 Ok(err) => err,

@@ -14,7 +14,7 @@ use anyhow::Result;
 use gem_learn::oracle::{Answer, Query};
 use serde_json::{json, Value};
 use std::sync::mpsc::Sender;
-use std::time::SystemTime;
+use std::time::{Duration, SystemTime};
 use watchmove::demo::pose_from_slice;
 use watchmove::State;
 
@@ -68,8 +68,8 @@ pub struct Outcome {
 /// A query on screen, waiting for its answer.
 struct Waiting {
     query: ShownQuery,
+    /// When the query became available to the page (it appears in `GET /api/state`).
     ready_at: SystemTime,
-    shown_at: Option<SystemTime>,
 }
 
 enum Phase {
@@ -195,7 +195,6 @@ impl Session {
         self.phase = Phase::Waiting(Waiting {
             query,
             ready_at: SystemTime::now(),
-            shown_at: None,
         });
     }
 
@@ -209,15 +208,6 @@ impl Session {
         match &self.phase {
             Phase::Done(outcome) => Some(outcome),
             _ => None,
-        }
-    }
-
-    /// The person was shown query `query_id` now (the first time counts).
-    pub fn mark_shown(&mut self, query_id: usize) {
-        if let Phase::Waiting(w) = &mut self.phase {
-            if w.query.iteration == query_id && w.shown_at.is_none() {
-                w.shown_at = Some(SystemTime::now());
-            }
         }
     }
 
@@ -236,8 +226,15 @@ impl Session {
 
     /// Takes the person's `answer` to query `query_id`: logs it durably, hands it to the
     /// learner and starts thinking. Anything else than the waiting query is refused, with no
-    /// change at all.
-    pub fn submit(&mut self, query_id: usize, answer: Answer) -> Result<(), Refusal> {
+    /// change at all. `shown_for` is how long the page had shown the query (as the page
+    /// measured it): the log's `shown_at` is that long before now, but never before the query
+    /// was ready; without it (a script), `shown_at` is when the query was ready.
+    pub fn submit(
+        &mut self,
+        query_id: usize,
+        answer: Answer,
+        shown_for: Option<Duration>,
+    ) -> Result<(), Refusal> {
         let waiting = match &self.phase {
             Phase::Waiting(w) if w.query.iteration == query_id => w,
             Phase::Waiting(w) => {
@@ -246,12 +243,16 @@ impl Session {
             _ => return Err(self.refusal(query_id, None)),
         };
         let answered_at = SystemTime::now();
+        let shown_at = shown_for
+            .and_then(|d| answered_at.checked_sub(d))
+            .map_or(waiting.ready_at, |t| t.max(waiting.ready_at));
         let record = AnswerRecord {
             query_id,
             iteration: waiting.query.iteration,
             state: state_json(&waiting.query.state),
             proposal: waiting.query.proposal.clone(),
-            shown_at: rfc3339(waiting.shown_at.unwrap_or(waiting.ready_at)),
+            ready_at: Some(rfc3339(waiting.ready_at)),
+            shown_at: rfc3339(shown_at),
             answered_at: rfc3339(answered_at),
             answer,
             annotator: self.annotator.clone(),
@@ -388,7 +389,7 @@ mod tests {
         let (tx, rx) = mpsc::channel();
         let mut session = Session::new(log, tx, "ann".into(), 3);
         assert_eq!(
-            session.submit(0, Answer::Accept),
+            session.submit(0, Answer::Accept, None),
             Err(Refusal::Stale {
                 submitted: 0,
                 waiting: None
@@ -398,17 +399,16 @@ mod tests {
         assert_eq!(session.status()["status"], "waiting");
         assert_eq!(session.status()["query_id"], 0);
         assert_eq!(
-            session.submit(1, Answer::Accept),
+            session.submit(1, Answer::Accept, None),
             Err(Refusal::Stale {
                 submitted: 1,
                 waiting: Some(0)
             })
         );
-        session.mark_shown(0);
-        assert_eq!(session.submit(0, Answer::Accept), Ok(()));
+        assert_eq!(session.submit(0, Answer::Accept, None), Ok(()));
         assert_eq!(rx.try_recv(), Ok(Message::Answer(Answer::Accept)));
         assert_eq!(
-            session.submit(0, Answer::Reject),
+            session.submit(0, Answer::Reject, None),
             Err(Refusal::AlreadyAnswered(0))
         );
         assert!(rx.try_recv().is_err(), "a refused answer reaches no one");
@@ -430,7 +430,7 @@ mod tests {
         let mut session = Session::new(log, tx, "ann".into(), 3);
         assert_eq!(session.undo(0), Err(Refusal::NothingToUndo(0)));
         session.ask(query(0));
-        assert_eq!(session.submit(0, Answer::Reject), Ok(()));
+        assert_eq!(session.submit(0, Answer::Reject, None), Ok(()));
         assert_eq!(session.status()["can_undo"], true);
         assert_eq!(
             session.undo(1),
@@ -447,8 +447,43 @@ mod tests {
         assert_eq!(session.status()["status"], "thinking");
         session.ask(query(0));
         assert_eq!(session.status()["query_id"], 0);
-        assert_eq!(session.submit(0, Answer::Accept), Ok(()));
+        assert_eq!(session.submit(0, Answer::Accept, None), Ok(()));
         assert_eq!(session.logged()[0].answer, Answer::Accept);
         assert_eq!(session.status()["answers_left"], 2);
+    }
+
+    #[test]
+    fn shown_at_is_the_pages_report_never_before_the_query_was_ready() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let log = AnswerLog::open(&dir.path().join("answers.jsonl")).expect("log");
+        let (tx, _rx) = mpsc::channel();
+        let mut session = Session::new(log, tx, "ann".into(), 5);
+        let pause = Duration::from_millis(40);
+        for (query_id, shown_for) in [
+            (0, Some(Duration::from_millis(10))),
+            (1, None),
+            (2, Some(Duration::from_secs(3600))),
+        ] {
+            session.ask(query(query_id));
+            std::thread::sleep(pause);
+            assert_eq!(session.submit(query_id, Answer::Skip, shown_for), Ok(()));
+        }
+        let records = session.logged();
+        let times = |r: &AnswerRecord| {
+            (
+                r.ready_at.clone().expect("ready_at"),
+                r.shown_at.clone(),
+                r.answered_at.clone(),
+            )
+        };
+        let (ready, shown, answered) = times(&records[0]);
+        assert!(
+            ready < shown && shown < answered,
+            "{ready} {shown} {answered}"
+        );
+        let (ready, shown, answered) = times(&records[1]);
+        assert!(ready == shown && shown < answered, "a script's: when ready");
+        let (ready, shown, _) = times(&records[2]);
+        assert_eq!(ready, shown, "clamped to when the query was ready");
     }
 }

@@ -207,6 +207,18 @@ pub fn request_sending(
     body: Option<&str>,
     extra: &[(&str, &str)],
 ) -> (u16, Vec<String>, String) {
+    request_to(addr, &addr.to_string(), method, path, body, extra)
+}
+
+/// [`request_sending`] naming `host` in the `Host` header (none if empty) instead of `addr`.
+pub fn request_to(
+    addr: SocketAddr,
+    host: &str,
+    method: &str,
+    path: &str,
+    body: Option<&str>,
+    extra: &[(&str, &str)],
+) -> (u16, Vec<String>, String) {
     let mut stream = TcpStream::connect(addr).expect("connect");
     stream
         .set_read_timeout(Some(PATIENCE))
@@ -216,8 +228,13 @@ pub fn request_sending(
         .iter()
         .map(|(name, value)| format!("{name}: {value}\r\n"))
         .collect();
+    let host = if host.is_empty() {
+        String::new()
+    } else {
+        format!("Host: {host}\r\n")
+    };
     let head = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n{extra}\
+        "{method} {path} HTTP/1.1\r\n{host}Connection: close\r\n{extra}\
          Content-Type: application/json\r\nContent-Length: {}\r\n\r\n",
         body.len()
     );

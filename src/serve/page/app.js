@@ -12,6 +12,9 @@ const buttons = ["accept", "reject", "skip"].map($);
 // The query on screen and whether its answer may be sent: only once its picture has loaded
 // (nobody judges a picture they have not seen) and only once (a double click sends nothing).
 let shownId = null;
+// When the query's picture appeared (performance.now()): the answer says how long it was shown,
+// which the server logs as the answer's think time (a GET of the picture records nothing).
+let shownSince = null;
 let answerable = false;
 let finished = false;
 let disconnected = false;
@@ -60,7 +63,10 @@ function render(s) {
       const img = $("query");
       img.onload = () => {
         img.hidden = false;
-        if (shownId === s.query_id) setAnswerable(true);
+        if (shownId === s.query_id) {
+          shownSince = performance.now();
+          setAnswerable(true);
+        }
       };
       img.src = `/api/query/${s.query_id}.svg`;
     }
@@ -124,7 +130,11 @@ async function answer(kind) {
     const response = await fetch("/api/answer", {
       method: "POST",
       headers: { "Content-Type": "application/json" },
-      body: JSON.stringify({ query_id: shownId, answer: kind }),
+      body: JSON.stringify({
+        query_id: shownId,
+        answer: kind,
+        shown_for_ms: Math.max(0, Math.round(performance.now() - shownSince)),
+      }),
     });
     if (!response.ok) {
       const body = await response.json().catch(() => ({}));
