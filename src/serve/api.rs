@@ -134,8 +134,12 @@ async fn this_servers_host(
     let host = host.to_str().unwrap_or("");
     let target = request.uri().authority().map(|a| a.as_str());
     let ours = |authority: &str| local.is_some_and(|ip| shared.hosts.allows(authority, ip));
-    if !ours(host) || target.is_some_and(|t| !ours(t)) {
-        let named = target.unwrap_or(host);
+    let foreign = if ours(host) {
+        target.filter(|t| !ours(t))
+    } else {
+        Some(host)
+    };
+    if let Some(named) = foreign {
         return error(
             StatusCode::MISDIRECTED_REQUEST,
             format!(
