@@ -8,7 +8,8 @@
 //! Besides the Gymnasium calls it offers what bindings and look-ahead need: `step_into` and
 //! `reset_into` write the observation into a caller's buffer (a NumPy array, a batch), and
 //! `set_state` teleports the objects after checking the state (strictly, or only that the
-//! simulator can represent it).
+//! simulator can represent it). Many of them stepped as one batch, with autoreset:
+//! [`crate::vector::VectorEnv`].
 
 use crate::action::{Action, ACTIONS_PER_OBJECT};
 use crate::feasibility::Infeasible;

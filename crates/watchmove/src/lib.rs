@@ -20,6 +20,7 @@ pub mod sampler;
 pub mod shape;
 pub mod state;
 pub mod task;
+pub mod vector;
 pub mod world;
 
 pub use action::{Action, Move, ACTIONS_PER_OBJECT};
