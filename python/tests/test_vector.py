@@ -95,6 +95,8 @@ def test_bad_actions_raise_before_anything_moves():
     before = envs.get_state()
     with pytest.raises(ValueError, match=r"actions\[2\]: action 33 is out of range"):
         envs.step(np.array([0, 1, 33]))
+    with pytest.raises(ValueError, match=r"actions\[0\]: action -1 is out of range"):
+        envs.step(np.array([-1, 1, 2]))
     with pytest.raises(ValueError, match="actions must be 3 integers"):
         envs.step(np.array([0, 1]))
     with pytest.raises(ValueError, match="actions must be 3 integers"):

@@ -134,6 +134,8 @@ pub struct VectorEnv {
     pool: Option<rayon::ThreadPool>,
     threads: usize,
     observation_size: usize,
+    /// Every environment's number of actions (equal observations mean equal object counts).
+    action_space_size: usize,
     started: bool,
 }
 
@@ -157,6 +159,7 @@ impl VectorEnv {
         .min(num_envs);
         let envs: Vec<WatchMoveEnv> = (0..num_envs).map(make).collect();
         let observation_size = envs[0].observation_size();
+        let action_space_size = envs[0].action_space_size();
         if let Some((index, env)) = envs
             .iter()
             .enumerate()
@@ -185,6 +188,7 @@ impl VectorEnv {
             pool,
             threads,
             observation_size,
+            action_space_size,
             started: false,
         })
     }
@@ -202,6 +206,11 @@ impl VectorEnv {
     /// Length of one environment's observation: 13 per object.
     pub fn observation_size(&self) -> usize {
         self.observation_size
+    }
+
+    /// Number of flat actions of each environment: 11 per object.
+    pub fn action_space_size(&self) -> usize {
+        self.action_space_size
     }
 
     /// The environments, in index order (to read their states; stepping goes through the
@@ -281,18 +290,13 @@ impl VectorEnv {
                 expected: count,
             });
         }
-        if let Some((index, (&action, env))) = actions
-            .iter()
-            .zip(&self.envs)
-            .enumerate()
-            .find(|(_, (&action, env))| action >= env.action_space_size())
-        {
+        // Every environment has the same objects count (their observations are alike), so one
+        // action space: the check need not touch the environments.
+        let size = self.action_space_size;
+        if let Some((index, &action)) = actions.iter().enumerate().find(|(_, &a)| a >= size) {
             return Err(VectorError::InvalidAction {
                 index,
-                error: InvalidAction {
-                    action,
-                    size: env.action_space_size(),
-                },
+                error: InvalidAction { action, size },
             });
         }
         batch.fit(count, self.observation_size);

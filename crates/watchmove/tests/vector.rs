@@ -46,7 +46,7 @@ fn trajectory(task: &str, num_envs: usize, threads: usize, seed: u64) -> Vec<Vec
     let scenario = scenario(task);
     let mut envs =
         VectorEnv::new(num_envs, Some(threads), |_| random_env(&scenario)).expect("valid");
-    let size = envs.envs()[0].action_space_size();
+    let size = envs.action_space_size();
     let mut out = vec![bits(&envs.reset(Seeds::From(seed)).expect("reset"))];
     for actions in action_batches(num_envs, size, 14) {
         let batch = envs.step(&actions).expect("valid actions");

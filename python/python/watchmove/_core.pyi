@@ -97,8 +97,9 @@ class VectorEnv:
     """``num_envs`` environments stepped together on Rust threads, next-step autoreset."""
 
     def __init__(self, config: EnvConfig, num_envs: int, threads: Optional[int] = None) -> None: ...
-    def reset(self, seeds: Optional[Sequence[int]] = None) -> npt.NDArray[np.float32]:
-        """Resets every sub-environment; ``(num_envs, N, 13)`` observations."""
+    def reset(self, seeds: Union[int, Sequence[int], None] = None) -> npt.NDArray[np.float32]:
+        """Resets every sub-environment; ``(num_envs, N, 13)`` observations. An int ``s`` seeds
+        sub-environment ``i`` with ``s + i``."""
     def step(
         self, actions: npt.NDArray[np.int64]
     ) -> Tuple[

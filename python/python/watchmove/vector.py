@@ -77,7 +77,7 @@ class WatchMoveVectorEnv(VectorEnv):
             if not self._seeded:
                 seeds = [int(s) for s in self.np_random.integers(2**63, size=self.num_envs)]
         elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
+            seeds = int(seed)  # sub-environment i gets seed + i
         else:
             seeds = [int(s) for s in seed]
         observations = self._core.reset(seeds)
