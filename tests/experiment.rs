@@ -130,11 +130,14 @@ fn every_method_runs_and_the_results_come_out_once() {
     }
     assert!(table.lines().any(|l| l.starts_with("| task9 |")), "{table}");
     assert!(table.contains("## With the true hypothesis"), "{table}");
-    assert_eq!(
-        &std::fs::read(runs.path().join("figure.png")).expect("png")[1..4],
-        b"PNG"
-    );
-    assert!(read(&runs.path().join("figure.svg")).contains("task9"));
+    // The PNG (its header's width and height) and the SVG are one picture.
+    let png = std::fs::read(runs.path().join("figure.png")).expect("png");
+    assert_eq!(&png[1..4], b"PNG");
+    let size = |at: usize| u32::from_be_bytes(png[at..at + 4].try_into().expect("4 bytes"));
+    let svg = read(&runs.path().join("figure.svg"));
+    let svg_size = format!("<svg width=\"{}\" height=\"{}\"", size(16), size(20));
+    assert!(svg.starts_with(&svg_size), "{svg_size}: {}", &svg[..80]);
+    assert!(svg.contains("task9"));
 
     // Each method's run directory is a `gem run` directory.
     let seed0 = |method: &str| runs.path().join("task9").join(method).join("seed0");
@@ -164,12 +167,16 @@ fn every_method_runs_and_the_results_come_out_once() {
     assert_eq!(again["sweep"]["finished"], 0);
     assert_eq!(results_without_wall_time(runs.path()), before);
 
-    // `gem plot` redraws the table and figure from results.csv alone.
+    // `gem plot` redraws the table and figure from results.csv alone, the same bytes.
     std::fs::remove_file(runs.path().join("figure.png")).expect("remove");
     let runs_arg = runs.path().to_string_lossy().into_owned();
     let plotted = json_of(&gem(&["plot", &runs_arg, "--json"]));
     assert_eq!(plotted["rows"], 16);
-    assert!(runs.path().join("figure.png").exists());
+    assert_eq!(
+        std::fs::read(runs.path().join("figure.png")).expect("png"),
+        png
+    );
+    assert_eq!(read(&runs.path().join("figure.svg")), svg);
     assert_eq!(read(&runs.path().join("results.md")), table);
 }
 

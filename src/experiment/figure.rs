@@ -5,40 +5,46 @@
 //! against the paper's loop, GEM's ablations, GEM against the baselines — with GEM repeated in
 //! each as the reference, and every curve is a running mean over the last few queries. Each
 //! method keeps one colour and dash pattern everywhere; each column has a legend naming its
-//! lines and the dashed oracle line. Laid out once on a [`Canvas`], written as SVG and PNG.
+//! lines and the dashed oracle line. Laid out once, drawn with plotters as SVG and PNG
+//! ([`super::chart`]).
 
-use super::axes::{Axis, Frame, TICK_PX};
-use super::canvas::{Anchor, Canvas, Label, Pen, Rgb};
-use super::font::{Fonts, Weight};
+use super::chart::{
+    self, axis_range, label, line, middle, Axes, Drawing, Fonts, Pattern, Pen, Text, Weight,
+    AXIS_TITLE_PX, TEXT_COLOUR,
+};
 use super::results::{CurvePoint, TaskCurves};
-use crate::files::write_atomic;
 use anyhow::Result;
 use gem_driver::MethodName;
 use gem_learn::gem::Method;
+use plotters::coord::Shift;
+use plotters::prelude::{
+    ChartBuilder, Color, DrawingArea, DrawingBackend, Polygon, RGBColor, BLACK,
+};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 /// Size of one panel (plot, its ticks and titles), pixels.
-const PANEL: (f32, f32) = (400.0, 290.0);
+const PANEL: (f64, f64) = (400.0, 290.0);
 /// The plot inside a panel: left, top, right and bottom insets, pixels.
-const PLOT_INSETS: (f32, f32, f32, f32) = (50.0, 30.0, 18.0, 50.0);
+const PLOT_INSETS: (u32, u32, u32, u32) = (50, 30, 18, 50);
 /// Blank border around the figure, pixels.
-const MARGIN: f32 = 16.0;
+const MARGIN: f64 = 16.0;
 /// Room left of the first column for the y-axis titles, pixels.
-const Y_TITLE_ROOM: f32 = 22.0;
-/// Text sizes, pixels.
-const HEADER_PX: f32 = 16.0;
-const TITLE_PX: f32 = 14.0;
-const TEXT_PX: f32 = 13.0;
+const Y_TITLE_ROOM: f64 = 22.0;
+/// Text sizes (em), pixels.
+const HEADER_PX: f64 = 16.0;
+const TITLE_PX: f64 = 14.0;
+const TEXT_PX: f64 = AXIS_TITLE_PX;
 /// Height of a legend or caption line, pixels.
-const LINE_HEIGHT: f32 = 20.0;
-/// Length of a legend's line sample, pixels.
-const SAMPLE: f32 = 32.0;
-const TEXT_COLOUR: Rgb = Rgb(40, 40, 40);
-const BAND_OPACITY: f32 = 0.14;
+const LINE_HEIGHT: f64 = 20.0;
+/// Room for a legend's line sample, pixels.
+const SAMPLE: u32 = 32;
+const SUBTITLE_COLOUR: RGBColor = RGBColor(110, 110, 110);
+const BAND_OPACITY: f64 = 0.14;
 const ORACLE: Pen = Pen {
-    colour: Rgb::BLACK,
-    width: 1.5,
-    dash: &[10.0, 4.0],
+    colour: BLACK,
+    width: 1,
+    pattern: Pattern::Dashed { on: 10, off: 4 },
 };
 
 const GEM: MethodName = MethodName::Gem(Method::Gem);
@@ -69,59 +75,44 @@ const GROUPS: [(&str, &[MethodName]); 3] = [
     ),
 ];
 
-const SOLID: &[f32] = &[];
-const DASHED: &[f32] = &[7.0, 3.5];
-const DASH_DOT: &[f32] = &[9.0, 3.0, 2.0, 3.0];
-const DOTTED: &[f32] = &[2.0, 2.5];
+const DASHED: Pattern = Pattern::Dashed { on: 7, off: 4 };
+const DASH_DOT: Pattern = Pattern::DashDot { on: 9, off: 7 };
+const DOTTED: Pattern = Pattern::Dotted { every: 4 };
 
 /// How a method's line is drawn: fixed for the built-in methods so that figures compare, and
 /// within every column each line has its own dash pattern as well as its own colour.
 pub(super) fn pen(method: &str, place_in_column: usize) -> Pen {
-    let known = |colour, dash| Pen {
+    let known = |colour, pattern| Pen {
         colour,
-        width: 2.0,
-        dash,
+        width: 2,
+        pattern,
     };
     match MethodName::ALL.iter().find(|m| m.name() == method) {
         Some(&GEM) => Pen {
-            width: 2.6,
-            ..known(Rgb(31, 119, 180), SOLID)
+            width: 3,
+            ..known(RGBColor(31, 119, 180), Pattern::Solid)
         },
-        Some(MethodName::Gem(Method::GemPaper)) => known(Rgb(230, 110, 0), DASHED),
-        Some(MethodName::Gem(Method::GemNoPrev)) => known(Rgb(44, 160, 44), DASHED),
-        Some(MethodName::Gem(Method::GemFullGraph)) => known(Rgb(148, 103, 189), DASH_DOT),
-        Some(MethodName::Gem(Method::GemNoMappings)) => known(Rgb(140, 86, 75), DOTTED),
-        Some(MethodName::Mairl) => known(Rgb(110, 110, 110), DASHED),
-        Some(MethodName::Gem(Method::RandomQuery)) => known(Rgb(214, 39, 140), DASH_DOT),
-        Some(MethodName::Request) => known(Rgb(0, 150, 160), DOTTED),
+        Some(MethodName::Gem(Method::GemPaper)) => known(RGBColor(230, 110, 0), DASHED),
+        Some(MethodName::Gem(Method::GemNoPrev)) => known(RGBColor(44, 160, 44), DASHED),
+        Some(MethodName::Gem(Method::GemFullGraph)) => known(RGBColor(148, 103, 189), DASH_DOT),
+        Some(MethodName::Gem(Method::GemNoMappings)) => known(RGBColor(140, 86, 75), DOTTED),
+        Some(MethodName::Mairl) => known(RGBColor(110, 110, 110), DASHED),
+        Some(MethodName::Gem(Method::RandomQuery)) => known(RGBColor(214, 39, 140), DASH_DOT),
+        Some(MethodName::Request) => known(RGBColor(0, 150, 160), DOTTED),
         _ => {
-            const OTHERS: [Rgb; 4] = [
-                Rgb(188, 189, 34),
-                Rgb(214, 39, 40),
-                Rgb(23, 190, 207),
-                Rgb(127, 127, 127),
+            const OTHERS: [RGBColor; 4] = [
+                RGBColor(188, 189, 34),
+                RGBColor(214, 39, 40),
+                RGBColor(23, 190, 207),
+                RGBColor(127, 127, 127),
             ];
-            const DASHES: [&[f32]; 4] = [SOLID, DASHED, DASH_DOT, DOTTED];
+            const DASHES: [Pattern; 4] = [Pattern::Solid, DASHED, DASH_DOT, DOTTED];
             known(
                 OTHERS[place_in_column % OTHERS.len()],
                 DASHES[place_in_column % DASHES.len()],
             )
         }
     }
-}
-
-/// Length of a legend's line sample for `dash`: whole repeats of the pattern ending on a dash,
-/// at most [`SAMPLE`] long, so that every sample shows its pattern cleanly.
-fn sample_length(dash: &[f32]) -> f32 {
-    let (period, last_gap) = (
-        dash.iter().sum::<f32>(),
-        dash.last().copied().unwrap_or(0.0),
-    );
-    if period <= 0.0 {
-        return SAMPLE;
-    }
-    let repeats = ((SAMPLE + last_gap) / period).floor().max(1.0);
-    repeats * period - last_gap
 }
 
 /// One column of panels: its title and the methods it draws, in the methods' order.
@@ -233,8 +224,10 @@ struct TaskRow<'a> {
     task: &'a TaskCurves,
     window: usize,
     curves: Vec<(&'a str, Vec<Smoothed>)>,
-    x: Axis,
-    y: Axis,
+    /// The queries axis: from 0 to the budget.
+    budget: f64,
+    /// The R_eval axis and its tick labels' decimals.
+    y: (Range<f64>, usize),
 }
 
 fn row<'a>(task: &'a TaskCurves, columns: &[Column]) -> TaskRow<'a> {
@@ -266,80 +259,45 @@ fn row<'a>(task: &'a TaskCurves, columns: &[Column]) -> TaskRow<'a> {
         task,
         window,
         curves,
-        x: Axis::from_zero(budget as f64, 5),
-        y: Axis::covering(low - pad, high + pad, 6),
+        budget: budget.max(1) as f64,
+        y: axis_range(low - pad, high + pad, 7),
     }
 }
 
-/// A label in the figures' text colour, anchored at its start.
-pub(super) fn text(text: impl Into<String>, at: [f32; 2], size: f32, weight: Weight) -> Label {
-    Label {
-        text: text.into(),
-        at,
-        size,
-        weight,
-        colour: TEXT_COLOUR,
-        anchor: Anchor::Start,
-        upwards: false,
-    }
+/// At most this many query ticks, and no more than the budget has whole queries, so that the
+/// ticks stay whole numbers.
+fn query_ticks(budget: f64) -> usize {
+    (budget as usize + 1).min(5)
 }
 
-/// The horizontal axis' title, centred under the tick labels, `gap` pixels below them.
-pub(super) fn x_title(
-    canvas: &mut Canvas,
-    frame: &Frame,
-    title: impl Into<String>,
-    size: f32,
-    gap: f32,
-) {
-    let at = [
-        frame.left + frame.width / 2.0,
-        frame.top + frame.height + gap + TICK_PX + size,
-    ];
-    canvas.text(Label {
-        anchor: Anchor::Middle,
-        ..text(title, at, size, Weight::Regular)
-    });
-}
-
-/// The vertical axis' title, reading upwards, centred beside the frame at `x`.
-pub(super) fn y_title(
-    canvas: &mut Canvas,
-    frame: &Frame,
-    title: impl Into<String>,
-    x: f32,
-    size: f32,
-) {
-    canvas.text(Label {
-        anchor: Anchor::Middle,
-        upwards: true,
-        ..text(
-            title,
-            [x, frame.top + frame.height / 2.0],
-            size,
-            Weight::Regular,
-        )
-    });
+/// One column's legend: its entries (name and pen), each placed at (sample start, line).
+struct Legend {
+    entries: Vec<(String, Pen)>,
+    places: Vec<(f64, usize)>,
+    lines: usize,
 }
 
 /// A legend: a line sample and a name per entry, flowing into lines of `width` pixels.
-/// Returns the entries' places (sample start, baseline) and the number of lines.
-fn legend_places(entries: &[String], width: f32, fonts: &Fonts) -> (Vec<[f32; 2]>, usize) {
-    let (mut x, mut line) = (0.0f32, 0usize);
+fn legend(entries: Vec<(String, Pen)>, width: f64, fonts: &Fonts) -> Legend {
+    let (mut x, mut line) = (0.0f64, 0usize);
     let mut places = Vec::new();
-    for entry in entries {
-        let extent = SAMPLE + 6.0 + fonts.width(entry, TEXT_PX, Weight::Regular);
+    for (name, _) in &entries {
+        let extent = f64::from(SAMPLE) + 6.0 + fonts.width(name, TEXT_PX, Weight::Regular);
         if x > 0.0 && x + extent > width {
             (x, line) = (0.0, line + 1);
         }
-        places.push([x, line as f32 * LINE_HEIGHT]);
+        places.push((x, line));
         x += extent + 18.0;
     }
-    (places, line + 1)
+    Legend {
+        entries,
+        places,
+        lines: line + 1,
+    }
 }
 
 /// `text` broken into lines of at most `width` pixels, at word boundaries.
-fn wrapped(text: &str, width: f32, fonts: &Fonts) -> Vec<String> {
+fn wrapped(text: &str, width: f64, fonts: &Fonts) -> Vec<String> {
     let mut lines: Vec<String> = Vec::new();
     for word in text.split_whitespace() {
         match lines.last_mut() {
@@ -375,176 +333,237 @@ fn caption(curves: &[TaskCurves]) -> String {
     )
 }
 
-/// The whole figure on a canvas.
-fn draw(curves: &[TaskCurves], fonts: &Fonts) -> Canvas {
-    let columns = columns(curves);
-    if columns.is_empty() {
-        let mut canvas = Canvas::new(480, 80);
-        canvas.text(text(
-            "No results to plot.",
-            [MARGIN, 44.0],
-            TITLE_PX,
-            Weight::Bold,
-        ));
-        return canvas;
-    }
-    let width = 2.0 * MARGIN + Y_TITLE_ROOM + PANEL.0 * columns.len() as f32;
-    let with_oracle = curves.iter().any(|t| t.oracle.is_finite());
-    let legends: Vec<(Vec<String>, Vec<[f32; 2]>, usize)> = columns
-        .iter()
-        .map(|column| {
-            let mut entries = column.methods.clone();
-            if with_oracle {
-                entries.push("oracle".to_string());
-            }
-            let (places, lines) = legend_places(&entries, PANEL.0 - PLOT_INSETS.0, fonts);
-            (entries, places, lines)
-        })
-        .collect();
-    let legend_lines = legends
-        .iter()
-        .map(|(_, _, lines)| *lines)
-        .max()
-        .unwrap_or(1);
-    let header = HEADER_PX + 14.0 + legend_lines as f32 * LINE_HEIGHT;
-    let caption = wrapped(&caption(curves), width - 2.0 * MARGIN, fonts);
-    let panels_top = MARGIN + header;
-    let caption_top = panels_top + PANEL.1 * curves.len() as f32 + 8.0;
-    let height = caption_top + LINE_HEIGHT * caption.len() as f32 + MARGIN;
-    let mut canvas = Canvas::new(width.ceil() as u32, height.ceil() as u32);
-
-    let columns_left = MARGIN + Y_TITLE_ROOM;
-    for (index, (column, (entries, places, _))) in columns.iter().zip(&legends).enumerate() {
-        let left = columns_left + PANEL.0 * index as f32 + PLOT_INSETS.0;
-        canvas.text(text(
-            &column.title,
-            [left, MARGIN + HEADER_PX],
-            HEADER_PX,
-            Weight::Bold,
-        ));
-        let legend_top = MARGIN + HEADER_PX + 10.0 + TEXT_PX;
-        for (place, entry) in entries.iter().enumerate() {
-            let [x, y] = places[place];
-            let (x, y) = (left + x, legend_top + y);
-            let pen = match column.methods.iter().position(|m| m == entry) {
-                Some(place) => pen(entry, place),
-                None => ORACLE,
-            };
-            let mid = y - 0.32 * TEXT_PX;
-            canvas.line(vec![[x, mid], [x + sample_length(pen.dash), mid]], pen);
-            canvas.text(text(entry, [x + SAMPLE + 6.0, y], TEXT_PX, Weight::Regular));
-        }
-    }
-    for (index, task) in curves.iter().enumerate() {
-        let row = row(task, &columns);
-        let top = panels_top + PANEL.1 * index as f32;
-        for (place, column) in columns.iter().enumerate() {
-            let left = columns_left + PANEL.0 * place as f32;
-            draw_panel(&mut canvas, fonts, &row, column, [left, top], place == 0);
-        }
-    }
-    for (line, words) in caption.iter().enumerate() {
-        let y = caption_top + TEXT_PX + LINE_HEIGHT * line as f32;
-        canvas.text(text(words, [MARGIN, y], TEXT_PX, Weight::Regular));
-    }
-    canvas
+/// The figure laid out: its columns, legends and caption lines, and where they go.
+struct Figure<'a> {
+    fonts: Fonts,
+    columns: Vec<Column>,
+    rows: Vec<TaskRow<'a>>,
+    legends: Vec<Legend>,
+    caption: Vec<String>,
+    panels_top: f64,
+    caption_top: f64,
+    size: (u32, u32),
 }
 
-/// One panel at `[left, top]`: the row's task, the column's methods.
-fn draw_panel(
-    canvas: &mut Canvas,
-    fonts: &Fonts,
-    row: &TaskRow,
-    column: &Column,
-    [left, top]: [f32; 2],
-    first: bool,
-) {
-    let (inset_left, inset_top, inset_right, inset_bottom) = PLOT_INSETS;
-    let frame = Frame {
-        left: left + inset_left,
-        top: top + inset_top,
-        width: PANEL.0 - inset_left - inset_right,
-        height: PANEL.1 - inset_top - inset_bottom,
-        x: row.x.clone(),
-        y: row.y.clone(),
-    };
-    // The task in bold, the column after it: a panel says what it is even far from the header.
-    let baseline = top + TITLE_PX + 4.0;
-    canvas.text(text(
-        &row.task.task,
-        [frame.left, baseline],
-        TITLE_PX,
-        Weight::Bold,
-    ));
-    let after = frame.left + fonts.width(&format!("{} ", row.task.task), TITLE_PX, Weight::Bold);
-    canvas.text(Label {
-        colour: Rgb(110, 110, 110),
-        ..text(&column.title, [after, baseline], TITLE_PX, Weight::Regular)
-    });
-    frame.draw(canvas);
-    x_title(canvas, &frame, "queries", TEXT_PX, 12.0);
-    if first {
-        let title = format!("R_eval (running mean over {} queries)", row.window);
-        y_title(canvas, &frame, title, left + 6.0, TEXT_PX);
-    }
-    let curves: Vec<(usize, &str, &Vec<Smoothed>)> = column
-        .methods
-        .iter()
-        .enumerate()
-        .filter_map(|(place, m)| {
-            let found = row.curves.iter().find(|(name, _)| name == m);
-            found.map(|(name, points)| (place, *name, points))
-        })
-        .collect();
-    // One band, the reference's: more would bury the lines under each other.
-    for (place, method, points) in curves.iter().filter(|(place, ..)| *place == 0) {
-        let upper = points.iter().map(|p| frame.at(p.queries, p.mean + p.se));
-        let lower = points
+impl<'a> Figure<'a> {
+    fn new(curves: &'a [TaskCurves], fonts: Fonts) -> Self {
+        let columns = columns(curves);
+        let width = 2.0 * MARGIN + Y_TITLE_ROOM + PANEL.0 * columns.len() as f64;
+        let with_oracle = curves.iter().any(|t| t.oracle.is_finite());
+        let legends: Vec<Legend> = columns
             .iter()
-            .rev()
-            .map(|p| frame.at(p.queries, p.mean - p.se));
-        canvas.area(
-            upper.chain(lower).collect(),
-            pen(method, *place).colour,
-            BAND_OPACITY,
-        );
-    }
-    if row.task.oracle.is_finite() {
-        let [x0, y] = frame.at(frame.x.low, row.task.oracle);
-        let x1 = frame.left + frame.width;
-        canvas.line(vec![[x0, y], [x1, y]], ORACLE);
-        // Named at its left end, where learning curves are still low, above the line unless
-        // that leaves the plot.
-        let baseline = if y - frame.top > 16.0 {
-            y - 4.0
+            .map(|column| {
+                let mut entries: Vec<(String, Pen)> = column
+                    .methods
+                    .iter()
+                    .enumerate()
+                    .map(|(place, m)| (m.clone(), pen(m, place)))
+                    .collect();
+                if with_oracle {
+                    entries.push(("oracle".to_string(), ORACLE));
+                }
+                legend(entries, PANEL.0 - f64::from(PLOT_INSETS.0), &fonts)
+            })
+            .collect();
+        let legend_lines = legends.iter().map(|l| l.lines).max().unwrap_or(1);
+        let header = HEADER_PX + 14.0 + legend_lines as f64 * LINE_HEIGHT;
+        let caption = wrapped(&caption(curves), width - 2.0 * MARGIN, &fonts);
+        let panels_top = MARGIN + header;
+        let caption_top = panels_top + PANEL.1 * curves.len() as f64 + 8.0;
+        let height = caption_top + LINE_HEIGHT * caption.len() as f64 + MARGIN;
+        let size = if columns.is_empty() {
+            (480, 80)
         } else {
-            y + 13.0
+            (width.ceil() as u32, height.ceil() as u32)
         };
-        canvas.text(Label {
-            colour: Rgb::BLACK,
-            ..text("oracle", [x0 + 4.0, baseline], 11.0, Weight::Regular)
-        });
+        Figure {
+            fonts,
+            rows: curves.iter().map(|task| row(task, &columns)).collect(),
+            columns,
+            legends,
+            caption,
+            panels_top,
+            caption_top,
+            size,
+        }
     }
-    // GEM, the reference, last: on top of the others.
-    for (place, method, points) in curves.iter().rev() {
-        let line = points.iter().map(|p| frame.at(p.queries, p.mean)).collect();
-        canvas.line(line, pen(method, *place));
+
+    fn text(&self, em: f64, weight: Weight) -> Text {
+        self.fonts.text(em, weight, TEXT_COLOUR)
+    }
+
+    /// One panel: the row's task, the column's methods, at `top` in column `index`.
+    fn draw_panel<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        row: &TaskRow,
+        index: usize,
+        top: f64,
+    ) -> Result<()> {
+        let column = &self.columns[index];
+        // The first column's panels carry the y-axis title: their label area is wider, and the
+        // plots of every column keep one width.
+        let (left, room) = if index == 0 {
+            (MARGIN, Y_TITLE_ROOM)
+        } else {
+            (MARGIN + Y_TITLE_ROOM + PANEL.0 * index as f64, 0.0)
+        };
+        let (inset_left, inset_top, inset_right, inset_bottom) = PLOT_INSETS;
+        let area = root.clone().shrink(
+            (left as i32, top as i32),
+            ((PANEL.0 + room) as u32, PANEL.1 as u32),
+        );
+        // The task in bold, the column after it: a panel says what it is even far from the header.
+        let title_at = (
+            f64::from(inset_left) + room,
+            middle(TITLE_PX + 4.0, TITLE_PX),
+        );
+        label(
+            &area,
+            &row.task.task,
+            title_at,
+            &self.text(TITLE_PX, Weight::Bold),
+        )?;
+        let after = self
+            .fonts
+            .width(&format!("{} ", row.task.task), TITLE_PX, Weight::Bold);
+        let subtitle = self.fonts.text(TITLE_PX, Weight::Regular, SUBTITLE_COLOUR);
+        label(
+            &area,
+            &column.title,
+            (title_at.0 + after, title_at.1),
+            &subtitle,
+        )?;
+
+        let mut chart = ChartBuilder::on(&area)
+            .margin_top(inset_top)
+            .margin_right(inset_right)
+            .x_label_area_size(inset_bottom)
+            .y_label_area_size(inset_left + room as u32)
+            .build_cartesian_2d(0.0..row.budget, row.y.0.clone())
+            .map_err(chart::failed)?;
+        let y_title = format!("R_eval (running mean over {} queries)", row.window);
+        let axes = Axes {
+            ticks: (query_ticks(row.budget), 7),
+            decimals: (0, row.y.1),
+            x_title: ("queries", 12.0),
+            y_title: (index == 0).then_some((y_title.as_str(), left + 6.0)),
+        };
+        chart::axes(root, &mut chart, &self.fonts, &axes)?;
+
+        let plot = chart.plotting_area();
+        let curves: Vec<(usize, &str, &Vec<Smoothed>)> = column
+            .methods
+            .iter()
+            .enumerate()
+            .filter_map(|(place, m)| {
+                let found = row.curves.iter().find(|(name, _)| name == m);
+                found.map(|(name, points)| (place, *name, points))
+            })
+            .collect();
+        // One band, the reference's: more would bury the lines under each other.
+        for (place, method, points) in curves.iter().filter(|(place, ..)| *place == 0) {
+            let upper = points.iter().map(|p| (p.queries, p.mean + p.se));
+            let lower = points.iter().rev().map(|p| (p.queries, p.mean - p.se));
+            let colour = pen(method, *place).colour.mix(BAND_OPACITY);
+            plot.draw(&Polygon::new(
+                upper.chain(lower).collect::<Vec<_>>(),
+                colour,
+            ))
+            .map_err(chart::failed)?;
+        }
+        if row.task.oracle.is_finite() {
+            line(
+                plot,
+                &[(0.0, row.task.oracle), (row.budget, row.task.oracle)],
+                ORACLE,
+            )?;
+            // Named at its left end, where learning curves are still low, above the line unless
+            // that leaves the plot.
+            let (x, y) = chart.backend_coord(&(0.0, row.task.oracle));
+            let plot_top = top + f64::from(inset_top);
+            let (x, y) = (f64::from(x), f64::from(y));
+            let y = if y - plot_top > 16.0 {
+                y - 8.0
+            } else {
+                y + 9.0
+            };
+            let style = self.fonts.text(11.0, Weight::Regular, BLACK);
+            label(root, "oracle", (x + 4.0, y), &style)?;
+        }
+        // GEM, the reference, last: on top of the others.
+        for (place, method, points) in curves.iter().rev() {
+            let points: Vec<(f64, f64)> = points.iter().map(|p| (p.queries, p.mean)).collect();
+            line(plot, &points, pen(method, *place))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drawing for Figure<'_> {
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        if self.columns.is_empty() {
+            let at = (MARGIN, middle(44.0, TITLE_PX));
+            return label(
+                root,
+                "No results to plot.",
+                at,
+                &self.text(TITLE_PX, Weight::Bold),
+            );
+        }
+        let columns_left = MARGIN + Y_TITLE_ROOM;
+        let legend_top = MARGIN + HEADER_PX + 10.0 + TEXT_PX;
+        for (index, (column, legend)) in self.columns.iter().zip(&self.legends).enumerate() {
+            let left = columns_left + PANEL.0 * index as f64 + f64::from(PLOT_INSETS.0);
+            let at = (left, middle(MARGIN + HEADER_PX, HEADER_PX));
+            label(root, &column.title, at, &self.text(HEADER_PX, Weight::Bold))?;
+            for ((name, pen), &(x, line_index)) in legend.entries.iter().zip(&legend.places) {
+                let x = left + x;
+                let y = middle(legend_top + line_index as f64 * LINE_HEIGHT, TEXT_PX);
+                let sample = [
+                    (x as i32, y as i32),
+                    (
+                        (x as u32 + pen.pattern.sample_length(SAMPLE)) as i32,
+                        y as i32,
+                    ),
+                ];
+                line(root, &sample, *pen)?;
+                let at = (x + f64::from(SAMPLE) + 6.0, y);
+                label(root, name, at, &self.text(TEXT_PX, Weight::Regular))?;
+            }
+        }
+        for (index, row) in self.rows.iter().enumerate() {
+            let top = self.panels_top + PANEL.1 * index as f64;
+            for place in 0..self.columns.len() {
+                self.draw_panel(root, row, place, top)?;
+            }
+        }
+        for (index, words) in self.caption.iter().enumerate() {
+            let baseline = self.caption_top + TEXT_PX + LINE_HEIGHT * index as f64;
+            let at = (MARGIN, middle(baseline, TEXT_PX));
+            label(root, words, at, &self.text(TEXT_PX, Weight::Regular))?;
+        }
+        Ok(())
     }
 }
 
 /// Writes `figure.svg` and `figure.png` into `dir`; returns their paths.
 pub fn write(dir: &Path, curves: &[TaskCurves]) -> Result<(PathBuf, PathBuf)> {
     let fonts = Fonts::embedded()?;
-    let canvas = draw(curves, &fonts);
-    let (svg_path, png_path) = (dir.join("figure.svg"), dir.join("figure.png"));
-    write_atomic(&svg_path, canvas.to_svg().as_bytes())?;
-    write_atomic(&png_path, &canvas.to_png(&fonts)?)?;
-    Ok((svg_path, png_path))
+    chart::write(dir, "figure", &Figure::new(curves, fonts))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn fonts() -> Fonts {
+        Fonts::embedded().expect("fonts")
+    }
 
     fn point(queries: usize, mean: f64) -> CurvePoint {
         CurvePoint {
@@ -579,8 +598,10 @@ mod tests {
         let dir = tempfile::tempdir().expect("dir");
         let (svg, png) = write(dir.path(), &curves).expect("figure");
         let svg = std::fs::read_to_string(svg).expect("svg");
-        assert!(svg.contains("task5") && svg.contains(">oracle</text>"));
-        assert!(svg.contains("R_eval (running mean over 3 queries)") && svg.contains(">queries<"));
+        assert!(svg.contains("task5") && svg.contains(">\noracle\n</text>"));
+        assert!(
+            svg.contains("R_eval (running mean over 3 queries)") && svg.contains(">\nqueries\n<")
+        );
         let png = std::fs::read(png).expect("png");
         assert_eq!(&png[1..4], b"PNG");
     }
@@ -605,14 +626,17 @@ mod tests {
         let curves = vec![task("task1", &["gem", "mairl"])];
         let dir = tempfile::tempdir().expect("dir");
         let (_, png) = write(dir.path(), &curves).expect("figure");
-        let pixmap = tiny_skia::Pixmap::decode_png(&std::fs::read(png).expect("png")).expect("png");
-        let (x0, y0) = (MARGIN + Y_TITLE_ROOM + PLOT_INSETS.0, MARGIN);
+        let (width, height, pixels) = chart::decode_png(&std::fs::read(png).expect("png"));
+        let size = Figure::new(&curves, fonts()).size;
+        assert_eq!((width, height), (size.0 as usize, size.1 as usize));
+        let x0 = (MARGIN + Y_TITLE_ROOM) as usize + PLOT_INSETS.0 as usize;
+        let y0 = MARGIN as usize;
         let mut levels = std::collections::BTreeSet::new();
-        for x in x0 as u32..x0 as u32 + 150 {
-            for y in y0 as u32..(y0 + HEADER_PX) as u32 + 4 {
-                let p = pixmap.pixel(x, y).expect("pixel");
-                if p.red() == p.green() && p.green() == p.blue() && p.red() < 250 {
-                    levels.insert(p.red());
+        for x in x0..x0 + 150 {
+            for y in y0..y0 + HEADER_PX as usize + 4 {
+                let p = &pixels[3 * (y * width + x)..3 * (y * width + x) + 3];
+                if p[0] == p[1] && p[1] == p[2] && p[0] < 250 {
+                    levels.insert(p[0]);
                 }
             }
         }
@@ -657,16 +681,22 @@ mod tests {
                 .collect();
             for (i, a) in pens.iter().enumerate() {
                 for b in &pens[i + 1..] {
-                    assert!(a.dash != b.dash && a.colour != b.colour, "{}", column.title);
+                    assert!(
+                        a.pattern != b.pattern && a.colour != b.colour,
+                        "{}",
+                        column.title
+                    );
                 }
             }
         }
-        // Legend samples end on a dash.
-        let samples: Vec<f32> = [SOLID, DASHED, DASH_DOT, DOTTED, ORACLE.dash]
-            .iter()
-            .map(|d| sample_length(d))
-            .collect();
-        assert_eq!(samples, [32.0, 28.0, 31.0, 29.0, 24.0]);
+        // Legend samples show at least one whole repeat of their pattern and fit their room.
+        for pattern in [Pattern::Solid, DASHED, DASH_DOT, DOTTED, ORACLE.pattern] {
+            let sample = pattern.sample_length(SAMPLE);
+            assert!(
+                sample <= SAMPLE && sample + pattern.period() >= SAMPLE,
+                "{pattern:?}"
+            );
+        }
         // Only what ran: GEM and R0 make one column; an unknown method gets its own.
         let few = columns(&[task("task1", &["mairl", "gem", "mine", "another"])]);
         let titles: Vec<&str> = few.iter().map(|c| c.title.as_str()).collect();

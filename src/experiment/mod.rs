@@ -1,10 +1,8 @@
 //! The paper's experiment: every task × method × seed as separate runs, their results merged
 //! into one CSV, a markdown table and a figure.
 
-pub mod axes;
-pub mod canvas;
+pub mod chart;
 pub mod figure;
-pub mod font;
 pub mod manifest;
 pub mod noise_figure;
 pub mod plan;

@@ -7,23 +7,26 @@
 //! query of a task is its longest budget among the rows, so shorter runs of the same task
 //! (a 30-query sweep collected beside the full budgets) count at 30 queries only.
 
-use super::axes::{Axis, Frame};
-use super::canvas::{Canvas, Label};
-use super::figure::{pen, text, x_title, y_title};
-use super::font::{Fonts, Weight};
+use super::chart::{
+    self, axis_range, label, line, middle, Axes, Drawing, Fonts, Weight, TEXT_COLOUR,
+};
+use super::figure::pen;
 use super::results::{held_at, runs, Row};
-use crate::files::write_atomic;
 use anyhow::Result;
+use plotters::coord::Shift;
+use plotters::prelude::{ChartBuilder, Circle, Color, DrawingArea, DrawingBackend};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The query count of the first panel: "about 30 answers".
 const EARLY: usize = 30;
-const PANEL: (f32, f32) = (420.0, 320.0);
-const INSETS: (f32, f32, f32, f32) = (64.0, 34.0, 44.0, 52.0);
-const MARGIN: f32 = 16.0;
-const LEGEND_PX: f32 = 13.0;
-const LEGEND_ROW: f32 = 20.0;
+/// Size of one panel, pixels.
+const PANEL: (f64, f64) = (420.0, 320.0);
+/// The plot inside a panel: left, top, right and bottom insets, pixels.
+const INSETS: (u32, u32, u32, u32) = (64, 34, 44, 52);
+const MARGIN: f64 = 16.0;
+const TEXT_PX: f64 = 13.0;
+const LEGEND_ROW: f64 = 20.0;
 
 /// One method's solved fractions: per mistake rate, (solved, runs) at [`EARLY`] queries and at
 /// the final query.
@@ -74,98 +77,115 @@ fn series(rows: &[Row]) -> BTreeMap<String, Series> {
     out
 }
 
-fn draw(series: &BTreeMap<String, Series>) -> Canvas {
-    let methods: Vec<&String> = series.keys().collect();
-    let legend_height = LEGEND_ROW * methods.len() as f32;
-    let width = 2.0 * MARGIN + 2.0 * PANEL.0;
-    let top = MARGIN + 24.0 + legend_height;
-    let height = top + PANEL.1 + MARGIN;
-    let mut canvas = Canvas::new(width.ceil() as u32, height.ceil() as u32);
-    canvas.text(text(
-        "Runs solved against the simulated person's mistake rate",
-        [MARGIN, MARGIN + 14.0],
-        16.0,
-        Weight::Bold,
-    ));
-    for (place, method) in methods.iter().enumerate() {
-        let y = MARGIN + 24.0 + LEGEND_ROW * (place as f32 + 0.7);
-        let pen = pen(method, place);
-        canvas.line(vec![[MARGIN, y - 4.0], [MARGIN + 30.0, y - 4.0]], pen);
-        canvas.text(text(
-            *method,
-            [MARGIN + 36.0, y],
-            LEGEND_PX,
-            Weight::Regular,
-        ));
+/// The noise figure laid out: a legend row per method, then the two panels.
+struct NoiseFigure<'a> {
+    fonts: Fonts,
+    series: &'a BTreeMap<String, Series>,
+    max_rate: f64,
+}
+
+impl NoiseFigure<'_> {
+    fn legend_height(&self) -> f64 {
+        LEGEND_ROW * self.series.len() as f64
     }
-    let max_rate = series
-        .values()
-        .flat_map(|rates| rates.keys())
-        .map(|&r| r as f64 / 1e6)
-        .fold(0.0, f64::max);
-    for (panel, title) in [format!("at {EARLY} queries"), "at the final query".into()]
-        .iter()
-        .enumerate()
-    {
-        let left = MARGIN + PANEL.0 * panel as f32;
-        let frame = Frame {
-            left: left + INSETS.0,
-            top: top + INSETS.1,
-            width: PANEL.0 - INSETS.0 - INSETS.2,
-            height: PANEL.1 - INSETS.1 - INSETS.3,
-            x: Axis::covering(0.0, max_rate.max(0.05), 4),
-            y: Axis::covering(0.0, 1.0, 6),
+
+    /// Panel `panel` (0: at [`EARLY`] queries, 1: at the final query) with its left edge at
+    /// `left` and its top at `top`.
+    fn draw_panel<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        panel: usize,
+        (left, top): (f64, f64),
+    ) -> Result<()> {
+        let title = [format!("at {EARLY} queries"), "at the final query".into()];
+        let area = root
+            .clone()
+            .shrink((left as i32, top as i32), (PANEL.0 as u32, PANEL.1 as u32));
+        let bold = self.fonts.text(14.0, Weight::Bold, TEXT_COLOUR);
+        label(
+            &area,
+            &title[panel],
+            (f64::from(INSETS.0), middle(16.0, 14.0)),
+            &bold,
+        )?;
+        let (x_range, x_decimals) = axis_range(0.0, self.max_rate.max(0.05), 5);
+        let (y_range, y_decimals) = axis_range(0.0, 1.0, 6);
+        let mut chart = ChartBuilder::on(&area)
+            .margin_top(INSETS.1)
+            .margin_right(INSETS.2)
+            .x_label_area_size(INSETS.3)
+            .y_label_area_size(INSETS.0)
+            .build_cartesian_2d(x_range, y_range)
+            .map_err(chart::failed)?;
+        let axes = Axes {
+            ticks: (5, 6),
+            decimals: (x_decimals, y_decimals),
+            x_title: ("mistake rate (answers flipped)", 14.0),
+            y_title: Some(("fraction of runs solved", left + 12.0)),
         };
-        canvas.text(text(title, [frame.left, top + 16.0], 14.0, Weight::Bold));
-        frame.draw(&mut canvas);
-        x_title(
-            &mut canvas,
-            &frame,
-            "mistake rate (answers flipped)",
-            13.0,
-            14.0,
-        );
-        y_title(
-            &mut canvas,
-            &frame,
-            "fraction of runs solved",
-            left + 12.0,
-            13.0,
-        );
+        chart::axes(root, &mut chart, &self.fonts, &axes)?;
         // Count labels already placed in this panel: a label that would overlap one is moved
         // down below it (two methods often share a point).
-        let mut placed: Vec<[f32; 2]> = Vec::new();
-        for (place, method) in methods.iter().enumerate() {
-            let points: Vec<(f64, usize, usize)> = series[*method]
+        let mut placed: Vec<(f64, f64)> = Vec::new();
+        for (place, (method, rates)) in self.series.iter().enumerate() {
+            let points: Vec<(f64, usize, usize)> = rates
                 .iter()
                 .filter(|(_, cells)| cells[panel].1 > 0)
                 .map(|(&rate, cells)| (rate as f64 / 1e6, cells[panel].0, cells[panel].1))
                 .collect();
             let pen = pen(method, place);
-            let pixels: Vec<[f32; 2]> = points
+            let data: Vec<(f64, f64)> = points
                 .iter()
-                .map(|&(rate, solved, runs)| frame.at(rate, solved as f64 / runs as f64))
+                .map(|&(rate, solved, runs)| (rate, solved as f64 / runs as f64))
                 .collect();
-            canvas.line(pixels.clone(), pen);
-            for (&[x, y], &(_, solved, runs)) in pixels.iter().zip(&points) {
-                canvas.line(vec![[x - 3.0, y], [x + 3.0, y]], pen);
-                canvas.line(vec![[x, y - 3.0], [x, y + 3.0]], pen);
-                let mut at = [x + 5.0, y - 5.0];
+            line(chart.plotting_area(), &data, pen)?;
+            let counts = self.fonts.text(11.0, Weight::Regular, pen.colour);
+            let marker = pen.colour.filled();
+            for (at, &(_, solved, runs)) in data.iter().zip(&points) {
+                let (x, y) = chart.backend_coord(at);
+                root.draw(&Circle::new((x, y), 3, marker))
+                    .map_err(chart::failed)?;
+                let mut at = (f64::from(x) + 5.0, f64::from(y) - 9.0);
                 while placed
                     .iter()
-                    .any(|p| (p[0] - at[0]).abs() < 32.0 && (p[1] - at[1]).abs() < 12.0)
+                    .any(|p| (p.0 - at.0).abs() < 32.0 && (p.1 - at.1).abs() < 12.0)
                 {
-                    at[1] += 12.0;
+                    at.1 += 12.0;
                 }
                 placed.push(at);
-                canvas.text(Label {
-                    colour: pen.colour,
-                    ..text(format!("{solved}/{runs}"), at, 11.0, Weight::Regular)
-                });
+                label(root, &format!("{solved}/{runs}"), at, &counts)?;
             }
         }
+        Ok(())
     }
-    canvas
+}
+
+impl Drawing for NoiseFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        let width = 2.0 * MARGIN + 2.0 * PANEL.0;
+        let height = MARGIN + 24.0 + self.legend_height() + PANEL.1 + MARGIN;
+        (width.ceil() as u32, height.ceil() as u32)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let title = "Runs solved against the simulated person's mistake rate";
+        let bold = self.fonts.text(16.0, Weight::Bold, TEXT_COLOUR);
+        label(root, title, (MARGIN, middle(MARGIN + 14.0, 16.0)), &bold)?;
+        let text = self.fonts.text(TEXT_PX, Weight::Regular, TEXT_COLOUR);
+        for (place, method) in self.series.keys().enumerate() {
+            let y = middle(MARGIN + 24.0 + LEGEND_ROW * (place as f64 + 0.7), TEXT_PX);
+            let pen = pen(method, place);
+            let sample = pen.pattern.sample_length(30);
+            let (x, y_px) = (MARGIN as i32, y.round() as i32);
+            line(root, &[(x, y_px), (x + sample as i32, y_px)], pen)?;
+            label(root, method, (MARGIN + 36.0, y), &text)?;
+        }
+        let top = MARGIN + 24.0 + self.legend_height();
+        for panel in 0..2 {
+            self.draw_panel(root, panel, (MARGIN + PANEL.0 * panel as f64, top))?;
+        }
+        Ok(())
+    }
 }
 
 /// Writes `noise.svg` and `noise.png` into `dir` when some method ran with two mistake rates
@@ -175,12 +195,17 @@ pub fn write(dir: &Path, rows: &[Row]) -> Result<Option<(PathBuf, PathBuf)>> {
     if series.is_empty() {
         return Ok(None);
     }
-    let fonts = Fonts::embedded()?;
-    let canvas = draw(&series);
-    let (svg_path, png_path) = (dir.join("noise.svg"), dir.join("noise.png"));
-    write_atomic(&svg_path, canvas.to_svg().as_bytes())?;
-    write_atomic(&png_path, &canvas.to_png(&fonts)?)?;
-    Ok(Some((svg_path, png_path)))
+    let max_rate = series
+        .values()
+        .flat_map(|rates| rates.keys())
+        .map(|&r| r as f64 / 1e6)
+        .fold(0.0, f64::max);
+    let figure = NoiseFigure {
+        fonts: Fonts::embedded()?,
+        series: &series,
+        max_rate,
+    };
+    chart::write(dir, "noise", &figure).map(Some)
 }
 
 #[cfg(test)]
