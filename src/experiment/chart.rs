@@ -42,7 +42,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 /// The SVG's `font-family`: the embedded face by name, any sans-serif face where it is missing.
-pub const FAMILY: &str = "DejaVu Sans, sans-serif";
+const FAMILY: &str = "DejaVu Sans, sans-serif";
 
 const REGULAR: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 const BOLD: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans-Bold.ttf");
@@ -308,60 +308,37 @@ pub fn middle(baseline: f64, em: f64) -> f64 {
     baseline - 0.5 * X_HEIGHT * em
 }
 
-/// How a line's ink is laid along it.
+/// How a line's ink is laid along it, in pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Pattern {
     /// Unbroken.
     Solid,
-    /// Dashes `on` pixels long, `off` apart.
-    Dashed {
-        /// Length of a dash.
-        on: u32,
-        /// Gap between dashes.
-        off: u32,
-    },
-    /// Dashes `on` pixels long, `off` apart, a dot in the middle of each gap.
-    DashDot {
-        /// Length of a dash.
-        on: u32,
-        /// Gap between dashes, the dot inside it.
-        off: u32,
-    },
-    /// Round dots `every` pixels.
-    Dotted {
-        /// Distance from one dot's centre to the next.
-        every: u32,
-    },
+    /// Dashes this long, this far apart.
+    Dashed(u32, u32),
+    /// Dashes this long, this far apart, a dot in the middle of each gap.
+    DashDot(u32, u32),
+    /// Dots this far apart (centre to centre).
+    Dotted(u32),
 }
 
 impl Pattern {
-    /// Pixels after which the pattern repeats (0 for a solid line).
-    pub fn period(self) -> u32 {
+    /// Pixels after which the pattern repeats, and the gap after its last ink (0 and 0 for a
+    /// solid line).
+    fn period(self) -> (u32, u32) {
         match self {
-            Pattern::Solid => 0,
-            Pattern::Dashed { on, off } | Pattern::DashDot { on, off } => on + off,
-            Pattern::Dotted { every } => every,
-        }
-    }
-
-    /// Pixels of the pattern's last gap, after its last ink.
-    fn trailing_gap(self) -> u32 {
-        match self {
-            Pattern::Solid => 0,
-            Pattern::Dashed { off, .. } | Pattern::DashDot { off, .. } => off,
-            Pattern::Dotted { every } => every / 2,
+            Pattern::Solid => (0, 0),
+            Pattern::Dashed(on, off) | Pattern::DashDot(on, off) => (on + off, off),
+            Pattern::Dotted(every) => (every, every / 2),
         }
     }
 
     /// Length of a legend's line sample of at most `room` pixels: whole repeats of the pattern
     /// ending on ink, so that every sample shows its pattern cleanly.
     pub fn sample_length(self, room: u32) -> u32 {
-        let period = self.period();
-        if period == 0 {
-            return room;
+        match self.period() {
+            (0, _) => room,
+            (period, gap) => ((room + gap) / period).max(1) * period - gap,
         }
-        let repeats = ((room + self.trailing_gap()) / period).max(1);
-        repeats * period - self.trailing_gap()
     }
 }
 
@@ -402,8 +379,8 @@ where
     };
     match pen.pattern {
         Pattern::Solid => area.draw(&PathElement::new(points.to_vec(), style)),
-        Pattern::Dashed { on, off } => area.draw(&DashedPathElement::new(path(), on, off, style)),
-        Pattern::DashDot { on, off } => area
+        Pattern::Dashed(on, off) => area.draw(&DashedPathElement::new(path(), on, off, style)),
+        Pattern::DashDot(on, off) => area
             .draw(&DashedPathElement::new(path(), on, off, style))
             .and_then(|()| {
                 area.draw(&DottedPathElement::new(
@@ -413,7 +390,7 @@ where
                     square,
                 ))
             }),
-        Pattern::Dotted { every } => {
+        Pattern::Dotted(every) => {
             area.draw(&DottedPathElement::new(path(), every / 2, every, square))
         }
     }
@@ -773,6 +750,16 @@ mod tests {
         assert!(width("i", Weight::Regular) < 0.5 * width("m", Weight::Regular));
         assert!(width("gem", Weight::Bold) > width("gem", Weight::Regular));
         assert!(width("mm", Weight::Regular) > 1.9 * width("m", Weight::Regular));
+        // The x-height the text is centred by is the face's: an `x` 100 px to the em.
+        let x = fonts.text(100.0, Weight::Regular, BLACK);
+        let glyph = x.face.glyph_id('x').with_scale(x.scale());
+        let bounds = x.face.outline_glyph(glyph).expect("ink").px_bounds();
+        assert!((f64::from(bounds.height()) - 100.0 * X_HEIGHT).abs() <= 1.0);
+        for weight in [Weight::Regular, Weight::Bold] {
+            for c in (' '..='~').chain(['−', '±', '×', 'λ', '…']) {
+                assert_ne!(fonts.face(weight).glyph_id(c), GlyphId(0), "{c:?}");
+            }
+        }
     }
 
     #[test]
@@ -787,19 +774,5 @@ mod tests {
         assert_eq!(tick_label(-0.0, 1), "0.0");
         assert_eq!(tick_label(0.4, 1), "0.4");
         assert_eq!(tick_label(0.05, 2), "0.05");
-    }
-
-    #[test]
-    fn legend_samples_end_on_ink() {
-        let samples: Vec<u32> = [
-            Pattern::Solid,
-            Pattern::Dashed { on: 7, off: 4 },
-            Pattern::DashDot { on: 9, off: 7 },
-            Pattern::Dotted { every: 4 },
-        ]
-        .iter()
-        .map(|d| d.sample_length(32))
-        .collect();
-        assert_eq!(samples, [32, 29, 25, 30]);
     }
 }

@@ -44,7 +44,7 @@ const BAND_OPACITY: f64 = 0.14;
 const ORACLE: Pen = Pen {
     colour: BLACK,
     width: 1,
-    pattern: Pattern::Dashed { on: 10, off: 4 },
+    pattern: Pattern::Dashed(10, 4),
 };
 
 const GEM: MethodName = MethodName::Gem(Method::Gem);
@@ -75,9 +75,9 @@ const GROUPS: [(&str, &[MethodName]); 3] = [
     ),
 ];
 
-const DASHED: Pattern = Pattern::Dashed { on: 7, off: 4 };
-const DASH_DOT: Pattern = Pattern::DashDot { on: 9, off: 7 };
-const DOTTED: Pattern = Pattern::Dotted { every: 4 };
+const DASHED: Pattern = Pattern::Dashed(7, 4);
+const DASH_DOT: Pattern = Pattern::DashDot(9, 7);
+const DOTTED: Pattern = Pattern::Dotted(4);
 
 /// How a method's line is drawn: fixed for the built-in methods so that figures compare, and
 /// within every column each line has its own dash pattern as well as its own colour.
@@ -689,14 +689,10 @@ mod tests {
                 }
             }
         }
-        // Legend samples show at least one whole repeat of their pattern and fit their room.
-        for pattern in [Pattern::Solid, DASHED, DASH_DOT, DOTTED, ORACLE.pattern] {
-            let sample = pattern.sample_length(SAMPLE);
-            assert!(
-                sample <= SAMPLE && sample + pattern.period() >= SAMPLE,
-                "{pattern:?}"
-            );
-        }
+        // Legend samples are whole repeats of their patterns, ending on ink.
+        let samples = [Pattern::Solid, DASHED, DASH_DOT, DOTTED, ORACLE.pattern]
+            .map(|pattern| pattern.sample_length(SAMPLE));
+        assert_eq!(samples, [32, 29, 25, 30, 24]);
         // Only what ran: GEM and R0 make one column; an unknown method gets its own.
         let few = columns(&[task("task1", &["mairl", "gem", "mine", "another"])]);
         let titles: Vec<&str> = few.iter().map(|c| c.title.as_str()).collect();
