@@ -414,26 +414,15 @@ impl<'a> Figure<'a> {
             ((PANEL.0 + room) as u32, PANEL.1 as u32),
         );
         // The task in bold, the column after it: a panel says what it is even far from the header.
-        let title_at = (
+        let bold = self.text(TITLE_PX, Weight::Bold);
+        let at = (
             f64::from(inset_left) + room,
             middle(TITLE_PX + 4.0, TITLE_PX),
         );
-        label(
-            &area,
-            &row.task.task,
-            title_at,
-            &self.text(TITLE_PX, Weight::Bold),
-        )?;
-        let after = self
-            .fonts
-            .width(&format!("{} ", row.task.task), TITLE_PX, Weight::Bold);
+        label(&area, &row.task.task, at, &bold)?;
+        let after = bold.width(&format!("{} ", row.task.task));
         let subtitle = self.fonts.text(TITLE_PX, Weight::Regular, SUBTITLE_COLOUR);
-        label(
-            &area,
-            &column.title,
-            (title_at.0 + after, title_at.1),
-            &subtitle,
-        )?;
+        label(&area, &column.title, (at.0 + after, at.1), &subtitle)?;
 
         let mut chart = ChartBuilder::on(&area)
             .margin_top(inset_top)
@@ -465,29 +454,20 @@ impl<'a> Figure<'a> {
         for (place, method, points) in curves.iter().filter(|(place, ..)| *place == 0) {
             let upper = points.iter().map(|p| (p.queries, p.mean + p.se));
             let lower = points.iter().rev().map(|p| (p.queries, p.mean - p.se));
+            let band: Vec<(f64, f64)> = upper.chain(lower).collect();
             let colour = pen(method, *place).colour.mix(BAND_OPACITY);
-            plot.draw(&Polygon::new(
-                upper.chain(lower).collect::<Vec<_>>(),
-                colour,
-            ))
-            .map_err(chart::failed)?;
+            plot.draw(&Polygon::new(band, colour))
+                .map_err(chart::failed)?;
         }
         if row.task.oracle.is_finite() {
-            line(
-                plot,
-                &[(0.0, row.task.oracle), (row.budget, row.task.oracle)],
-                ORACLE,
-            )?;
+            let oracle = row.task.oracle;
+            line(plot, &[(0.0, oracle), (row.budget, oracle)], ORACLE)?;
             // Named at its left end, where learning curves are still low, above the line unless
             // that leaves the plot.
-            let (x, y) = chart.backend_coord(&(0.0, row.task.oracle));
-            let plot_top = top + f64::from(inset_top);
+            let (x, y) = chart.backend_coord(&(0.0, oracle));
             let (x, y) = (f64::from(x), f64::from(y));
-            let y = if y - plot_top > 16.0 {
-                y - 8.0
-            } else {
-                y + 9.0
-            };
+            let above = y - (top + f64::from(inset_top)) > 16.0;
+            let y = if above { y - 8.0 } else { y + 9.0 };
             let style = self.fonts.text(11.0, Weight::Regular, BLACK);
             label(root, "oracle", (x + 4.0, y), &style)?;
         }
@@ -508,12 +488,8 @@ impl Drawing for Figure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
         if self.columns.is_empty() {
             let at = (MARGIN, middle(44.0, TITLE_PX));
-            return label(
-                root,
-                "No results to plot.",
-                at,
-                &self.text(TITLE_PX, Weight::Bold),
-            );
+            let bold = self.text(TITLE_PX, Weight::Bold);
+            return label(root, "No results to plot.", at, &bold);
         }
         let columns_left = MARGIN + Y_TITLE_ROOM;
         let legend_top = MARGIN + HEADER_PX + 10.0 + TEXT_PX;
@@ -524,14 +500,9 @@ impl Drawing for Figure<'_> {
             for ((name, pen), &(x, line_index)) in legend.entries.iter().zip(&legend.places) {
                 let x = left + x;
                 let y = middle(legend_top + line_index as f64 * LINE_HEIGHT, TEXT_PX);
-                let sample = [
-                    (x as i32, y as i32),
-                    (
-                        (x as u32 + pen.pattern.sample_length(SAMPLE)) as i32,
-                        y as i32,
-                    ),
-                ];
-                line(root, &sample, *pen)?;
+                let (start, y_px) = (x.round() as i32, y.round() as i32);
+                let end = start + pen.pattern.sample_length(SAMPLE) as i32;
+                line(root, &[(start, y_px), (end, y_px)], *pen)?;
                 let at = (x + f64::from(SAMPLE) + 6.0, y);
                 label(root, name, at, &self.text(TEXT_PX, Weight::Regular))?;
             }

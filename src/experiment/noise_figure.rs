@@ -102,12 +102,8 @@ impl NoiseFigure<'_> {
             .clone()
             .shrink((left as i32, top as i32), (PANEL.0 as u32, PANEL.1 as u32));
         let bold = self.fonts.text(14.0, Weight::Bold, TEXT_COLOUR);
-        label(
-            &area,
-            &title[panel],
-            (f64::from(INSETS.0), middle(16.0, 14.0)),
-            &bold,
-        )?;
+        let at = (f64::from(INSETS.0), middle(16.0, 14.0));
+        label(&area, &title[panel], at, &bold)?;
         let (x_range, x_decimals) = axis_range(0.0, self.max_rate.max(0.05), 5);
         let (y_range, y_decimals) = axis_range(0.0, 1.0, 6);
         let mut chart = ChartBuilder::on(&area)
@@ -175,9 +171,9 @@ impl Drawing for NoiseFigure<'_> {
         for (place, method) in self.series.keys().enumerate() {
             let y = middle(MARGIN + 24.0 + LEGEND_ROW * (place as f64 + 0.7), TEXT_PX);
             let pen = pen(method, place);
-            let sample = pen.pattern.sample_length(30);
-            let (x, y_px) = (MARGIN as i32, y.round() as i32);
-            line(root, &[(x, y_px), (x + sample as i32, y_px)], pen)?;
+            let (start, y_px) = (MARGIN as i32, y.round() as i32);
+            let end = start + pen.pattern.sample_length(30) as i32;
+            line(root, &[(start, y_px), (end, y_px)], pen)?;
             label(root, method, (MARGIN + 36.0, y), &text)?;
         }
         let top = MARGIN + 24.0 + self.legend_height();
