@@ -12,8 +12,8 @@ use watchmove::{ObjectSpec, State, OBS_PER_OBJECT};
 
 use crate::nn::{clip_grad_norm, Adam, AdamConfig, EdgeBatch, EdgeMlp, Gradients, Workspace};
 
+use super::error::MairlError;
 use super::successors::{state_key, BitsMap, StateKey};
-use super::MairlError;
 
 /// One transition as the discriminator sees it.
 #[derive(Debug, Clone, Copy)]

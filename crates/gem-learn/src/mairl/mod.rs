@@ -55,6 +55,7 @@
 //! ```
 
 mod discriminator;
+mod error;
 mod successors;
 
 use std::collections::VecDeque;
@@ -67,10 +68,11 @@ use serde::{Deserialize, Serialize};
 use watchmove::{Demonstration, Dynamics, ObjectSpec, State, WorldConfig};
 
 use crate::graph::Graph;
-use crate::nn::{AdamConfig, EdgeMlp, EdgeMlpConfig, NnError, Workspace};
+use crate::nn::{AdamConfig, EdgeMlp, EdgeMlpConfig, Workspace};
 use crate::seed::Seeds;
 
 use discriminator::{Discriminator, Transition, UpdateStats};
+pub use error::MairlError;
 use successors::{Node, PolicyScorer, SuccessorCache};
 
 /// Name of the stream the networks are initialised from (g first, then h).
@@ -192,24 +194,6 @@ impl MairlConfig {
         }
         Ok(())
     }
-}
-
-/// Why M-AIRL could not run or finish.
-#[derive(Debug, thiserror::Error)]
-pub enum MairlError {
-    /// A setting is out of range.
-    #[error("invalid M-AIRL configuration: {0}")]
-    InvalidConfig(String),
-    /// The demonstration cannot be learned from (no step, no moving object, wrong object count,
-    /// non-finite poses).
-    #[error("unusable demonstration: {0}")]
-    Demonstration(String),
-    /// A network could not be built, or an optimiser refused a non-finite gradient.
-    #[error(transparent)]
-    Network(#[from] NnError),
-    /// Training produced non-finite values.
-    #[error("M-AIRL diverged: {0}")]
-    Diverged(String),
 }
 
 /// What one round measured (averaged over its discriminator updates, each measured on its batch
