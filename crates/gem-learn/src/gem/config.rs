@@ -9,8 +9,8 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
+use super::error::GemError;
 use super::selection::SelectionConfig;
-use super::GemError;
 use crate::goal_search::GoalSearchConfig;
 use crate::mappings::MappingConfig;
 use crate::nn::FineTuneConfig;

@@ -32,6 +32,7 @@
 //! R0 and an oracle.
 
 mod config;
+mod error;
 mod records;
 mod selection;
 mod serde_defs;
@@ -45,6 +46,7 @@ use watchmove::state::observations;
 use watchmove::{Demonstration, Feasibility, ObjectSpec, Scenario, State};
 
 pub use config::{GemConfig, Method, QueryMode};
+pub use error::GemError;
 pub use records::{
     GemState, Hypothesis, IterationRecord, PendingQuery, QueryKind, QueryScores, TestChoice,
     Timings,
@@ -56,8 +58,8 @@ pub use training::{
 
 use crate::goal_search::choose_goal;
 use crate::graph::Graph;
-use crate::nn::{EdgeMlp, NnError};
-use crate::oracle::{Answer, Oracle, OracleError, Query};
+use crate::nn::EdgeMlp;
+use crate::oracle::{Answer, Oracle, Query};
 use crate::proposal::propose;
 use crate::reward::{rewards, GraphReward, Progress, ProgressReward, TestReward};
 use crate::seed::Seeds;
@@ -80,26 +82,6 @@ pub const HYPOTHESIS_FIT_STREAM: &str = "gem.hypothesis_fit";
 /// Adam steps of [`GemLoop::fit_hypothesis`]: the paper's fine-tune length (from R0, the
 /// refit's 1000 leave the reward short of the demonstration's end; docs/results.md).
 pub const HYPOTHESIS_FIT_STEPS: usize = 5000;
-
-/// Why the loop could not go on.
-#[derive(Debug, thiserror::Error)]
-pub enum GemError {
-    /// A setting is out of range.
-    #[error("invalid GEM configuration: {0}")]
-    InvalidConfig(String),
-    /// The inputs do not fit together (object counts, an empty demonstration, …).
-    #[error("GEM inputs do not fit: {0}")]
-    Mismatch(String),
-    /// Training diverged.
-    #[error("fine-tune failed: {0}")]
-    Nn(#[from] NnError),
-    /// The oracle gave no answer.
-    #[error(transparent)]
-    Oracle(#[from] OracleError),
-    /// [`GemLoop::resolve`] without a prepared query.
-    #[error("no query is waiting for an answer")]
-    NoPendingQuery,
-}
 
 /// The GEM loop of one run.
 pub struct GemLoop {

@@ -5,9 +5,9 @@
 use serde::{Deserialize, Serialize};
 use watchmove::State;
 
+use super::error::GemError;
 use super::serde_defs::network;
 use super::training::{Evidence, EvidenceFit, LossSummary};
-use super::GemError;
 use crate::graph::Graph;
 use crate::nn::EdgeMlp;
 use crate::oracle::{Answer, Query};
