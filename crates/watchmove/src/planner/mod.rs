@@ -23,8 +23,11 @@
 //! A task's demonstration ([`crate::task::Scenario::demonstration`]) is planned here; the
 //! planner knows nothing of tasks.
 
+mod config;
+mod error;
 mod field;
 mod rearrange;
+mod steps;
 
 use crate::action::{Action, Move};
 use crate::demo::Demonstration;
@@ -36,114 +39,9 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// A demonstration's default longest length (steps): generous for moves across the room round
-/// other objects (a step moves an object 0.29–0.57 m).
-pub const DEFAULT_MAX_STEPS: usize = 300;
-
-/// The planner's default tolerance for a demo move: the original expert's 0.566.
-pub const DEFAULT_MOVE_TOLERANCE: f64 = 0.566;
-
-/// One expert move for the planner: bring `object`'s centre within `within` of `to`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DemoMove {
-    /// The object to move.
-    pub object: usize,
-    /// Target centre (x, y), inside the sampling bounds.
-    pub to: [f64; 2],
-    /// The move is done once the centre is closer than this to `to` (task-file key `within`,
-    /// default [`DEFAULT_MOVE_TOLERANCE`]).
-    pub within: f64,
-}
-
-/// How the expert plans.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlannerConfig {
-    /// A step must bring the object at least this much closer to count as progress.
-    pub min_progress: f64,
-    /// Upper bound on the demonstration's length (a task's `demo.max_steps`).
-    pub max_steps: usize,
-    /// How many times the greedy expert may revisit the whole move list to put pushed objects
-    /// back.
-    pub max_rounds: usize,
-}
-
-impl Default for PlannerConfig {
-    fn default() -> Self {
-        PlannerConfig {
-            min_progress: 1e-3,
-            max_steps: DEFAULT_MAX_STEPS,
-            max_rounds: 3,
-        }
-    }
-}
-
-/// Why no demonstration could be planned.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum PlanError {
-    /// A move names an object that does not exist.
-    #[error("demo move {index} names object {object}, the task has {objects}")]
-    BadObject {
-        /// Which move.
-        index: usize,
-        /// The object named.
-        object: usize,
-        /// Objects in the task.
-        objects: usize,
-    },
-    /// The expert could not bring an object to its target.
-    #[error(
-        "could not move object {object} to ({:.2}, {:.2}): stuck at ({:.2}, {:.2}), {distance:.3} from the target{}",
-        target[0],
-        target[1],
-        at[0],
-        at[1],
-        blocked_by.map(|o| format!(", against object {o}")).unwrap_or_default()
-    )]
-    Stuck {
-        /// The object.
-        object: usize,
-        /// Its target.
-        target: [f64; 2],
-        /// Where its centre got stuck.
-        at: [f64; 2],
-        /// How far from the target that is.
-        distance: f64,
-        /// The object it was pressed against, if any.
-        blocked_by: Option<usize>,
-    },
-    /// The demonstration would exceed `max_steps`.
-    #[error("the demonstration exceeds {0} steps (a task may allow more with demo.max_steps)")]
-    TooLong(usize),
-    /// Two objects' targets overlap, so both cannot be there at once.
-    #[error(
-        "objects {a} and {b} cannot both reach their targets: ({:.2}, {:.2}) and ({:.2}, {:.2}) overlap",
-        targets[0][0],
-        targets[0][1],
-        targets[1][0],
-        targets[1][1]
-    )]
-    TargetsOverlap {
-        /// One object.
-        a: usize,
-        /// The other.
-        b: usize,
-        /// Their targets.
-        targets: [[f64; 2]; 2],
-    },
-    /// A state given to [`drive_to`] has the wrong number of objects.
-    #[error("the target state has {got} objects, the layout {expected}")]
-    WrongCount {
-        /// Objects in the layout.
-        expected: usize,
-        /// Poses in the target.
-        got: usize,
-    },
-}
-
-pub(crate) fn distance_to(state: &State, object: usize, target: [f64; 2]) -> f64 {
-    let p = &state.poses[object];
-    (p.x - target[0]).hypot(p.y - target[1])
-}
+pub use config::{DemoMove, PlannerConfig, DEFAULT_MAX_STEPS, DEFAULT_MOVE_TOLERANCE};
+pub use error::PlanError;
+use steps::{distance_to, fine_steps};
 
 /// Each moved object's last move (its final target), in the order of those last moves.
 fn final_moves(moves: &[DemoMove]) -> Vec<DemoMove> {
@@ -270,45 +168,6 @@ fn drive(
             }
         }
     }
-}
-
-/// The shortest sequence of two or three translations of `object` from `state` that lowers
-/// `score` by at least `min_progress` (the best such of its length), with the states after
-/// each step; `None` when there is none.
-pub(crate) fn fine_steps(
-    dynamics: &mut Dynamics,
-    state: &State,
-    object: usize,
-    score: &dyn Fn(&State) -> f64,
-    min_progress: f64,
-) -> Option<Vec<(Action, State)>> {
-    let start = score(state);
-    let mut frontier: Vec<Vec<(Action, State)>> = vec![Vec::new()];
-    for _depth in 0..3 {
-        let mut next_frontier = Vec::with_capacity(frontier.len() * 8);
-        let mut best: Option<(f64, Vec<(Action, State)>)> = None;
-        for path in &frontier {
-            let from = path.last().map_or(state, |(_, s)| s);
-            for kind in Move::TRANSLATIONS {
-                let action = Action::new(object, kind);
-                let next = dynamics.next_state(from, action);
-                let mut longer = path.clone();
-                longer.push((action, next));
-                let value = score(&longer[longer.len() - 1].1);
-                if !path.is_empty() && best.as_ref().is_none_or(|(b, _)| value < *b) {
-                    best = Some((value, longer.clone()));
-                }
-                next_frontier.push(longer);
-            }
-        }
-        if let Some((value, path)) = best {
-            if start - value >= min_progress {
-                return Some(path);
-            }
-        }
-        frontier = next_frontier;
-    }
-    None
 }
 
 /// Moves that bring each of `objects` from its place in `from` to its place in `to` (centres;

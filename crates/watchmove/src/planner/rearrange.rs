@@ -15,8 +15,10 @@
 //! is pending again, so a push is undone and a later move never breaks an earlier one. Other
 //! orders of the moves are tried when one fails; the first success is the plan.
 
+use super::config::{DemoMove, PlannerConfig, DEFAULT_MOVE_TOLERANCE};
+use super::error::PlanError;
 use super::field::{Field, Obstacle};
-use super::{distance_to, fine_steps, DemoMove, PlanError, PlannerConfig, DEFAULT_MOVE_TOLERANCE};
+use super::steps::{distance_to, fine_steps};
 use crate::action::{Action, Move};
 use crate::demo::Demonstration;
 use crate::feasibility::Feasibility;
