@@ -1,6 +1,9 @@
 //! The nine built-in tasks of the paper, embedded in the binary from `tasks/taskN.toml`.
 
-use super::{parse, DemoMove, DemoSource, Loaded, Task, TaskError};
+use super::definition::{DemoSource, Loaded, Task};
+use super::error::TaskError;
+use super::parse;
+use crate::planner::DemoMove;
 
 const NAMES: [&str; 9] = [
     "task1", "task2", "task3", "task4", "task5", "task6", "task7", "task8", "task9",

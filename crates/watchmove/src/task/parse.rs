@@ -2,16 +2,16 @@
 //! through serde derives so that every message can name the exact key path (`object[1].shape`,
 //! `demo.moves[0].to`) and say what was expected there.
 
-use super::{
-    failing_relations, DemoMove, DemoSource, Loaded, Scenario, Task, TaskError,
-    DEFAULT_MOVE_TOLERANCE, DEMO_START_TOLERANCE, FORMAT_VERSION, GOAL_MOVE_TOLERANCE,
-    GOAL_TARGET_MARGIN, GOAL_TARGET_SEED, MAX_DEMO_STEPS, MAX_MOVE_TOLERANCE, MAX_NAME_LEN,
-    MAX_OBJECT_SIZE, MIN_OBJECT_SIZE,
+use super::definition::{
+    failing_relations, DemoSource, Loaded, Scenario, Task, DEMO_START_TOLERANCE, FORMAT_VERSION,
+    GOAL_MOVE_TOLERANCE, GOAL_TARGET_MARGIN, GOAL_TARGET_SEED, MAX_DEMO_STEPS, MAX_MOVE_TOLERANCE,
+    MAX_NAME_LEN, MAX_OBJECT_SIZE, MIN_OBJECT_SIZE,
 };
+use super::error::TaskError;
 use crate::demo::{pose_from_slice, Demonstration};
 use crate::feasibility::{Feasibility, Infeasible};
 use crate::goal::Goal;
-use crate::planner::moves_to;
+use crate::planner::{moves_to, DemoMove, DEFAULT_MOVE_TOLERANCE};
 use crate::reach::{goal_state, SearchConfig};
 use crate::relation::{Relation, RelationKind};
 use crate::shape::{Color, ObjectSpec, Shape, DEFAULT_SIZE};

@@ -1,6 +1,7 @@
 //! The task-file writer: the inverse of the loader, for `gem` commands that save a task.
 
-use super::{DemoSource, Task, DEFAULT_MOVE_TOLERANCE};
+use super::definition::{DemoSource, Task, FORMAT_VERSION};
+use crate::planner::DEFAULT_MOVE_TOLERANCE;
 use crate::shape::DEFAULT_SIZE;
 use crate::state::{Pose, State};
 use crate::world::{Rect, WorldConfig};
@@ -42,7 +43,7 @@ pub(super) fn to_toml(task: &Task) -> String {
     let s = &task.scenario;
     // Writing to a String cannot fail, so the `fmt::Result`s below are ignored.
     let mut out = String::new();
-    let _ = writeln!(out, "format = {}", super::FORMAT_VERSION);
+    let _ = writeln!(out, "format = {}", FORMAT_VERSION);
     let _ = writeln!(out, "name = {}", string(&s.name));
     if let Some(description) = &s.description {
         let _ = writeln!(out, "description = {}", string(description));
