@@ -1,8 +1,9 @@
 //! Turns a [`Scene`] into a backend-neutral display list in pixel coordinates. Both the raster
 //! backend (PNG, GIF) and the SVG backend only translate these items, so the two always agree.
 
+use super::error::RenderError;
 use super::font::{self, CAP_ROWS, CELL_ROWS};
-use super::{EdgeMark, Frame, RenderError, Scene};
+use super::scene::{EdgeMark, Frame, Scene};
 use crate::shape::{ObjectSpec, Shape};
 use crate::state::{Pose, State};
 use crate::world::{Rect, WorldConfig};

@@ -12,97 +12,22 @@
 //! mapping, ghost outlines of an earlier state with arrows to the current poses, a coloured frame
 //! for a query's verdict, and a one-line caption.
 
+mod error;
 mod font;
 mod layout;
 mod raster;
+mod scene;
 mod svg;
 
+pub use error::RenderError;
 pub use layout::Viewport;
+pub use scene::{EdgeMark, Frame, Scene};
 
 use crate::shape::ObjectSpec;
 use crate::state::State;
 use crate::world::WorldConfig;
 
-/// Why a picture could not be made. Bad input is reported, never a panic.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum RenderError {
-    /// The requested width is outside the supported range.
-    #[error("picture width {0} px is outside the supported 64..=4096 px")]
-    BadSize(u32),
-    /// The walls or sampling bounds are not proper rectangles (or give an absurd aspect ratio).
-    #[error("the room's walls or sampling bounds are not a proper rectangle")]
-    BadWorld,
-    /// A state does not have one pose per object.
-    #[error("the {which} has {poses} poses but the scene has {objects} objects")]
-    CountMismatch {
-        /// Which state: "state" or "ghost state".
-        which: &'static str,
-        /// Poses in that state.
-        poses: usize,
-        /// Objects in the scene.
-        objects: usize,
-    },
-    /// A pose contains NaN or an infinity.
-    #[error("the {which} has a non-finite pose for object {object}")]
-    NonFinitePose {
-        /// Which state: "state" or "ghost state".
-        which: &'static str,
-        /// The object whose pose is not finite.
-        object: usize,
-    },
-    /// An object's size is not a positive finite number.
-    #[error("object {object} has size {size}; it must be positive and finite")]
-    BadObjectSize {
-        /// The object.
-        object: usize,
-        /// Its size.
-        size: f64,
-    },
-    /// An edge names an object that does not exist, or joins an object to itself.
-    #[error("edge ({a}, {b}) is not between two distinct objects of the {objects}")]
-    BadEdge {
-        /// First end.
-        a: usize,
-        /// Second end.
-        b: usize,
-        /// Number of objects in the scene.
-        objects: usize,
-    },
-    /// One frame of an animation could not be drawn.
-    #[error("animation frame {index}: {source}")]
-    InFrame {
-        /// The frame (state index).
-        index: usize,
-        /// What was wrong with it.
-        source: Box<RenderError>,
-    },
-    /// An animation was asked for with no states.
-    #[error("an animation needs at least one state")]
-    NoFrames,
-    /// The image encoder failed.
-    #[error("{format} encoding failed: {message}")]
-    Encoding {
-        /// "PNG" or "GIF".
-        format: &'static str,
-        /// The encoder's message.
-        message: String,
-    },
-}
-
-/// An edge of a goal graph drawn between the centres of objects `a` and `b`, coloured by the
-/// equivalence mapping it carries: black none, red rotation, blue scale, purple both.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct EdgeMark {
-    /// One end (object index).
-    pub a: usize,
-    /// The other end (object index).
-    pub b: usize,
-    /// The edge is invariant to rotation.
-    pub rotation: bool,
-    /// The edge is invariant to scale.
-    pub scale: bool,
-}
-
+// Here rather than in `scene`: an edge's colour is the layout's.
 impl EdgeMark {
     /// An edge between `a` and `b` with the given mappings.
     pub fn new(a: usize, b: usize, rotation: bool, scale: bool) -> Self {
@@ -117,86 +42,6 @@ impl EdgeMark {
     /// The sRGB colour the edge is drawn in, for legends drawn elsewhere.
     pub fn rgb(&self) -> [u8; 3] {
         layout::edge_rgb(self)
-    }
-}
-
-/// A coloured frame around the whole picture, marking a query's verdict.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Frame {
-    /// Green: the oracle accepted the state.
-    Accepted,
-    /// Red: the oracle rejected the state.
-    Rejected,
-    /// Amber: the state awaits an answer.
-    Pending,
-}
-
-/// Everything one still picture shows.
-#[derive(Debug, Clone)]
-pub struct Scene<'a> {
-    /// The objects, in id order.
-    pub objects: &'a [ObjectSpec],
-    /// The room.
-    pub world: &'a WorldConfig,
-    /// The poses to draw (one per object).
-    pub state: &'a State,
-    /// Graph edges drawn between object centres; may be empty.
-    pub edges: Vec<EdgeMark>,
-    /// An earlier state drawn as faint dashed outlines, with an arrow from each to the object's
-    /// current pose (e.g. initial layout → goal).
-    pub ghost: Option<&'a State>,
-    /// A verdict frame around the picture.
-    pub frame: Option<Frame>,
-    /// A one-line caption under the room. Covered: a–z, A–Z, 0–9 and `.,:;-+()[]{}=/_?!%<>'*#`;
-    /// other characters are drawn as `?` in PNG and GIF. Too long a line is shrunk, then cut.
-    pub caption: Option<String>,
-    /// Faint grid lines every 2 m.
-    pub grid: bool,
-}
-
-impl<'a> Scene<'a> {
-    /// A plain picture of `state`: room, bounds, grid and objects, no extras.
-    pub fn new(objects: &'a [ObjectSpec], world: &'a WorldConfig, state: &'a State) -> Self {
-        Scene {
-            objects,
-            world,
-            state,
-            edges: Vec::new(),
-            ghost: None,
-            frame: None,
-            caption: None,
-            grid: true,
-        }
-    }
-
-    /// The same scene with these graph edges.
-    pub fn with_edges(mut self, edges: Vec<EdgeMark>) -> Self {
-        self.edges = edges;
-        self
-    }
-
-    /// The same scene with ghost outlines of `earlier`.
-    pub fn with_ghost(mut self, earlier: &'a State) -> Self {
-        self.ghost = Some(earlier);
-        self
-    }
-
-    /// The same scene with a verdict frame.
-    pub fn with_frame(mut self, frame: Frame) -> Self {
-        self.frame = Some(frame);
-        self
-    }
-
-    /// The same scene with a caption line.
-    pub fn with_caption(mut self, caption: impl Into<String>) -> Self {
-        self.caption = Some(caption.into());
-        self
-    }
-
-    /// The same scene with or without grid lines.
-    pub fn with_grid(mut self, grid: bool) -> Self {
-        self.grid = grid;
-        self
     }
 }
 

@@ -1,8 +1,8 @@
 //! The raster backend: paints a display list with tiny-skia, and encodes PNG and GIF.
 
+use super::error::RenderError;
 use super::font;
 use super::layout::{blend, DisplayList, Geometry, Ink, Item, Pen, Rgb, BACKGROUND, FLOOR};
-use super::RenderError;
 use std::collections::HashMap;
 use tiny_skia::{
     Color, FillRule, LineCap, LineJoin, Paint, PathBuilder, Pixmap, Rect, Stroke, StrokeDash,
