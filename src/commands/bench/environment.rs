@@ -1,7 +1,9 @@
 //! The environment: an env step, the one-step look-ahead over every successor.
 
+use super::options::Repetitions;
+use super::report::Report;
 use super::timing::median_per_call;
-use super::{builtin_scenario, Repetitions, Report, BENCH_SEED};
+use super::workload::{builtin_scenario, BENCH_SEED};
 use anyhow::{bail, Result};
 use std::hint::black_box;
 use watchmove::env::{StartLayout, WatchMoveEnv};

@@ -2,8 +2,10 @@
 //! equivalence mappings), the network and optimiser alone (for the PyTorch comparison), and the
 //! batched scoring of query and goal candidates.
 
+use super::options::Repetitions;
+use super::report::Report;
 use super::timing::{median_cpu_and_wall, median_per_call, median_wall_seconds, timed};
-use super::{builtin_scenario, random_layouts, Repetitions, Report, BENCH_SEED};
+use super::workload::{builtin_scenario, random_layouts, BENCH_SEED};
 use anyhow::{bail, Context, Result};
 use gem_learn::gem::{fine_tune, Evidence, FitPlan, ObservedEvidence, Target};
 use gem_learn::graph::{Graph, Mappings};

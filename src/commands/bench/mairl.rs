@@ -1,7 +1,9 @@
 //! Phase 1: M-AIRL's rounds and its whole 500 000-step phase.
 
+use super::options::Repetitions;
+use super::report::Report;
 use super::timing::timed;
-use super::{builtin_scenario, Repetitions, Report, BENCH_SEED};
+use super::workload::{builtin_scenario, BENCH_SEED};
 use anyhow::{Context, Result};
 use gem_learn::mairl::{self, MairlConfig};
 use gem_learn::seed::Seeds;

@@ -11,136 +11,21 @@
 mod environment;
 mod learning;
 mod mairl;
+mod options;
+mod report;
 mod runs;
 mod timing;
 mod torch;
+mod workload;
 
 use crate::files::print_json;
-use anyhow::{Context, Result};
-use gem_learn::seed::Seeds;
+use anyhow::Result;
 use serde_json::{json, Map, Value};
-use std::path::PathBuf;
 use std::time::Instant;
-use watchmove::task::{builtin, Scenario};
-use watchmove::{sampler, State};
 
-/// Measure the performance suite: env step, look-ahead, fine-tune, scoring, M-AIRL, GEM
-/// iterations and a whole run, against the project's targets (docs/performance.md).
-#[derive(clap::Args, Debug)]
-#[command(
-    after_help = "Examples:\n  gem bench --quick          # under a minute: skips the M-AIRL phase and the task-5 run\n  \
-                  gem bench --json           # the whole suite (several minutes), one JSON object\n  \
-                  gem bench --threads 2      # the parallel figures"
-)]
-pub struct Args {
-    /// Print one JSON object on stdout instead of the table.
-    #[arg(long)]
-    json: bool,
-    /// Threads of the parallel pool (rayon) for this process and the runs it starts. The
-    /// default, 1, keeps figures comparable across machines.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
-    threads: u16,
-    /// Skip the M-AIRL phase and the whole task-5 run, and time GEM iterations on a short
-    /// task-8 run: finishes in under a minute.
-    #[arg(long)]
-    quick: bool,
-    /// The Python interpreter for the PyTorch comparison (skipped when it cannot import torch).
-    #[arg(long, default_value = "python3")]
-    python: PathBuf,
-    /// The PyTorch comparison script (default: bench/finetune_torch.py of the source tree).
-    #[arg(long)]
-    torch_script: Option<PathBuf>,
-    /// Only these parts of the suite (e.g. for profiling one of them).
-    #[arg(long, value_enum, value_delimiter = ',')]
-    only: Vec<Part>,
-}
-
-/// The parts of the suite, in the order they run.
-#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-enum Part {
-    /// Env step, look-ahead and physics step.
-    Environment,
-    /// The 5000-update fine-tunes.
-    Finetune,
-    /// Batched scoring of candidates.
-    Scoring,
-    /// M-AIRL rounds and phase.
-    Mairl,
-    /// Whole `gem run`s.
-    Runs,
-    /// The iteration at 3 to 6 objects, and phase 1 on a 100-step demonstration.
-    Scaling,
-    /// The PyTorch comparison (needs the fine-tune part for the ratio).
-    Torch,
-}
-
-/// Seed of every random choice the benchmark makes, so that repetitions do the same work.
-const BENCH_SEED: u64 = 0;
-
-/// How many times each kind of figure is measured (the median is reported).
-pub(super) struct Repetitions {
-    micro: usize,
-    finetune: usize,
-}
-
-impl Repetitions {
-    fn new(quick: bool) -> Self {
-        if quick {
-            Repetitions {
-                micro: 5,
-                finetune: 3,
-            }
-        } else {
-            Repetitions {
-                micro: 9,
-                finetune: 5,
-            }
-        }
-    }
-}
-
-/// One measured figure with its target, in the unit its key names.
-struct Figure {
-    key: &'static str,
-    value: f64,
-    target: Option<f64>,
-    what: &'static str,
-}
-
-/// The figures measured so far, in the order they are printed.
-#[derive(Default)]
-pub(super) struct Report {
-    figures: Vec<Figure>,
-    skipped: Vec<(&'static str, String)>,
-}
-
-impl Report {
-    pub(super) fn add(
-        &mut self,
-        key: &'static str,
-        value: f64,
-        target: Option<f64>,
-        what: &'static str,
-    ) {
-        progress(&format!("  {key} = {}", format_value(value)));
-        self.figures.push(Figure {
-            key,
-            value,
-            target,
-            what,
-        });
-    }
-
-    pub(super) fn skip(&mut self, key: &'static str, why: impl Into<String>) {
-        let why = why.into();
-        progress(&format!("  {key} skipped: {why}"));
-        self.skipped.push((key, why));
-    }
-
-    pub(super) fn value(&self, key: &str) -> Option<f64> {
-        self.figures.iter().find(|f| f.key == key).map(|f| f.value)
-    }
-}
+pub use options::Args;
+use options::{Part, Repetitions};
+use report::{print_table, progress, Report};
 
 /// Runs `gem bench`.
 pub fn run(args: Args) -> Result<()> {
@@ -225,59 +110,6 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
-}
-
-fn progress(message: &str) {
-    eprintln!("bench: {message}");
-}
-
-fn format_value(value: f64) -> String {
-    if value >= 100.0 {
-        format!("{value:.1}")
-    } else if value >= 1.0 {
-        format!("{value:.3}")
-    } else {
-        format!("{value:.4}")
-    }
-}
-
-fn print_table(report: &Report) {
-    println!(
-        "{:<32} {:>12} {:>10}  {:<4} what",
-        "figure", "measured", "target", ""
-    );
-    for f in &report.figures {
-        let (target, verdict) = match f.target {
-            Some(t) => (format_value(t), if f.value <= t { "ok" } else { "MISS" }),
-            None => (String::from("-"), ""),
-        };
-        println!(
-            "{:<32} {:>12} {:>10}  {:<4} {}",
-            f.key,
-            format_value(f.value),
-            target,
-            verdict,
-            f.what
-        );
-    }
-    for (key, why) in &report.skipped {
-        println!("{key:<32} {:>12} {:>10}        {why}", "skipped", "");
-    }
-}
-
-pub(super) fn builtin_scenario(name: &str) -> Result<Scenario> {
-    Ok(builtin(name)
-        .with_context(|| format!("built-in task `{name}`"))?
-        .scenario)
-}
-
-/// `count` feasible uniformly random layouts of the scenario (fewer if the room is crowded).
-pub(super) fn random_layouts(scenario: &Scenario, count: usize, stream: u64) -> Vec<State> {
-    let feasibility = scenario.feasibility();
-    let mut rng = Seeds::new(BENCH_SEED).substream("bench.layouts", stream);
-    (0..count)
-        .filter_map(|_| sampler::uniform(&feasibility, &scenario.train, &mut rng))
-        .collect()
 }
 
 /// The 1-, 5- and 15-minute load averages (Linux), to record how busy the machine was.

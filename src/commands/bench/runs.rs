@@ -1,8 +1,8 @@
 //! Whole runs: `gem run` of this very binary as a subprocess, its per-query timings read back
 //! from its run directory.
 
+use super::report::Report;
 use super::timing::median;
-use super::Report;
 use anyhow::{bail, Context, Result};
 use gem_driver::RunDir;
 use serde_json::Value;

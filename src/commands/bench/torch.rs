@@ -1,7 +1,8 @@
 //! The PyTorch comparison: the same network-and-optimiser fine-tune in PyTorch on the CPU
 //! (`bench/finetune_torch.py`), compared in the same clock on both sides.
 
-use super::{Args, Report};
+use super::options::Args;
+use super::report::Report;
 use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
