@@ -2,7 +2,7 @@
 //! built-in tasks of the paper.
 //!
 //! A [`Task`] splits into a public [`Scenario`] — everything a learner may see — and the private
-//! [`Goal`](crate::Goal), which only the simulated oracle and the scorer read. Nothing reachable from a
+//! [`Goal`], which only the simulated oracle and the scorer read. Nothing reachable from a
 //! `Scenario` exposes the goal, so handing a learner `task.scenario` (or the first half of
 //! [`Task::into_parts`]) keeps the information boundary.
 //!
@@ -20,7 +20,7 @@
 //!   `close(0, 1)`) are an error;
 //! - a recorded demonstration (`[demo] file`) is a valid trajectory when it has at least one
 //!   step, every state has one finite pose per object (checked by
-//!   [`Demonstration::from_json`](crate::Demonstration::from_json)), its first state equals `train.init` within
+//!   [`Demonstration::from_json`]), its first state equals `train.init` within
 //!   [`DEMO_START_TOLERANCE`] (position and angle), and every centre of every state stays inside
 //!   the walls. Intermediate states are *not* required to be feasible: while one object pushes
 //!   another the physics solver lets shapes touch and interpenetrate by a few millimetres, and a
@@ -37,7 +37,11 @@
 //! - `demo.max_steps` (the planned demonstration's longest length) is at least 1 and at most
 //!   [`MAX_DEMO_STEPS`], and only goes with planned demonstrations;
 //! - goals read look-alike objects (equal shape, colour and size) as interchangeable
-//!   ([`Goal::with_look_alikes`](crate::Goal::with_look_alikes)).
+//!   ([`Goal::with_look_alikes`]).
+//!
+//! [`Goal`]: crate::Goal
+//! [`Goal::with_look_alikes`]: crate::Goal::with_look_alikes
+//! [`Demonstration::from_json`]: crate::Demonstration::from_json
 
 mod builtin;
 mod definition;
