@@ -20,7 +20,8 @@ use crate::spec::ResolvedRun;
 use anyhow::{Context, Result};
 use gem_learn::mairl::{self, MairlConfig, RoundStats};
 use gem_learn::nn::EdgeMlp;
-use gem_learn::seed::Seeds;
+
+use gem_learn::seed::{fnv1a64, Seeds};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
@@ -253,25 +254,10 @@ pub fn reward(
     Ok(result.reward)
 }
 
-/// FNV-1a, 64 bits: a hash that stays the same across platforms and compiler releases (the
-/// standard library's does not promise to), for keys that name directories.
-fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |hash, &b| {
-        (hash ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use watchmove::task::builtin;
-
-    #[test]
-    fn fnv1a64_matches_the_reference_values() {
-        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
-        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
-        assert_eq!(fnv1a64(b"foobar"), 0x85944171f73967e8);
-    }
 
     #[test]
     fn the_key_follows_the_inputs_and_not_the_name() {

@@ -62,8 +62,10 @@ fn chacha_key(run_seed: u64, family: u64, name: &str) -> [u8; 32] {
     key
 }
 
-/// FNV-1a, 64-bit.
-fn fnv1a64(bytes: &[u8]) -> u64 {
+/// FNV-1a, 64-bit: a hash that stays the same across platforms and compiler releases (the
+/// standard library's does not promise to), for stream names and for keys that name
+/// directories.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |hash, &byte| {
         (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3)
     })
