@@ -26,8 +26,8 @@
 //!   broad-phase history leaks from one step into the next. A step is therefore a pure function
 //!   of (state, action), and [`World::step`] and [`Dynamics::next_state`] agree bit for bit.
 //!
-//! Contacts mimic Box2D's rest distances (see [`POLYGON_SKIN`]); measured parity with the
-//! original traces is in `tests/parity.rs`.
+//! Contacts mimic Box2D's rest distances (the private constant `POLYGON_SKIN`); measured
+//! parity with the original traces is in `tests/parity.rs`.
 
 use crate::action::{Action, Move};
 use crate::feasibility::collision_shape;

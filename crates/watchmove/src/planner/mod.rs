@@ -11,9 +11,9 @@
 //!    object off its target, the earlier move is carried out again, for up to
 //!    [`PlannerConfig::max_rounds`] rounds.
 //! 2. When the greedy expert gets stuck, runs too long or ends with an object off its target,
-//!    the re-arranging expert ([`rearrange`]) plans again from the start: it routes each object
-//!    round the others, moves an object out of the way when it sits on a target, restores any
-//!    object a push displaced, and tries other orders of the moves.
+//!    the re-arranging expert (the private `rearrange` module) plans again from the start: it
+//!    routes each object round the others, moves an object out of the way when it sits on a
+//!    target, restores any object a push displaced, and tries other orders of the moves.
 //!
 //! A plan succeeds only when every object that has a move ends within its tolerance of its
 //! last move's target and every other object within [`DEFAULT_MOVE_TOLERANCE`] of its start
