@@ -24,6 +24,32 @@ pub struct Args {
 #[derive(clap::Subcommand, Debug)]
 enum Command {
     Generate(GenerateArgs),
+    Probes(ProbesArgs),
+}
+
+/// How often the default loop's constructed queries are goal states when the hypothesis they
+/// are built from is the task's true one, against the perturbation loop's query candidates
+/// (the experimenter's check: it reads the goal).
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Example:\n  gem tasks probes --tasks 1-8 --seeds 6\n  gem tasks probes --task-dir suites/dev --json"
+)]
+struct ProbesArgs {
+    /// Built-in tasks: numbers, names and ranges (`1-8`).
+    #[arg(long, default_value = "1-8")]
+    tasks: String,
+    /// Every task file (`*.toml`) of DIR instead of built-in tasks.
+    #[arg(long, value_name = "DIR")]
+    task_dir: Option<PathBuf>,
+    /// Demonstrations of seeds 0..N per task.
+    #[arg(long, default_value_t = 6)]
+    seeds: u64,
+    /// Fresh states per probe.
+    #[arg(long, default_value_t = 10)]
+    draws: usize,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Write random goal-only task files (docs/task-format.md): random objects (look-alikes
@@ -72,6 +98,7 @@ fn parse_range(text: &str) -> Result<(usize, usize), String> {
 pub fn run(args: Args) -> Result<()> {
     match args.command {
         Some(Command::Generate(generate_args)) => run_generate(generate_args),
+        Some(Command::Probes(probes_args)) => run_probes(probes_args),
         None => list(args.json),
     }
 }
@@ -144,6 +171,79 @@ fn list(json: bool) -> Result<()> {
             goal,
             budget,
             description
+        );
+    }
+    Ok(())
+}
+
+fn run_probes(args: ProbesArgs) -> Result<()> {
+    use crate::experiment::plan;
+    use crate::task_arg::TaskArg;
+    use gem_learn::scoring::{probe_agreement, ProbeAgreement};
+    use gem_learn::seed::Seeds;
+    let tasks: Vec<TaskArg> = match &args.task_dir {
+        Some(dir) => plan::task_files(dir)?,
+        None => plan::parse_tasks(&args.tasks)?
+            .iter()
+            .map(|name| TaskArg::named(name))
+            .collect(),
+    };
+    let mut rows = Vec::new();
+    let mut total = ProbeAgreement::default();
+    for arg in tasks {
+        let task = arg.source()?.load()?.task;
+        let (scenario, goal) = task.into_parts();
+        let feasibility = scenario.feasibility();
+        let mut sum = ProbeAgreement::default();
+        for seed in 0..args.seeds {
+            let demo = scenario
+                .demonstration(seed)
+                .with_context(|| format!("{}: no demonstration", scenario.name))?;
+            let mut rng = Seeds::new(seed).substream("tasks.probes", 0);
+            let a = probe_agreement(&goal, &feasibility, demo.last(), args.draws, &mut rng)
+                .with_context(|| format!("{}: its goal names a missing object", scenario.name))?;
+            sum.constructed += a.constructed;
+            sum.constructed_in_goal += a.constructed_in_goal;
+            sum.perturbed += a.perturbed;
+            sum.perturbed_in_goal += a.perturbed_in_goal;
+        }
+        total.constructed += sum.constructed;
+        total.constructed_in_goal += sum.constructed_in_goal;
+        total.perturbed += sum.perturbed;
+        total.perturbed_in_goal += sum.perturbed_in_goal;
+        rows.push((scenario.name.clone(), sum));
+    }
+    let rate = |hit: usize, all: usize| hit as f64 / all.max(1) as f64;
+    if args.json {
+        let tasks: Vec<_> = rows
+            .iter()
+            .map(|(name, a)| json!({"task": name, "agreement": a}))
+            .collect();
+        print_json(&json!({
+            "tasks": tasks,
+            "total": total,
+            "constructed_rate": rate(total.constructed_in_goal, total.constructed),
+            "perturbed_rate": rate(total.perturbed_in_goal, total.perturbed),
+        }));
+        return Ok(());
+    }
+    println!(
+        "{:<16} {:>22} {:>22}",
+        "task", "constructed in goal", "perturbed in goal"
+    );
+    for (name, a) in rows
+        .iter()
+        .chain(std::iter::once(&("all".to_string(), total)))
+    {
+        println!(
+            "{:<16} {:>10} of {:>5} {:>4.0} % {:>9} of {:>5} {:>4.0} %",
+            name,
+            a.constructed_in_goal,
+            a.constructed,
+            100.0 * rate(a.constructed_in_goal, a.constructed),
+            a.perturbed_in_goal,
+            a.perturbed,
+            100.0 * rate(a.perturbed_in_goal, a.perturbed),
         );
     }
     Ok(())

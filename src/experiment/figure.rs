@@ -47,7 +47,7 @@ const ORACLE: Pen = Pen {
     pattern: Pattern::Dashed(10, 4),
 };
 
-const GEM: MethodName = MethodName::Gem(Method::Gem);
+const GEM: MethodName = MethodName::Inquiry;
 
 /// The columns: a title and its methods, GEM first as the reference.
 const GROUPS: [(&str, &[MethodName]); 3] = [

@@ -239,7 +239,7 @@ mod tests {
     fn method_lists_take_names_and_all() {
         assert_eq!(
             parse_methods("gem,request").expect("list"),
-            [MethodName::Gem(Method::Gem), MethodName::Request]
+            [MethodName::Inquiry, MethodName::Request]
         );
         assert_eq!(parse_methods("all").expect("all"), MethodName::ALL);
         let err = parse_methods("gem,magic").expect_err("unknown");
@@ -304,7 +304,7 @@ mod tests {
             .iter()
             .map(|o| o.parse().expect("oracle"))
             .collect();
-        let gem_only = [MethodName::Gem(Method::Gem)];
+        let gem_only = [MethodName::Inquiry];
         let plan = super::plan(&Sweep {
             tasks: &tasks,
             methods: &gem_only,

@@ -483,11 +483,14 @@ impl Driver {
         })
     }
 
-    /// The method's own final test with the experimenter's true hypothesis fitted from R0 on
-    /// the method's evidence in place of its own choice.
+    /// The method's own final test with the experimenter's true hypothesis (as the
+    /// demonstration's end plays it) fitted from R0 on the method's evidence in place of its
+    /// own choice.
     fn true_hypothesis_score(&self) -> Result<Option<TrueHypothesisScore>> {
         let run = &self.run;
-        let hypothesis = scoring::true_hypothesis(&run.goal, run.scenario.objects.len())
+        // As the demonstration's end plays it: among look-alikes, whichever object the
+        // expert put in place.
+        let hypothesis = scoring::played_true_hypothesis(&run.goal, self.demo.last())
             .context("the task's goal names an object it does not have")?;
         let evaluation = self.learner.evaluate_hypothesis(
             &hypothesis,

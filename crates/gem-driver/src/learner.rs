@@ -1,8 +1,10 @@
 //! Every method of the benchmark behind one type: the one place where the binary dispatches on
 //! the method.
 //!
-//! The GEM ablations are not separate learners: they are [`GemConfig`] switches on the one GEM
-//! loop ([`GemConfig::for_method`]). ReQueST is its own loop ([`RequestLoop`]), and `mairl` is
+//! `gem` is the hypothesis-testing loop ([`InquiryLoop`]). The paper's loop, the previous
+//! default and their ablations are not separate learners: they are [`GemConfig`] switches on
+//! the one perturbation loop ([`GemConfig::for_method`]). ReQueST is its own loop
+//! ([`RequestLoop`]), and `mairl` is
 //! R0 itself, never updated — it asks no query, but is evaluated at every point of the budget
 //! like the others, so that every method has a curve of the same length.
 
@@ -11,6 +13,7 @@ use anyhow::{Context, Result};
 use gem_learn::gem::{GemConfig, GemLoop, GemState, Method};
 use gem_learn::goal_search::GoalSearchConfig;
 use gem_learn::graph::Graph;
+use gem_learn::inquiry::{InquiryConfig, InquiryLoop, InquiryState};
 use gem_learn::nn::{EdgeInput, EdgeMlp};
 use gem_learn::oracle::{Answer, Oracle, Query};
 use gem_learn::request::{RequestConfig, RequestLoop, RequestState};
@@ -27,7 +30,9 @@ use watchmove::{Demonstration, Goal, Scenario, State};
 pub enum MethodName {
     /// R0 on the full graph, not updated by queries.
     Mairl,
-    /// A variant of the GEM loop.
+    /// GEM, the default: the hypothesis-testing loop.
+    Inquiry,
+    /// A variant of the perturbation loop (the paper's, the previous default, ablations).
     Gem(Method),
     /// The ReQueST baseline.
     Request,
@@ -35,9 +40,10 @@ pub enum MethodName {
 
 impl MethodName {
     /// Every method, in the benchmark's order (what `--methods all` means).
-    pub const ALL: [MethodName; 8] = [
+    pub const ALL: [MethodName; 9] = [
         MethodName::Mairl,
-        MethodName::Gem(Method::Gem),
+        MethodName::Inquiry,
+        MethodName::Gem(Method::GemPerturb),
         MethodName::Gem(Method::GemPaper),
         MethodName::Gem(Method::GemNoPrev),
         MethodName::Gem(Method::GemFullGraph),
@@ -50,6 +56,7 @@ impl MethodName {
     pub fn name(self) -> &'static str {
         match self {
             MethodName::Mairl => "mairl",
+            MethodName::Inquiry => "gem",
             MethodName::Gem(method) => method.name(),
             MethodName::Request => "request",
         }
@@ -60,16 +67,19 @@ impl MethodName {
         self != MethodName::Mairl
     }
 
-    /// Whether the method starts from phase 1's R0 (ReQueST pre-trains on the demo instead).
+    /// Whether the method starts from phase 1's R0 (ReQueST pre-trains on the demo instead;
+    /// `gem` reads the demonstration's end and what it moved, and learns no network).
     pub fn uses_r0(self) -> bool {
-        self != MethodName::Request
+        !matches!(self, MethodName::Request | MethodName::Inquiry)
     }
 
     /// The method's settings with the defaults, `finetune_steps` overriding GEM's proposal
-    /// fine-tune or ReQueST's pre-training (the quick-look knob; M-AIRL has its own).
+    /// fine-tune or ReQueST's pre-training (the quick-look knob; M-AIRL has its own; `gem`
+    /// fine-tunes nothing).
     pub fn config(self, finetune_steps: Option<usize>) -> MethodConfig {
         match self {
             MethodName::Mairl => MethodConfig::Mairl,
+            MethodName::Inquiry => MethodConfig::Inquiry(InquiryConfig::default()),
             MethodName::Gem(method) => {
                 let mut gem = GemConfig::for_method(method);
                 if let Some(steps) = finetune_steps {
@@ -130,7 +140,9 @@ impl<'de> Deserialize<'de> for MethodName {
 pub enum MethodConfig {
     /// `mairl` has none beyond phase 1's.
     Mairl,
-    /// A GEM loop's.
+    /// The hypothesis-testing loop's.
+    Inquiry(InquiryConfig),
+    /// A perturbation loop's.
     Gem(GemConfig),
     /// ReQueST's.
     Request(RequestConfig),
@@ -141,6 +153,14 @@ impl MethodConfig {
     pub fn gem(&self) -> Option<GemConfig> {
         match self {
             MethodConfig::Gem(config) => Some(*config),
+            _ => None,
+        }
+    }
+
+    /// The hypothesis-testing loop's settings, if this is `gem`.
+    pub fn inquiry(&self) -> Option<InquiryConfig> {
+        match self {
+            MethodConfig::Inquiry(config) => Some(*config),
             _ => None,
         }
     }
@@ -158,6 +178,7 @@ impl MethodConfig {
     pub fn goal_search(&self) -> GoalSearchConfig {
         match self {
             MethodConfig::Gem(config) => config.goal_search,
+            MethodConfig::Inquiry(config) => config.goal_search,
             _ => GoalSearchConfig::default(),
         }
     }
@@ -180,7 +201,9 @@ struct FixedState {
 pub enum Learner {
     /// `mairl`.
     Fixed(FixedReward),
-    /// GEM and its ablations.
+    /// `gem`.
+    Inquiry(Box<InquiryLoop>),
+    /// The perturbation loop: the paper's, the previous default, the ablations.
     Gem(Box<GemLoop>),
     /// ReQueST.
     Request(Box<RequestLoop>),
@@ -220,6 +243,9 @@ impl Learner {
                 graph: Graph::full(scenario.objects.len()),
                 iteration: 0,
             }),
+            MethodConfig::Inquiry(inquiry) => {
+                Learner::Inquiry(Box::new(InquiryLoop::new(scenario, demo, *inquiry, seeds)?))
+            }
             MethodConfig::Gem(gem) => Learner::Gem(Box::new(GemLoop::new(
                 scenario,
                 demo,
@@ -250,6 +276,12 @@ impl Learner {
                     iteration: state.iteration,
                 })
             }
+            MethodConfig::Inquiry(inquiry) => {
+                let state: InquiryState = serde_json::from_str(checkpoint).context(bad)?;
+                Learner::Inquiry(Box::new(InquiryLoop::from_state(
+                    scenario, *inquiry, state,
+                )?))
+            }
             MethodConfig::Gem(gem) => {
                 let state: GemState = serde_json::from_str(checkpoint).context(bad)?;
                 Learner::Gem(Box::new(GemLoop::from_state(scenario, *gem, state)?))
@@ -269,6 +301,7 @@ impl Learner {
             Learner::Fixed(fixed) => serde_json::to_string(&FixedState {
                 iteration: fixed.iteration,
             })?,
+            Learner::Inquiry(inquiry) => serde_json::to_string(inquiry.state())?,
             Learner::Gem(gem) => serde_json::to_string(gem.state())?,
             Learner::Request(request) => serde_json::to_string(request.state())?,
         })
@@ -278,6 +311,7 @@ impl Learner {
     pub fn iteration(&self) -> usize {
         match self {
             Learner::Fixed(fixed) => fixed.iteration,
+            Learner::Inquiry(inquiry) => inquiry.iteration(),
             Learner::Gem(gem) => gem.iteration(),
             Learner::Request(request) => request.iteration(),
         }
@@ -288,6 +322,7 @@ impl Learner {
     pub fn prepare(&mut self) -> Result<Option<&Query>> {
         Ok(match self {
             Learner::Fixed(_) => None,
+            Learner::Inquiry(inquiry) => Some(&inquiry.prepare()?.query),
             Learner::Gem(gem) => Some(&gem.prepare()?.query),
             Learner::Request(request) => Some(&request.prepare()?.query),
         })
@@ -308,6 +343,19 @@ impl Learner {
                     current: fixed.graph.clone(),
                     caption: String::new(),
                     record: serde_json::json!({ "iteration": iteration }),
+                }
+            }
+            Learner::Inquiry(inquiry) => {
+                let tested = inquiry.pending().map(|p| p.query.proposed.clone());
+                let record = inquiry.resolve(answer)?;
+                Step {
+                    iteration: record.iteration,
+                    answer: Some(record.answer),
+                    query: Some(record.query.clone()),
+                    caption: format!("{} {}", record.answer, record.question),
+                    tested: tested.unwrap_or_else(|| record.most_probable.clone()),
+                    current: record.most_probable.clone(),
+                    record: serde_json::to_value(&record)?,
                 }
             }
             Learner::Gem(gem) => {
@@ -357,6 +405,7 @@ impl Learner {
                 net: &fixed.r0,
                 graph: &fixed.graph,
             }),
+            Learner::Inquiry(inquiry) => Box::new(inquiry.goal_reward()),
             Learner::Gem(gem) => gem.goal_reward(),
             Learner::Request(request) => Box::new(request.test_reward()),
         }
@@ -364,7 +413,8 @@ impl Learner {
 
     /// The method's own test in every layout of `scenario`, but with `hypothesis` (the
     /// experimenter's true graph and mappings) fitted from R0 on the method's evidence
-    /// ([`GemLoop::fit_hypothesis`]); the goal search draws from the run's
+    /// ([`GemLoop::fit_hypothesis`]; `gem` reads it against its reference as it reads its own
+    /// choice); the goal search draws from the run's
     /// [`scoring::TRUE_HYPOTHESIS_STREAM`]. `None` for a method that holds no hypothesis of
     /// its own to swap (`mairl` never learns, ReQueST has no graph).
     pub fn evaluate_hypothesis(
@@ -376,21 +426,30 @@ impl Learner {
         search: &GoalSearchConfig,
         seeds: &Seeds,
     ) -> Result<Option<Evaluation>> {
-        let Learner::Gem(gem) = self else {
-            return Ok(None);
-        };
-        let net = gem
-            .fit_hypothesis(hypothesis, needed(r0)?)
-            .with_context(|| format!("cannot fit the hypothesis {hypothesis}"))?;
-        let reward = gem.goal_reward_of(hypothesis, &net);
-        Ok(Some(scoring::evaluate(
-            scenario,
-            goal,
-            reward.as_ref(),
-            search,
-            1,
-            &mut seeds.substream(scoring::TRUE_HYPOTHESIS_STREAM, 0),
-        )))
+        let mut rng = seeds.substream(scoring::TRUE_HYPOTHESIS_STREAM, 0);
+        match self {
+            Learner::Inquiry(inquiry) => {
+                let reward = inquiry.reward_of(hypothesis);
+                Ok(Some(scoring::evaluate(
+                    scenario, goal, &reward, search, 1, &mut rng,
+                )))
+            }
+            Learner::Gem(gem) => {
+                let net = gem
+                    .fit_hypothesis(hypothesis, needed(r0)?)
+                    .with_context(|| format!("cannot fit the hypothesis {hypothesis}"))?;
+                let reward = gem.goal_reward_of(hypothesis, &net);
+                Ok(Some(scoring::evaluate(
+                    scenario,
+                    goal,
+                    reward.as_ref(),
+                    search,
+                    1,
+                    &mut rng,
+                )))
+            }
+            Learner::Fixed(_) | Learner::Request(_) => Ok(None),
+        }
     }
 
     /// The graph (with its mappings) the method uses at test time; `None` for a method that
@@ -398,17 +457,20 @@ impl Learner {
     pub fn inferred_graph(&self) -> Option<&Graph> {
         match self {
             Learner::Fixed(fixed) => Some(&fixed.graph),
+            Learner::Inquiry(inquiry) => Some(inquiry.most_probable()),
             Learner::Gem(gem) => Some(gem.test_reward().0),
             Learner::Request(_) => None,
         }
     }
 
-    /// The networks used at test time as safetensors files: `(file name, bytes)`.
+    /// The networks used at test time as safetensors files: `(file name, bytes)` (none for
+    /// `gem`, whose test-time reward is its hypothesis read against the demonstration).
     pub fn checkpoints(&self) -> Result<Vec<(String, Vec<u8>)>> {
         Ok(match self {
             Learner::Fixed(fixed) => {
                 vec![(RunDir::ACCEPTED.into(), fixed.r0.to_safetensors()?)]
             }
+            Learner::Inquiry(_) => Vec::new(),
             Learner::Gem(gem) => vec![(
                 RunDir::ACCEPTED.into(),
                 gem.test_reward().1.to_safetensors()?,
@@ -448,7 +510,7 @@ mod tests {
         for method in MethodName::ALL {
             assert_eq!(method.name().parse::<MethodName>(), Ok(method));
         }
-        assert_eq!(MethodName::ALL.len(), Method::ALL.len() + 2);
+        assert_eq!(MethodName::ALL.len(), Method::ALL.len() + 3);
         let err = "magic".parse::<MethodName>().expect_err("unknown");
         assert!(err.contains("mairl") && err.contains("request"), "{err}");
     }

@@ -8,8 +8,9 @@ use crate::learner::{MethodConfig, MethodName};
 use crate::run_dir::RunDir;
 use crate::task_source::TaskSource;
 use anyhow::{Context, Result};
-use gem_learn::gem::GemConfig;
+use gem_learn::gem::{GemConfig, Method};
 use gem_learn::goal_search::GoalSearchConfig;
+use gem_learn::inquiry::InquiryConfig;
 use gem_learn::mairl::MairlConfig;
 use gem_learn::nn::EdgeInput;
 use gem_learn::oracle::OracleSpec;
@@ -112,9 +113,12 @@ pub struct RunConfig {
     pub oracle: OracleSpec,
     /// Phase 1.
     pub mairl: MairlConfig,
-    /// The GEM loop's settings (GEM methods only).
+    /// The perturbation loop's settings (its methods only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gem: Option<GemConfig>,
+    /// The hypothesis-testing loop's settings (`gem` only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inquiry: Option<InquiryConfig>,
     /// ReQueST's settings (`request` only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub request: Option<RequestConfig>,
@@ -199,6 +203,7 @@ pub fn resolve_task(spec: &RunSpec, task: Task) -> Result<ResolvedRun> {
         oracle: spec.oracle,
         mairl,
         gem: method_config.gem(),
+        inquiry: method_config.inquiry(),
         request: method_config.request(),
         goal_search: method_config.goal_search(),
         eval_layouts: spec.eval_layouts.unwrap_or(DEFAULT_EVAL_LAYOUTS),
@@ -267,7 +272,11 @@ impl ResolvedRun {
             )));
         }
         let (scenario, goal) = TaskSource::File(task_path).load()?.task.into_parts();
-        let method: MethodName = config.method.parse().map_err(bad_input)?;
+        let mut method: MethodName = config.method.parse().map_err(bad_input)?;
+        if method == MethodName::Inquiry && config.inquiry.is_none() && config.gem.is_some() {
+            // Recorded when `gem` was the perturbation loop, now `gem-perturb`.
+            method = MethodName::Gem(Method::GemPerturb);
+        }
         let missing = |what: &str| {
             bad_input(format!(
                 "{}: method `{method}` has no [{what}] settings",
@@ -276,6 +285,9 @@ impl ResolvedRun {
         };
         let method_config = match method {
             MethodName::Mairl => MethodConfig::Mairl,
+            MethodName::Inquiry => {
+                MethodConfig::Inquiry(config.inquiry.ok_or_else(|| missing("inquiry"))?)
+            }
             MethodName::Gem(_) => MethodConfig::Gem(config.gem.ok_or_else(|| missing("gem"))?),
             MethodName::Request => {
                 MethodConfig::Request(config.request.ok_or_else(|| missing("request"))?)

@@ -108,6 +108,12 @@ pub fn choose_goal<R: Rng + ?Sized>(
         best.offer(&candidates, &values, layout, weight);
         candidates.len()
     };
+    let seeds = reward.seed_states(feasibility, layout);
+    if !seeds.is_empty() {
+        let values = reward.rewards(objects, &seeds);
+        best.offer(&seeds, &values, layout, weight);
+        scored += seeds.len();
+    }
     if !movable.is_empty() {
         scored += search(layout, config.radius, config.candidates, &mut best, rng);
     }

@@ -9,6 +9,7 @@
 pub mod gem;
 pub mod goal_search;
 pub mod graph;
+pub mod inquiry;
 pub mod mairl;
 pub mod mappings;
 pub mod nn;

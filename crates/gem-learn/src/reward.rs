@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use watchmove::state::observations;
-use watchmove::{ObjectSpec, State};
+use watchmove::{Feasibility, ObjectSpec, State};
 
 use crate::graph::Graph;
 use crate::nn::{EdgeMlp, Workspace};
@@ -46,6 +46,12 @@ pub trait TestReward: Sync {
     fn movable_objects(&self) -> Vec<usize>;
     /// The reward of each of `states`.
     fn rewards(&self, objects: &[ObjectSpec], states: &[State]) -> Vec<f32>;
+    /// States from `layout` that this reward knows it rates highest, offered to the goal
+    /// search before its random candidates (a reward with a closed form can build them; a
+    /// network cannot, and offers none).
+    fn seed_states(&self, _feasibility: &Feasibility, _layout: &State) -> Vec<State> {
+        Vec::new()
+    }
 }
 
 /// GEM's test reward: a network on a graph with its mappings; only objects with an edge move.

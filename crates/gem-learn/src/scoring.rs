@@ -353,3 +353,70 @@ pub fn true_hypothesis(goal: &Goal, num_objects: usize) -> Result<Graph, GraphEr
     }
     Ok(graph)
 }
+
+/// The true hypothesis as `state` plays it: among look-alikes, the objects that satisfy the
+/// goal's relations there take the goal's parts (a demonstration may end with the other red
+/// ball left of the box). Without look-alikes, or when `state` satisfies nothing, it is
+/// [`true_hypothesis`].
+pub fn played_true_hypothesis(goal: &Goal, state: &State) -> Result<Graph, GraphError> {
+    let Some(relabelling) = goal.verdict(state).relabelling else {
+        return true_hypothesis(goal, state.len());
+    };
+    let played: Vec<watchmove::Relation> = goal
+        .relations()
+        .iter()
+        .map(|r| watchmove::Relation {
+            kind: r.kind,
+            a: relabelling.get(r.a).copied().unwrap_or(r.a),
+            b: relabelling.get(r.b).copied().unwrap_or(r.b),
+        })
+        .collect();
+    true_hypothesis(&Goal::new(played), state.len())
+}
+
+/// How often queries land in the goal when the hypothesis they test is the true one: the
+/// experimenter's check that a reject of a constructed query falsifies the change it tests.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ProbeAgreement {
+    /// States built by the true hypothesis' own invariances ([`keeping_probes`]).
+    pub constructed: usize,
+    /// Of those, the goal states.
+    pub constructed_in_goal: usize,
+    /// States drawn as the perturbation loop draws its query candidates (every object moved
+    /// by U(−6, 6) per axis around a copy of the reference translated by up to 10 m).
+    pub perturbed: usize,
+    /// Of those, the goal states.
+    pub perturbed_in_goal: usize,
+}
+
+/// [`ProbeAgreement`] of `goal` from `reference` (the demonstration's end): `draws` fresh
+/// states of each of the true hypothesis' probes, and as many perturbations.
+pub fn probe_agreement<R: Rng + ?Sized>(
+    goal: &Goal,
+    feasibility: &Feasibility,
+    reference: &State,
+    draws: usize,
+    rng: &mut R,
+) -> Result<ProbeAgreement, GraphError> {
+    use crate::inquiry::construct::keeping_probes;
+    let truth = played_true_hypothesis(goal, reference)?;
+    let mut agreement = ProbeAgreement::default();
+    for probe in keeping_probes(&truth) {
+        for _ in 0..draws {
+            if let Some(state) = probe.build(reference, feasibility, rng) {
+                agreement.constructed += 1;
+                agreement.constructed_in_goal += usize::from(goal.holds(&state));
+            }
+        }
+    }
+    let movable: Vec<usize> = (0..reference.len()).collect();
+    let bounds = feasibility.world().bounds;
+    for _ in 0..agreement.constructed.max(draws) {
+        let origin = watchmove::sampler::translate_within(&bounds, reference, 10.0, rng);
+        for state in watchmove::sampler::perturb_many(feasibility, &origin, &movable, 6.0, 1, rng) {
+            agreement.perturbed += 1;
+            agreement.perturbed_in_goal += usize::from(goal.holds(&state));
+        }
+    }
+    Ok(agreement)
+}

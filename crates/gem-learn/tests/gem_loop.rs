@@ -307,7 +307,7 @@ fn random_query_ablation_keeps_the_full_graph_and_trains_on_answers() {
 #[test]
 fn method_presets_are_switches_on_the_default() {
     let default = GemConfig::default();
-    assert_eq!(GemConfig::for_method(Method::Gem), default);
+    assert_eq!(GemConfig::for_method(Method::GemPerturb), default);
     assert_eq!(GemConfig::for_method(Method::GemNoPrev).lambda, 0.0);
     let paper = GemConfig::for_method(Method::GemPaper);
     assert_eq!(paper.selection.rule, SelectionRule::Paper);

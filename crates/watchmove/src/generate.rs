@@ -37,7 +37,7 @@ use rand_chacha::ChaCha8Rng;
 /// Fewest objects a generated task may have.
 pub const MIN_OBJECTS: usize = 2;
 /// Most objects a generated task may have.
-pub const MAX_OBJECTS: usize = 6;
+pub const MAX_OBJECTS: usize = 8;
 /// The least total distance the demonstration must move the objects (m).
 pub const MIN_DEMO_DISPLACEMENT: f64 = 3.0;
 /// Draws per task before giving up.

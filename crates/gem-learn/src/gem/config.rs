@@ -32,8 +32,9 @@ pub enum QueryMode {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
-    /// The default GEM.
-    Gem,
+    /// The previous default: queries are perturbations of every object scored by
+    /// R′ − λR, answers taken as the truth (kept while the documentation compares against it).
+    GemPerturb,
     /// The paper's loop, test-time rule and goal search exactly as written.
     GemPaper,
     /// λ = 0 in the query objective.
@@ -49,7 +50,7 @@ pub enum Method {
 impl Method {
     /// Every method, in the order of the benchmark's tables.
     pub const ALL: [Method; 6] = [
-        Method::Gem,
+        Method::GemPerturb,
         Method::GemPaper,
         Method::GemNoPrev,
         Method::GemFullGraph,
@@ -60,7 +61,7 @@ impl Method {
     /// The method's name on the command line and in run directories.
     pub fn name(self) -> &'static str {
         match self {
-            Method::Gem => "gem",
+            Method::GemPerturb => "gem-perturb",
             Method::GemPaper => "gem-paper",
             Method::GemNoPrev => "gem-no-prev",
             Method::GemFullGraph => "gem-full-graph",
@@ -92,7 +93,7 @@ impl FromStr for Method {
     }
 }
 
-/// Settings of the loop; the defaults are the default method's.
+/// Settings of the loop; the defaults are `gem-perturb`'s (the previous default method).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GemConfig {
     /// Updates of each proposal's fine-tune (1000; the paper's 5000: the fine-tune starts
@@ -206,7 +207,7 @@ impl GemConfig {
     pub fn for_method(method: Method) -> Self {
         let default = GemConfig::default();
         match method {
-            Method::Gem => default,
+            Method::GemPerturb => default,
             Method::GemPaper => GemConfig::paper(),
             Method::GemNoPrev => GemConfig {
                 lambda: 0.0,
