@@ -246,13 +246,6 @@ fn r0_dirs(runs: &Path) -> Vec<std::path::PathBuf> {
     dirs
 }
 
-/// The one R0 of task 9 (seed 0) under `runs`.
-fn r0_of(runs: &Path) -> std::path::PathBuf {
-    let dirs = r0_dirs(runs);
-    assert_eq!(dirs.len(), 1, "{dirs:?}");
-    dirs[0].join("r0.safetensors")
-}
-
 /// `metrics.csv` without its wall-time column.
 fn metrics_without_wall_time(run_dir: &Path) -> String {
     std::fs::read_to_string(run_dir.join("metrics.csv"))
@@ -285,15 +278,15 @@ fn run_writes_a_run_directory_and_is_deterministic() {
         "metrics.csv",
         "state.json",
         "summary.json",
-        "accepted.safetensors",
         "pictures/graph.png",
         "pictures/query_003.png",
         "pictures/test0_goal.png",
     ] {
         assert!(run_dir.join(file).exists(), "{file} missing");
     }
-    let r0 = r0_of(a.path());
-    assert!(r0.ends_with("r0.safetensors"), "{}", r0.display());
+    // The default learns no network and reads no phase 1.
+    assert!(!run_dir.join("accepted.safetensors").exists());
+    assert!(!a.path().join("task9/mairl").exists());
     // The chosen goal carried out by the expert, beside the chosen state's own score.
     let executed = &summary["executed"];
     assert!(executed["r_eval"]
@@ -322,16 +315,8 @@ fn run_writes_a_run_directory_and_is_deterministic() {
         metrics_without_wall_time(&run_dir),
         metrics_without_wall_time(&other_dir)
     );
-    for (one, other) in [
-        (
-            run_dir.join("accepted.safetensors"),
-            other_dir.join("accepted.safetensors"),
-        ),
-        (r0_of(a.path()), r0_of(b.path())),
-    ] {
-        let read = |path: &Path| std::fs::read(path).expect("checkpoint");
-        assert!(read(&one) == read(&other), "{} differs", one.display());
-    }
+    let read = |path: &Path| std::fs::read(path).expect("state");
+    assert!(read(&run_dir.join("state.json")) == read(&other_dir.join("state.json")));
     // A second run into the same directory must be asked for.
     let runs = a.path().to_string_lossy().into_owned();
     assert_bad_input(
@@ -353,10 +338,10 @@ fn the_absolute_edge_input_reaches_phase_1_and_is_deterministic() {
         tempfile::tempdir().expect("dir"),
         tempfile::tempdir().expect("dir"),
     );
-    let absolute = ["--edge-input", "absolute"];
+    let absolute = ["--edge-input", "absolute", "--method", "gem-perturb"];
     quick_run(a.path(), &absolute);
     quick_run(b.path(), &absolute);
-    let run_dir = a.path().join("task9/gem/seed0");
+    let run_dir = a.path().join("task9/gem-perturb/seed0");
     let config = std::fs::read_to_string(run_dir.join("config.toml")).expect("config.toml");
     assert!(
         config.contains("input = \"absolute\""),
@@ -364,7 +349,7 @@ fn the_absolute_edge_input_reaches_phase_1_and_is_deterministic() {
     );
     assert_eq!(
         metrics_without_wall_time(&run_dir),
-        metrics_without_wall_time(&b.path().join("task9/gem/seed0"))
+        metrics_without_wall_time(&b.path().join("task9/gem-perturb/seed0"))
     );
     // The cached R0 of an absolute network is not reused for the default (bounded) one: each
     // has its own.
@@ -472,16 +457,21 @@ fn an_edited_task_file_is_another_task_for_resume_and_for_phase_1() {
         "--json",
     ];
     let run = |extra: &[&str]| gem(&[&["run", "--task-file", &path][..], &tiny, extra].concat());
-    json_of(&run(&[]));
+    // A method that trains R0 (the default reads no phase 1).
+    let perturb = ["--method", "gem-perturb"];
+    json_of(&run(&perturb));
     // The same name, another object: the run will not resume on it, and nothing changes.
     write(
         dir.path(),
         "t.toml",
         &source.replace("\"red\"", "\"purple\""),
     );
-    let run_dir = Path::new(&runs).join("task9/gem/seed0");
+    let run_dir = Path::new(&runs).join("task9/gem-perturb/seed0");
     let summary = std::fs::read(run_dir.join("summary.json")).expect("summary");
-    assert_bad_input(&run(&["--resume"]), "the task changed since the run began");
+    assert_bad_input(
+        &run(&[&perturb[..], &["--resume"]].concat()),
+        "the task changed since the run began",
+    );
     assert_eq!(
         std::fs::read(run_dir.join("summary.json")).expect("summary"),
         summary

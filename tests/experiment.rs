@@ -56,9 +56,10 @@ fn results_without_wall_time(dir: &Path) -> Vec<String> {
         .collect()
 }
 
-const METHODS: [&str; 8] = [
+const METHODS: [&str; 9] = [
     "mairl",
     "gem",
+    "gem-perturb",
     "gem-paper",
     "gem-no-prev",
     "gem-full-graph",
@@ -83,9 +84,9 @@ fn every_method_runs_and_the_results_come_out_once() {
         "2",
     ];
     let summary = json_of(&experiment(runs.path(), &sweep));
-    assert_eq!(summary["sweep"]["runs"], 8);
-    assert_eq!(summary["sweep"]["finished"], 8);
-    assert_eq!(summary["rows"], 16, "one row per evaluation point");
+    assert_eq!(summary["sweep"]["runs"], 9);
+    assert_eq!(summary["sweep"]["finished"], 9);
+    assert_eq!(summary["rows"], 18, "one row per evaluation point");
 
     let csv = read(&runs.path().join("results.csv"));
     let mut lines = csv.lines();
@@ -163,7 +164,7 @@ fn every_method_runs_and_the_results_come_out_once() {
     // The same sweep again runs nothing and gives the same results.
     let before = results_without_wall_time(runs.path());
     let again = json_of(&experiment(runs.path(), &sweep));
-    assert_eq!(again["sweep"]["skipped"], 8);
+    assert_eq!(again["sweep"]["skipped"], 9);
     assert_eq!(again["sweep"]["finished"], 0);
     assert_eq!(results_without_wall_time(runs.path()), before);
 
@@ -171,7 +172,7 @@ fn every_method_runs_and_the_results_come_out_once() {
     std::fs::remove_file(runs.path().join("figure.png")).expect("remove");
     let runs_arg = runs.path().to_string_lossy().into_owned();
     let plotted = json_of(&gem(&["plot", &runs_arg, "--json"]));
-    assert_eq!(plotted["rows"], 16);
+    assert_eq!(plotted["rows"], 18);
     assert_eq!(
         std::fs::read(runs.path().join("figure.png")).expect("png"),
         png

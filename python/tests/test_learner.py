@@ -82,9 +82,8 @@ def test_a_python_oracle_run_is_gem_run_query_for_query(task, reference, tmp_pat
     assert logs(ours) == logs(reference)
     assert without_timings(summary) == summary_of(reference) == summary_of(ours)
     assert (ours / "config.toml").read_text() == (reference / "config.toml").read_text()
-    # Phase 1 was trained here again, to the same bits.
-    (r0,) = (tmp_path / TASK / "mairl" / "seed0").glob("r0-*/r0.safetensors")
-    assert r0.read_bytes() == (reference.parents[2] / r0.relative_to(tmp_path)).read_bytes()
+    # The default method reads no phase 1: nothing was trained.
+    assert not (tmp_path / TASK / "mairl").exists()
     assert sorted(p.name for p in (ours / "pictures").iterdir()) == sorted(
         p.name for p in (reference / "pictures").iterdir()
     )

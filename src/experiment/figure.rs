@@ -53,7 +53,11 @@ const GEM: MethodName = MethodName::Inquiry;
 const GROUPS: [(&str, &[MethodName]); 3] = [
     (
         "GEM vs the paper's loop",
-        &[GEM, MethodName::Gem(Method::GemPaper)],
+        &[
+            GEM,
+            MethodName::Gem(Method::GemPaper),
+            MethodName::Gem(Method::GemPerturb),
+        ],
     ),
     (
         "GEM's ablations",
@@ -93,6 +97,7 @@ pub(super) fn pen(method: &str, place_in_column: usize) -> Pen {
             ..known(RGBColor(31, 119, 180), Pattern::Solid)
         },
         Some(MethodName::Gem(Method::GemPaper)) => known(RGBColor(230, 110, 0), DASHED),
+        Some(MethodName::Gem(Method::GemPerturb)) => known(RGBColor(188, 189, 34), DASH_DOT),
         Some(MethodName::Gem(Method::GemNoPrev)) => known(RGBColor(44, 160, 44), DASHED),
         Some(MethodName::Gem(Method::GemFullGraph)) => known(RGBColor(148, 103, 189), DASH_DOT),
         Some(MethodName::Gem(Method::GemNoMappings)) => known(RGBColor(140, 86, 75), DOTTED),

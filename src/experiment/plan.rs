@@ -304,7 +304,8 @@ mod tests {
             .iter()
             .map(|o| o.parse().expect("oracle"))
             .collect();
-        let gem_only = [MethodName::Inquiry];
+        // A method that uses R0, so that phase 1 leads.
+        let gem_only = [MethodName::Gem(Method::GemPerturb)];
         let plan = super::plan(&Sweep {
             tasks: &tasks,
             methods: &gem_only,

@@ -378,7 +378,8 @@ pub fn played_true_hypothesis(goal: &Goal, state: &State) -> Result<Graph, Graph
 /// experimenter's check that a reject of a constructed query falsifies the change it tests.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ProbeAgreement {
-    /// States built by the true hypothesis' own invariances ([`keeping_probes`]).
+    /// States built by the true hypothesis' own invariances
+    /// ([`crate::inquiry::construct::keeping_probes`]).
     pub constructed: usize,
     /// Of those, the goal states.
     pub constructed_in_goal: usize,

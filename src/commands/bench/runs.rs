@@ -160,13 +160,12 @@ const SCALING_SEED: u64 = 7;
 /// Queries of each scaling run (past the cheap first ones, short of a whole budget).
 const SCALING_QUERIES: usize = 40;
 
-/// How the cost grows with the task: the mean GEM iteration on a generated task of 3, 4, 5 and
-/// 6 objects (the full graph has 3, 6, 10 and 15 edges), and phase 1 on a demonstration of
-/// about 100 steps.
+/// How the cost grows with the task: the mean GEM iteration on a generated task of 3 to 8
+/// objects (3 to 28 pairs), and phase 1 on a demonstration of about 100 steps.
 pub(super) fn bench_scaling(quick: bool, report: &mut Report) -> Result<()> {
     let scratch = ScratchDir::new()?;
     let queries = if quick { 6 } else { SCALING_QUERIES };
-    for objects in 3..=6 {
+    for objects in 3..=8 {
         let config = GeneratorConfig {
             objects: (objects, objects),
             ..GeneratorConfig::default()
@@ -194,13 +193,17 @@ pub(super) fn bench_scaling(quick: bool, report: &mut Report) -> Result<()> {
             3 => ("gem_iteration_3obj_s", None),
             4 => ("gem_iteration_4obj_s", None),
             5 => ("gem_iteration_5obj_s", None),
-            _ => ("gem_iteration_6obj_s", Some(0.6)),
+            6 => ("gem_iteration_6obj_s", Some(0.6)),
+            7 => ("gem_iteration_7obj_s", None),
+            _ => ("gem_iteration_8obj_s", None),
         };
         let what = match objects {
-            3 => "one GEM iteration, generated task of 3 objects (3 edges), mean of a short run",
-            4 => "the same, 4 objects (6 edges)",
-            5 => "the same, 5 objects (10 edges)",
-            _ => "the same, 6 objects (15 edges)",
+            3 => "one GEM iteration, generated task of 3 objects (3 pairs), mean of a short run",
+            4 => "the same, 4 objects (6 pairs)",
+            5 => "the same, 5 objects (10 pairs)",
+            6 => "the same, 6 objects (15 pairs)",
+            7 => "the same, 7 objects (21 pairs)",
+            _ => "the same, 8 objects (28 pairs)",
         };
         report.add(key, mean(&run.iterations_s), target, what);
     }

@@ -346,7 +346,7 @@ impl Belief {
         best
     }
 
-    /// The hypotheses within [`ACTIVE_NATS`] of the most probable, most probable first, with
+    /// The hypotheses within 25 nats of the most probable, most probable first, with
     /// their normalised probabilities and expected error rates.
     pub fn active(&self) -> Vec<Weighted> {
         let top = self.log_posterior[self.most_probable()];

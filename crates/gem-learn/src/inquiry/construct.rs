@@ -203,15 +203,14 @@ fn reach(
     cut: Option<(usize, usize)>,
     seen: &mut [bool],
 ) -> Vec<usize> {
-    let n = graph.num_objects();
     let mut stack = vec![start];
     let mut found = vec![start];
     seen[start] = true;
     while let Some(i) = stack.pop() {
-        for j in 0..n {
+        for (j, reached) in seen.iter_mut().enumerate() {
             let crosses = cut.is_some_and(|(a, b)| (i, j) == (a, b) || (i, j) == (b, a));
-            if !seen[j] && graph.contains(i, j) && !crosses {
-                seen[j] = true;
+            if !*reached && graph.contains(i, j) && !crosses {
+                *reached = true;
                 stack.push(j);
                 found.push(j);
             }

@@ -37,7 +37,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use watchmove::{Demonstration, Feasibility, ObjectSpec, Scenario, State};
 
-use crate::gem::GemError;
+use crate::gem::{GemError, Timings};
 use crate::goal_search::{choose_goal, GoalSearchConfig};
 use crate::graph::Graph;
 use crate::oracle::{Answer, Oracle, Query};
@@ -197,8 +197,9 @@ pub struct InquiryRecord {
     pub resting_on: Vec<usize>,
     /// Candidates the query was chosen from.
     pub candidates: usize,
-    /// Seconds spent choosing the query and taking in the answer.
-    pub seconds: f64,
+    /// Wall-clock seconds: choosing the query (`query_s`), taking in the answer
+    /// (`selection_s`), both (`total_s`).
+    pub timings: Timings,
 }
 
 /// The hypothesis-testing loop of one run.
@@ -373,7 +374,12 @@ impl InquiryLoop {
             active: active.len(),
             resting_on: self.resting_on.clone(),
             candidates: pending.candidates,
-            seconds: pending.query_s + start.elapsed().as_secs_f64(),
+            timings: Timings {
+                finetune_s: 0.0,
+                query_s: pending.query_s,
+                selection_s: start.elapsed().as_secs_f64(),
+                total_s: pending.query_s + start.elapsed().as_secs_f64(),
+            },
         })
     }
 

@@ -141,13 +141,13 @@ fn build(
     let mut queue = vec![root];
     while let Some(parent) = queue.pop() {
         let Some(p) = at[parent] else { continue };
-        for child in 0..n {
+        let children: Vec<usize> = (0..n)
+            .filter(|&child| at[child].is_none() && graph.contains(parent, child))
+            .collect();
+        for child in children {
             let Some(mappings) = graph.mappings(parent, child) else {
                 continue;
             };
-            if at[child].is_some() {
-                continue;
-            }
             let reference_offset = Offset::of(reference, child, parent);
             let wanted = Offset {
                 x: layout.poses[child].x - p[0],
