@@ -1,7 +1,7 @@
 //! Conversions between NumPy arrays and the crate's types, with the checks that turn bad input
 //! into Python exceptions carrying the reason.
 
-use numpy::ndarray::{Array2, Array3, ArrayView2, Ix2, Ix3};
+use numpy::ndarray::{Array2, Array3, ArrayView2, Ix2};
 use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArrayDyn};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -24,11 +24,35 @@ pub fn state_from_array(array: &PyReadonlyArrayDyn<'_, f64>, objects: usize) -> 
     )?))
 }
 
-/// A batch of states from a `(B, N, 3)` (or `(B, N, 2)`) array.
-pub fn states_from_batch(
-    array: &PyReadonlyArrayDyn<'_, f64>,
+/// A batch of states copied out of a `(B, N, 3)` (or `(B, N, 2)`) array, so that it can be read
+/// without the GIL (while Python code may write to the array).
+pub struct Batch {
+    values: Vec<f64>,
     objects: usize,
-) -> PyResult<Vec<State>> {
+    columns: usize,
+}
+
+impl Batch {
+    /// The states, one per row of the batch.
+    pub fn states(&self) -> Vec<State> {
+        let per_state = self.objects * self.columns;
+        self.values
+            .chunks_exact(per_state.max(1))
+            .map(|state| {
+                let poses = state
+                    .chunks_exact(self.columns)
+                    .map(|row| {
+                        Pose::new(row[0], row[1], if self.columns == 3 { row[2] } else { 0.0 })
+                    })
+                    .collect();
+                State::new(poses)
+            })
+            .collect()
+    }
+}
+
+/// The batch of states of a `(B, N, 3)` (or `(B, N, 2)`) array, copied.
+pub fn batch_of(array: &PyReadonlyArrayDyn<'_, f64>, objects: usize) -> PyResult<Batch> {
     let view = array.as_array();
     let shape = view.shape();
     if shape.len() != 3 || shape[1] != objects || !(shape[2] == 2 || shape[2] == 3) {
@@ -37,10 +61,11 @@ pub fn states_from_batch(
              or (B, {objects}, 2); got an array of shape {shape:?}"
         )));
     }
-    let batch = view
-        .into_dimensionality::<Ix3>()
-        .map_err(|e| PyValueError::new_err(format!("a batch of states: {e}")))?;
-    Ok(batch.outer_iter().map(state_of_rows).collect())
+    Ok(Batch {
+        values: view.iter().copied().collect(),
+        objects,
+        columns: shape[2],
+    })
 }
 
 /// A state from `[x, y, angle]` or `[x, y]` rows (checked by the caller).

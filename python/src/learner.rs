@@ -9,7 +9,7 @@
 //! so a run stopped anywhere (an oracle that raises, a killed interpreter) continues with
 //! `resume=True` or `gem run --resume`.
 
-use crate::convert::{state_from_array, state_to_array, states_from_batch, states_to_array};
+use crate::convert::{batch_of, state_from_array, state_to_array, states_to_array};
 use crate::oracle::{answer_of, parse_spec};
 use crate::query::{Graph, Query};
 use crate::task::{Task, TaskError};
@@ -218,9 +218,13 @@ impl Learner {
         states: PyReadonlyArrayDyn<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let scenario = &self.driver.run.scenario;
-        let batch = states_from_batch(&states, scenario.objects.len())?;
+        let batch = batch_of(&states, scenario.objects.len())?;
         let learner = self.driver.learner();
-        let values = py.detach(|| learner.test_reward().rewards(&scenario.objects, &batch));
+        let values = py.detach(|| {
+            learner
+                .test_reward()
+                .rewards(&scenario.objects, &batch.states())
+        });
         Ok(PyArray1::from_vec(py, values))
     }
 

@@ -174,7 +174,8 @@ def test_an_oracle_that_raises_loses_nothing(task, reference, tmp_path):
 
 
 def test_queries_answers_and_their_errors(task, tmp_path):
-    learner = gem.Learner(task, queries=2, runs_dir=tmp_path, **QUICK)
+    # The perturbation loop starts from the full graph, so its first query has edges to draw.
+    learner = gem.Learner(task, method="gem-perturb", queries=2, runs_dir=tmp_path, **QUICK)
     with pytest.raises(RuntimeError, match=r"call next_query\(\) first"):
         learner.answer(True)
     query = learner.next_query()

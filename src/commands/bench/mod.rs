@@ -59,7 +59,7 @@ pub fn run(args: Args) -> Result<()> {
         runs::bench(args.quick, &mut report)?;
     }
     if wanted(Part::Scaling) {
-        progress("scaling: generated tasks of 3 to 6 objects");
+        progress("scaling: generated tasks of 3 to 8 objects");
         runs::bench_scaling(args.quick, &mut report)?;
     }
     if wanted(Part::Torch) {

@@ -47,7 +47,7 @@ pub(super) enum Part {
     Mairl,
     /// Whole `gem run`s.
     Runs,
-    /// The iteration at 3 to 6 objects, and phase 1 on a 100-step demonstration.
+    /// The iteration at 3 to 8 objects, and phase 1 on a 100-step demonstration.
     Scaling,
     /// The PyTorch comparison (needs the fine-tune part for the ratio).
     Torch,
