@@ -12,8 +12,8 @@ use std::path::PathBuf;
 /// Which run: the method, the seed, the budget and where its directory goes.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunOptions {
-    /// The method: mairl, gem, gem-paper, gem-no-prev, gem-full-graph, gem-no-mappings,
-    /// random-query, request.
+    /// The method: gem (the default), gem-perturb (the previous default), gem-paper,
+    /// gem-no-prev, gem-full-graph, gem-no-mappings, random-query, request, mairl.
     #[arg(long, default_value = "gem")]
     pub method: String,
     /// The run seed (it determines everything).
@@ -57,11 +57,13 @@ pub fn parse_oracle(text: &str) -> Result<OracleSpec, String> {
 /// Settings below the method's defaults, for quick looks and for reproducing measurements.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct TuningOptions {
-    /// Generator steps of phase 1 (default 500 000; smaller for quick looks).
+    /// Generator steps of phase 1 (default 500 000; smaller for quick looks; `gem` has no
+    /// phase 1).
     #[arg(long)]
     pub mairl_steps: Option<usize>,
-    /// Adam updates per proposal fine-tune (GEM: default 1000, gem-paper 5000) or of
-    /// ReQueST's pre-training (default 1000); smaller for quick looks.
+    /// Adam updates per proposal fine-tune (gem-perturb and its ablations: default 1000,
+    /// gem-paper 5000) or of ReQueST's pre-training (default 1000); smaller for quick looks
+    /// (`gem` fine-tunes nothing).
     #[arg(long)]
     pub finetune_steps: Option<usize>,
     /// What the reward networks' first layer reads of two objects' centres: `bounded` (their
