@@ -7,7 +7,6 @@ use crate::error::bad_input;
 use crate::experiment::plan::{self, Sweep};
 use crate::experiment::{manifest, results, runner, write_outputs};
 use crate::files::print_json;
-use crate::task_arg::TaskArg;
 use anyhow::Result;
 use gem_learn::oracle::OracleSpec;
 use serde_json::json;
@@ -78,13 +77,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(dir) = &args.collect {
         return collect(dir, None, args.json);
     }
-    let tasks: Vec<TaskArg> = match &args.task_dir {
-        Some(dir) => plan::task_files(dir)?,
-        None => plan::parse_tasks(&args.tasks)?
-            .iter()
-            .map(|name| TaskArg::named(name))
-            .collect(),
-    };
+    let tasks = plan::task_args(&args.tasks, args.task_dir.as_deref())?;
     let methods = plan::parse_methods(&args.methods)?;
     let seeds = plan::parse_seeds(&args.seeds)?;
     if args.jobs == Some(0) {

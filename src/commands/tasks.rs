@@ -177,17 +177,9 @@ fn list(json: bool) -> Result<()> {
 }
 
 fn run_probes(args: ProbesArgs) -> Result<()> {
-    use crate::experiment::plan;
-    use crate::task_arg::TaskArg;
     use gem_learn::scoring::{probe_agreement, ProbeAgreement};
     use gem_learn::seed::Seeds;
-    let tasks: Vec<TaskArg> = match &args.task_dir {
-        Some(dir) => plan::task_files(dir)?,
-        None => plan::parse_tasks(&args.tasks)?
-            .iter()
-            .map(|name| TaskArg::named(name))
-            .collect(),
-    };
+    let tasks = crate::experiment::plan::task_args(&args.tasks, args.task_dir.as_deref())?;
     let mut rows = Vec::new();
     let mut total = ProbeAgreement::default();
     for arg in tasks {

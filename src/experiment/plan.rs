@@ -33,6 +33,18 @@ pub fn parse_tasks(spec: &str) -> Result<Vec<String>> {
         .collect())
 }
 
+/// The tasks a sweep names: every task file of `task_dir` when it is given, else the built-in
+/// tasks of `tasks` (`1-8`, `task3`, `all`).
+pub fn task_args(tasks: &str, task_dir: Option<&Path>) -> Result<Vec<TaskArg>> {
+    match task_dir {
+        Some(dir) => task_files(dir),
+        None => Ok(parse_tasks(tasks)?
+            .iter()
+            .map(|name| TaskArg::named(name))
+            .collect()),
+    }
+}
+
 /// Every task file (`*.toml`) of `dir`, in file-name order: a suite of tasks.
 pub fn task_files(dir: &Path) -> Result<Vec<TaskArg>> {
     let entries = std::fs::read_dir(dir)

@@ -426,30 +426,25 @@ impl Learner {
         search: &GoalSearchConfig,
         seeds: &Seeds,
     ) -> Result<Option<Evaluation>> {
-        let mut rng = seeds.substream(scoring::TRUE_HYPOTHESIS_STREAM, 0);
-        match self {
-            Learner::Inquiry(inquiry) => {
-                let reward = inquiry.reward_of(hypothesis);
-                Ok(Some(scoring::evaluate(
-                    scenario, goal, &reward, search, 1, &mut rng,
-                )))
-            }
+        let fitted;
+        let reward: Box<dyn TestReward + '_> = match self {
+            Learner::Inquiry(inquiry) => Box::new(inquiry.reward_of(hypothesis)),
             Learner::Gem(gem) => {
-                let net = gem
+                fitted = gem
                     .fit_hypothesis(hypothesis, needed(r0)?)
                     .with_context(|| format!("cannot fit the hypothesis {hypothesis}"))?;
-                let reward = gem.goal_reward_of(hypothesis, &net);
-                Ok(Some(scoring::evaluate(
-                    scenario,
-                    goal,
-                    reward.as_ref(),
-                    search,
-                    1,
-                    &mut rng,
-                )))
+                gem.goal_reward_of(hypothesis, &fitted)
             }
-            Learner::Fixed(_) | Learner::Request(_) => Ok(None),
-        }
+            Learner::Fixed(_) | Learner::Request(_) => return Ok(None),
+        };
+        Ok(Some(scoring::evaluate(
+            scenario,
+            goal,
+            reward.as_ref(),
+            search,
+            1,
+            &mut seeds.substream(scoring::TRUE_HYPOTHESIS_STREAM, 0),
+        )))
     }
 
     /// The graph (with its mappings) the method uses at test time; `None` for a method that
