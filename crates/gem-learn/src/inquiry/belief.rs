@@ -190,16 +190,6 @@ impl KeptTable {
             .map(|&c| self.values[c as usize])
             .product()
     }
-
-    /// How well the query keeps pair `(a, b)` under each kind, in [`Keep::ALL`]'s order.
-    pub fn pair(&self, space: &Space, pair: Edge) -> [f64; 3] {
-        let p = space.pairs.iter().position(|&e| e == pair).unwrap_or(0);
-        [
-            self.values[3 * p],
-            self.values[3 * p + 1],
-            self.values[3 * p + 2],
-        ]
-    }
 }
 
 /// A person's error rates the belief considers, with their prior.

@@ -336,7 +336,7 @@ impl InquiryLoop {
             let start = Instant::now();
             let mut candidates = self.probes();
             candidates.extend(self.repeats());
-            candidates.extend(self.verification());
+            candidates.push(self.verification());
             let mut pending = self.most_informative(candidates);
             pending.query_s = start.elapsed().as_secs_f64();
             self.state.pending = Some(pending);
@@ -425,6 +425,7 @@ impl InquiryLoop {
     /// A fresh state for every answer the most probable hypothesis rests on alone, unless
     /// that question has been asked [`InquiryConfig::max_asks`] times.
     fn repeats(&self) -> Vec<Candidate> {
+        // Substreams of their own, apart from the probes' (indexed by the iteration alone).
         let mut rng = self
             .seeds
             .substream(QUERY_STREAM, (1 << 32) + self.state.iteration as u64);
@@ -443,6 +444,8 @@ impl InquiryLoop {
             }
             let state = match &self.state.asked[first].probe {
                 Some(probe) => probe.build(&self.state.reference, &self.feasibility, &mut rng),
+                // A verification again: another random layout, on a stream apart from the
+                // iterations' own.
                 None => Some(self.verification_state(1 << 20 | first as u64)),
             };
             if let Some(state) = state {
@@ -458,13 +461,13 @@ impl InquiryLoop {
     }
 
     /// The test-time goal of the most probable hypothesis in a random layout.
-    fn verification(&self) -> Option<Candidate> {
-        Some(Candidate {
+    fn verification(&self) -> Candidate {
+        Candidate {
             kind: InquiryKind::Verify,
             probe: None,
             state: self.verification_state(self.state.iteration as u64),
             again_of: None,
-        })
+        }
     }
 
     fn verification_state(&self, index: u64) -> State {
