@@ -15,7 +15,7 @@
 //! component of the hypothesis is a rigid move of that component; the side of an edge in a
 //! tree is what hangs from it.
 
-use super::geometry::Offset;
+use super::geometry::{log_ratio, turn, Offset};
 use crate::graph::Graph;
 use rand::seq::SliceRandom;
 use rand::Rng;
@@ -172,10 +172,7 @@ fn clearness(reference: &State, moved: &State, side: &[usize]) -> f64 {
     for &a in side {
         for b in (0..reference.len()).filter(|b| !inside.contains(b)) {
             let (r, q) = (Offset::of(reference, a, b), Offset::of(moved, a, b));
-            let ratio = (q.length() / r.length().max(1e-9)).ln().abs();
-            let d = (q.angle() - r.angle()).rem_euclid(2.0 * PI);
-            let turn = d.min(2.0 * PI - d);
-            least = least.min(ratio.min(turn));
+            least = least.min(log_ratio(r, q).min(turn(r, q)));
         }
     }
     least

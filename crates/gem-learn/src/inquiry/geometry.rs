@@ -137,7 +137,7 @@ impl Offset {
 }
 
 /// |ln(|q| / |r|)|, infinite when either is zero.
-fn log_ratio(reference: Offset, query: Offset) -> f64 {
+pub(super) fn log_ratio(reference: Offset, query: Offset) -> f64 {
     let (r, q) = (reference.length(), query.length());
     if r > 0.0 && q > 0.0 {
         (q / r).ln().abs()
@@ -147,7 +147,7 @@ fn log_ratio(reference: Offset, query: Offset) -> f64 {
 }
 
 /// The angle between two offsets, in [0, π].
-fn turn(reference: Offset, query: Offset) -> f64 {
+pub(super) fn turn(reference: Offset, query: Offset) -> f64 {
     let d = (query.angle() - reference.angle()).rem_euclid(2.0 * PI);
     d.min(2.0 * PI - d)
 }

@@ -334,10 +334,11 @@ impl InquiryLoop {
     pub fn prepare(&mut self) -> Result<&PendingInquiry, GemError> {
         if self.state.pending.is_none() {
             let start = Instant::now();
-            let mut candidates = self.probes();
+            let active = self.belief.active();
+            let mut candidates = self.probes(&active);
             candidates.extend(self.repeats());
             candidates.push(self.verification());
-            let mut pending = self.most_informative(candidates);
+            let mut pending = self.most_informative(candidates, &active);
             pending.query_s = start.elapsed().as_secs_f64();
             self.state.pending = Some(pending);
         }
@@ -356,10 +357,9 @@ impl InquiryLoop {
             again_of: pending.again_of,
         });
         self.take_in(self.state.asked.len() - 1);
-        self.settle();
+        let active = self.settle();
         self.state.iteration += 1;
         let top = self.belief.most_probable();
-        let active = self.belief.active();
         Ok(InquiryRecord {
             iteration,
             kind: pending.kind,
@@ -391,12 +391,11 @@ impl InquiryLoop {
 
     /// Candidate probes: those that test each of the most probable hypotheses, and every
     /// object moved alone.
-    fn probes(&self) -> Vec<Candidate> {
+    fn probes(&self, active: &[Weighted]) -> Vec<Candidate> {
         let mut probes = BTreeSet::new();
         let mut ordered = Vec::new();
         let solo = (0..self.objects.len()).map(|i| Probe::Move { side: vec![i] });
-        let tops = self.belief.active();
-        let from_hypotheses = tops
+        let from_hypotheses = active
             .iter()
             .take(self.config.top_hypotheses)
             .flat_map(|w| testing_probes(&self.belief.space().graph(w.hypothesis)));
@@ -489,13 +488,12 @@ impl InquiryLoop {
 
     /// The candidate whose answer is expected to tell most about the hypothesis (the first
     /// of equals).
-    fn most_informative(&self, candidates: Vec<Candidate>) -> PendingInquiry {
-        let active = self.belief.active();
+    fn most_informative(&self, candidates: Vec<Candidate>, active: &[Weighted]) -> PendingInquiry {
         let count = candidates.len();
         let mut best: Option<(f64, Candidate, KeptTable)> = None;
         for candidate in candidates {
             let kept = KeptTable::new(self.belief.space(), &self.state.reference, &candidate.state);
-            let gain = self.belief.information_gain(&kept, &active);
+            let gain = self.belief.information_gain(&kept, active);
             if best.as_ref().is_none_or(|(g, _, _)| gain > *g + 1e-12) {
                 best = Some((gain, candidate, kept));
             }
@@ -536,7 +534,7 @@ impl InquiryLoop {
             probe: chosen.probe,
             again_of: chosen.again_of,
             information,
-            accept_probability: self.belief.accept_probability(&kept, &active),
+            accept_probability: self.belief.accept_probability(&kept, active),
             candidates: count,
             query_s: 0.0,
         }
@@ -556,11 +554,13 @@ impl InquiryLoop {
         self.tables.push(table);
     }
 
-    /// The test-time choice and the answers it rests on alone, after the latest answer.
-    fn settle(&mut self) {
+    /// The test-time choice and the answers it rests on alone, after the latest answer;
+    /// returns the active hypotheses it read them from.
+    fn settle(&mut self) -> Vec<Weighted> {
         let top = self.belief.most_probable();
         self.most_probable = self.belief.space().graph(top);
-        let rivals: Vec<Weighted> = self.belief.active().into_iter().skip(1).take(64).collect();
+        let active = self.belief.active();
+        let rivals = &active[active.len().min(1)..active.len().min(65)];
         self.resting_on = (0..self.state.asked.len())
             .filter(|&k| {
                 let Some(kept) = &self.tables[k] else {
@@ -572,6 +572,7 @@ impl InquiryLoop {
                 rivals.iter().any(|w| without(w.hypothesis) > top_without)
             })
             .collect();
+        active
     }
 }
 
