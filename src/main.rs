@@ -9,6 +9,7 @@ mod error;
 mod experiment;
 mod files;
 mod serve;
+mod study;
 mod task_arg;
 
 use clap::{Parser, Subcommand};
@@ -35,6 +36,8 @@ enum Command {
     Bench(commands::bench::Args),
     Serve(commands::serve::Args),
     Replay(commands::replay::Args),
+    #[command(subcommand)]
+    Study(commands::study::Command),
 }
 
 fn main() -> ExitCode {
@@ -51,6 +54,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => commands::bench::run(args),
         Command::Serve(args) => commands::serve::run(args),
         Command::Replay(args) => commands::replay::run(args),
+        Command::Study(command) => commands::study::run(command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

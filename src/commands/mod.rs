@@ -10,6 +10,7 @@ pub mod replay;
 pub mod run;
 pub mod serve;
 pub mod show;
+pub mod study;
 pub mod tasks;
 pub mod trace;
 

@@ -85,7 +85,7 @@ const DOTTED: Pattern = Pattern::Dotted(4);
 
 /// How a method's line is drawn: fixed for the built-in methods so that figures compare, and
 /// within every column each line has its own dash pattern as well as its own colour.
-pub(super) fn pen(method: &str, place_in_column: usize) -> Pen {
+pub fn pen(method: &str, place_in_column: usize) -> Pen {
     let known = |colour, pattern| Pen {
         colour,
         width: 2,

@@ -7,6 +7,10 @@
 //! crash at any moment leaves either the old file or the new one, never a torn last line to
 //! repair. A session has at most a few hundred answers, so rewriting the file costs nothing
 //! a person could notice.
+//!
+//! The same entries can be kept elsewhere ([`AnswerStore`]): a study keeps every session's in
+//! its database. The rules of the log (answers in order, one undo of the last answer) are
+//! [`AnswerLog`]'s, whatever keeps it.
 
 use crate::files::{read_text, write_atomic};
 use anyhow::{bail, Context, Result};
@@ -63,46 +67,90 @@ pub enum Entry {
     Answer(AnswerRecord),
 }
 
-/// The answers of one session, in memory and on disk.
-pub struct AnswerLog {
+/// Where a session's entries are kept durably.
+pub trait AnswerStore: Send {
+    /// Appends `entry`: it is durable when this returns, and nothing is kept when it fails.
+    fn append(&mut self, entry: &Entry) -> Result<()>;
+}
+
+/// `answers.jsonl`, rewritten whole and atomically at every append.
+struct JsonlFile {
     path: PathBuf,
+    text: String,
+}
+
+impl AnswerStore for JsonlFile {
+    fn append(&mut self, entry: &Entry) -> Result<()> {
+        let mut text = self.text.clone();
+        text.push_str(&serde_json::to_string(entry)?);
+        text.push('\n');
+        write_atomic(&self.path, text.as_bytes())?;
+        sync_parent_directory(&self.path)?;
+        self.text = text;
+        Ok(())
+    }
+}
+
+/// The answers of one session, in memory and in their store.
+pub struct AnswerLog {
+    store: Box<dyn AnswerStore>,
     /// The answers in effect, in order.
     records: Vec<AnswerRecord>,
-    /// Whether the last line is an undo (one answer may be taken back, not two in a row).
+    /// Whether the last entry is an undo (one answer may be taken back, not two in a row).
     undone_last: bool,
-    text: String,
 }
 
 impl AnswerLog {
     /// The log at `path`: its answers if the file exists, else empty. A line that does not
     /// parse, or answers out of order, is an error: the file was edited by hand or damaged.
     pub fn open(path: &Path) -> Result<Self> {
-        let mut log = AnswerLog {
+        let text = if path.exists() {
+            read_text(path)?
+        } else {
+            String::new()
+        };
+        let entries = text
+            .lines()
+            .enumerate()
+            .map(|(number, line)| {
+                serde_json::from_str(line).with_context(|| {
+                    format!(
+                        "{} line {}: not an answer record",
+                        path.display(),
+                        number + 1
+                    )
+                })
+            })
+            .collect::<Result<Vec<Entry>>>()?;
+        let store = JsonlFile {
             path: path.to_path_buf(),
+            text,
+        };
+        let place = |number: usize| format!("{} line {number}", path.display());
+        AnswerLog::of_entries(entries, Box::new(store), place)
+    }
+
+    /// The log of `entries`, read from `store`, which keeps the ones appended from now on.
+    /// Answers out of order, or an undo of anything but the last answer in effect, are an
+    /// error naming the entry by `place(its number from 1)`.
+    pub fn of_entries(
+        entries: Vec<Entry>,
+        store: Box<dyn AnswerStore>,
+        place: impl Fn(usize) -> String,
+    ) -> Result<Self> {
+        let mut log = AnswerLog {
+            store,
             records: Vec::new(),
             undone_last: false,
-            text: String::new(),
         };
-        if !path.exists() {
-            return Ok(log);
-        }
-        let text = read_text(path)?;
-        for (number, line) in text.lines().enumerate() {
-            let entry: Entry = serde_json::from_str(line).with_context(|| {
-                format!(
-                    "{} line {}: not an answer record",
-                    path.display(),
-                    number + 1
-                )
-            })?;
+        for (number, entry) in entries.into_iter().enumerate() {
             match entry {
                 Entry::Answer(record) => {
                     let expected = log.records.len();
                     if record.query_id != expected {
                         bail!(
-                            "{} line {}: answer to query {} where query {expected} was expected",
-                            path.display(),
-                            number + 1,
+                            "{}: answer to query {} where query {expected} was expected",
+                            place(number + 1),
                             record.query_id
                         );
                     }
@@ -113,10 +161,9 @@ impl AnswerLog {
                     let last = log.records.last().map(|r| r.query_id);
                     if log.undone_last || last != Some(undo.undo) {
                         bail!(
-                            "{} line {}: takes back the answer to query {}, which is not the \
-                             last answer in effect",
-                            path.display(),
-                            number + 1,
+                            "{}: takes back the answer to query {}, which is not the last \
+                             answer in effect",
+                            place(number + 1),
                             undo.undo
                         );
                     }
@@ -125,7 +172,6 @@ impl AnswerLog {
                 }
             }
         }
-        log.text = text;
         Ok(log)
     }
 
@@ -134,15 +180,15 @@ impl AnswerLog {
         &self.records
     }
 
-    /// Whether the last answer in effect may be taken back: there is one, and the line before
+    /// Whether the last answer in effect may be taken back: there is one, and the entry before
     /// is not already an undo.
     pub fn can_undo(&self) -> bool {
         !self.records.is_empty() && !self.undone_last
     }
 
-    /// Appends `record` durably; on failure the log (memory and disk) is unchanged.
+    /// Appends `record` durably; on failure the log (memory and store) is unchanged.
     pub fn append(&mut self, record: AnswerRecord) -> Result<()> {
-        self.write_line(&Entry::Answer(record.clone()))?;
+        self.store.append(&Entry::Answer(record.clone()))?;
         self.records.push(record);
         self.undone_last = false;
         Ok(())
@@ -154,19 +200,9 @@ impl AnswerLog {
         if !self.can_undo() || self.records.last().map(|r| r.query_id) != Some(undo.undo) {
             bail!("query {} is not the last answer in effect", undo.undo);
         }
-        self.write_line(&Entry::Undo(undo))?;
+        self.store.append(&Entry::Undo(undo))?;
         self.records.pop();
         self.undone_last = true;
-        Ok(())
-    }
-
-    fn write_line(&mut self, entry: &Entry) -> Result<()> {
-        let mut text = self.text.clone();
-        text.push_str(&serde_json::to_string(entry)?);
-        text.push('\n');
-        write_atomic(&self.path, text.as_bytes())?;
-        sync_parent_directory(&self.path)?;
-        self.text = text;
         Ok(())
     }
 }

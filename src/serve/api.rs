@@ -1,6 +1,9 @@
 //! The HTTP side: the page (HTML, JS and CSS compiled into the binary) and the JSON API it
 //! uses, which a script can use too.
 //!
+//! The routes under `gem serve`'s `/` (a study's are the same under each participant's link,
+//! `/p/<token>/`):
+//!
 //! | route | does |
 //! |---|---|
 //! | `GET /` | the page |
@@ -30,9 +33,10 @@ use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::serve::IncomingStream;
-use axum::{Json, Router};
+use axum::{Extension, Json, Router};
 use gem_learn::oracle::Answer;
 use serde_json::{json, Value};
+use std::collections::HashMap;
 use std::net::{IpAddr, Ipv4Addr};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Duration;
@@ -43,18 +47,59 @@ const INDEX_HTML: &str = include_str!("page/index.html");
 const APP_JS: &str = include_str!("page/app.js");
 const STYLE_CSS: &str = include_str!("page/style.css");
 
-/// What the handlers share with each other and with the learner thread.
+/// What the page's handlers need of whatever serves it: `gem serve`'s one session, or the
+/// current session of a study's participant. The handlers are the same for both.
+pub trait Page: Send + Sync + 'static {
+    /// The session on screen; every change of it goes through this lock.
+    fn session(&self) -> MutexGuard<'_, Session>;
+    /// The task's objects and room, for pictures.
+    fn scenario(&self) -> &Scenario;
+    /// The demonstration's pictures, once they are ready.
+    fn demo(&self) -> Option<Arc<DemoPictures>>;
+    /// `GET api/info`.
+    fn info(&self) -> Value;
+    /// `GET api/state`.
+    fn state(&self) -> Value {
+        self.session().status()
+    }
+    /// An answer or an undo was handed to the learner: let it run.
+    fn wake(&self) {}
+}
+
+/// `gem serve`'s page: one session, its learner on a thread of its own.
 pub struct Shared {
     /// The session; every change of it goes through this lock.
     pub session: Mutex<Session>,
     /// The task's objects and room, for pictures.
     pub scenario: Scenario,
     /// The demonstration's pictures.
-    pub demo: DemoPictures,
+    pub demo: Arc<DemoPictures>,
     /// `GET /api/info`.
     pub info: Value,
-    /// The hosts that name this server (its page's origins are `http://` and one of them).
-    pub hosts: Hosts,
+}
+
+impl Page for Shared {
+    fn session(&self) -> MutexGuard<'_, Session> {
+        lock(&self.session)
+    }
+
+    fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    fn demo(&self) -> Option<Arc<DemoPictures>> {
+        Some(Arc::clone(&self.demo))
+    }
+
+    fn info(&self) -> Value {
+        self.info.clone()
+    }
+}
+
+/// `mutex` locked. A handler that panicked while holding a lock left its data consistent
+/// (every change is a single assignment after the log is written), so poisoning is ignored.
+pub fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
+    mutex.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 /// What a handler knows of the connection a request came on: the address of this server's end,
@@ -76,39 +121,47 @@ impl Connected<IncomingStream<'_, tokio::net::TcpListener>> for Connection {
     }
 }
 
-impl Shared {
-    /// The session. A handler that panicked while holding the lock left it consistent (every
-    /// change is a single assignment after the log is written), so poisoning is ignored.
-    pub fn session(&self) -> MutexGuard<'_, Session> {
-        self.session.lock().unwrap_or_else(PoisonError::into_inner)
-    }
+/// `gem serve`'s routes: the page at `/`, its API under `/api/`.
+pub fn router(shared: Arc<Shared>, hosts: Hosts) -> Router {
+    let fallback = || async { error(StatusCode::NOT_FOUND, "no such page".into()) };
+    guarded(
+        page_routes::<Shared>("")
+            .fallback(fallback)
+            .layer(Extension(shared)),
+        hosts,
+    )
 }
 
-/// The routes of the page and the API.
-pub fn router(shared: Arc<Shared>) -> Router {
+/// The page and its API under `prefix` (`""`, or a study's `/p/{token}`): the page at
+/// `{prefix}/`, which loads everything else by relative URLs, so that it works under any
+/// prefix. The handlers find their page as an `Extension<Arc<P>>` the caller adds.
+pub fn page_routes<P: Page>(prefix: &str) -> Router {
+    let at = |path: &str| format!("{prefix}{path}");
     Router::new()
-        .route("/", get(|| async { html(INDEX_HTML) }))
+        .route(&at("/"), get(|| async { html(INDEX_HTML) }))
         .route(
-            "/app.js",
+            &at("/app.js"),
             get(|| async { with_type("text/javascript; charset=utf-8", APP_JS) }),
         )
         .route(
-            "/style.css",
+            &at("/style.css"),
             get(|| async { with_type("text/css; charset=utf-8", STYLE_CSS) }),
         )
-        .route("/api/info", get(info))
-        .route("/api/state", get(state))
-        .route("/api/query/{file}", get(query_picture))
-        .route("/api/answer", post(answer))
-        .route("/api/undo", post(undo))
-        .route("/api/demo/{file}", get(demo_file))
-        .route("/api/result/{file}", get(result_file))
-        .fallback(|| async { error(StatusCode::NOT_FOUND, "no such page".into()) })
-        .layer(middleware::from_fn_with_state(
-            Arc::clone(&shared),
-            this_servers_host,
-        ))
-        .with_state(shared)
+        .route(&at("/api/info"), get(info::<P>))
+        .route(&at("/api/state"), get(state::<P>))
+        .route(&at("/api/query/{file}"), get(query_picture::<P>))
+        .route(&at("/api/answer"), post(answer::<P>))
+        .route(&at("/api/undo"), post(undo::<P>))
+        .route(&at("/api/demo/{file}"), get(demo_file::<P>))
+        .route(&at("/api/result/{file}"), get(result_file::<P>))
+}
+
+/// `router` behind the Host check ([`this_servers_host`]), which runs before every route.
+pub fn guarded(router: Router, hosts: Hosts) -> Router {
+    router.layer(middleware::from_fn_with_state(
+        Arc::new(hosts),
+        this_servers_host,
+    ))
 }
 
 /// Serves a request only if it names this server in its `Host` (and in its target, when that
@@ -116,7 +169,7 @@ pub fn router(shared: Arc<Shared>) -> Router {
 /// another host. Runs before every route, so that a page under another name (DNS rebinding)
 /// can read nothing.
 async fn this_servers_host(
-    State(shared): State<Arc<Shared>>,
+    State(ours_by_name): State<Arc<Hosts>>,
     request: Request,
     next: Next,
 ) -> Response {
@@ -133,7 +186,7 @@ async fn this_servers_host(
     };
     let host = host.to_str().unwrap_or("");
     let target = request.uri().authority().map(|a| a.as_str());
-    let ours = |authority: &str| local.is_some_and(|ip| shared.hosts.allows(authority, ip));
+    let ours = |authority: &str| local.is_some_and(|ip| ours_by_name.allows(authority, ip));
     let foreign = if ours(host) {
         target.filter(|t| !ours(t))
     } else {
@@ -151,11 +204,13 @@ async fn this_servers_host(
     next.run(request).await
 }
 
-fn html(body: &'static str) -> Response {
+/// An HTML page.
+pub fn html(body: impl IntoResponse) -> Response {
     with_type("text/html; charset=utf-8", body)
 }
 
-fn with_type(content_type: &'static str, body: impl IntoResponse) -> Response {
+/// `body` as `content_type`, never cached.
+pub fn with_type(content_type: &'static str, body: impl IntoResponse) -> Response {
     let mut response = body.into_response();
     let headers = response.headers_mut();
     headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
@@ -168,7 +223,8 @@ fn svg(body: String) -> Response {
     with_type("image/svg+xml", body)
 }
 
-fn error(status: StatusCode, message: String) -> Response {
+/// An error as JSON: `{"error": message}`.
+pub fn error(status: StatusCode, message: String) -> Response {
     (status, Json(json!({ "error": message }))).into_response()
 }
 
@@ -176,17 +232,20 @@ fn not_found(what: &str) -> Response {
     error(StatusCode::NOT_FOUND, format!("no {what}"))
 }
 
-async fn info(State(shared): State<Arc<Shared>>) -> Response {
-    with_type("application/json", Json(shared.info.clone()))
+async fn info<P: Page>(Extension(page): Extension<Arc<P>>) -> Response {
+    with_type("application/json", Json(page.info()))
 }
 
-async fn state(State(shared): State<Arc<Shared>>) -> Response {
-    let status = shared.session().status();
-    with_type("application/json", Json(status))
+async fn state<P: Page>(Extension(page): Extension<Arc<P>>) -> Response {
+    with_type("application/json", Json(page.state()))
 }
 
 /// `{id}.svg`: the picture of a waiting or an answered query.
-async fn query_picture(State(shared): State<Arc<Shared>>, Path(file): Path<String>) -> Response {
+async fn query_picture<P: Page>(
+    Extension(page): Extension<Arc<P>>,
+    Path(params): Path<HashMap<String, String>>,
+) -> Response {
+    let file = file_of(&params);
     let Some(query_id) = file
         .strip_suffix(".svg")
         .and_then(|id| id.parse::<usize>().ok())
@@ -194,7 +253,7 @@ async fn query_picture(State(shared): State<Arc<Shared>>, Path(file): Path<Strin
         return not_found("such picture (ask for /api/query/<id>.svg)");
     };
     // Serving the picture records nothing: a GET from anywhere must not change the session.
-    let found = shared.session().query_state(query_id);
+    let found = page.session().query_state(query_id);
     let Some((query_state, answer)) = found else {
         return not_found(&format!("query {query_id} (not asked yet)"));
     };
@@ -203,10 +262,15 @@ async fn query_picture(State(shared): State<Arc<Shared>>, Path(file): Path<Strin
         Answer::Reject => Some(Frame::Rejected),
         Answer::Skip => None,
     });
-    match pictures::query_svg(&shared.scenario, &query_state, verdict) {
+    match pictures::query_svg(page.scenario(), &query_state, verdict) {
         Ok(body) => svg(body),
         Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")),
     }
+}
+
+/// The `{file}` of a route (beside a study link's `{token}`).
+fn file_of(params: &HashMap<String, String>) -> String {
+    params.get("file").cloned().unwrap_or_default()
 }
 
 /// A checked `POST /api/answer`.
@@ -261,7 +325,7 @@ fn parse_answer(body: &[u8]) -> Result<Submission, String> {
 
 /// The refusal of a request from another page than this server's, if it is one: its `Origin`
 /// must be exactly `http://` and the request's `Host` (which [`this_servers_host`] checked).
-fn foreign(headers: &HeaderMap) -> Option<Response> {
+pub fn foreign(headers: &HeaderMap) -> Option<Response> {
     let origin = headers.get(header::ORIGIN)?;
     let host = headers.get(header::HOST).and_then(|h| h.to_str().ok());
     let own = origin
@@ -283,7 +347,11 @@ fn refused(refusal: Refusal) -> Response {
     }
 }
 
-async fn answer(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Bytes) -> Response {
+async fn answer<P: Page>(
+    Extension(page): Extension<Arc<P>>,
+    headers: HeaderMap,
+    body: Bytes,
+) -> Response {
     if let Some(refusal) = foreign(&headers) {
         return refusal;
     }
@@ -297,10 +365,13 @@ async fn answer(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Byt
     };
     // Logging syncs the disk: keep it off the async workers.
     let submitted = {
-        let shared = Arc::clone(&shared);
-        tokio::task::spawn_blocking(move || shared.session().submit(query_id, answer, shown_for))
+        let page = Arc::clone(&page);
+        tokio::task::spawn_blocking(move || page.session().submit(query_id, answer, shown_for))
             .await
     };
+    if matches!(submitted, Ok(Ok(()))) {
+        page.wake();
+    }
     match submitted {
         Ok(Ok(())) => with_type(
             "application/json",
@@ -323,7 +394,11 @@ fn parse_undo(body: &[u8]) -> Result<usize, String> {
         .ok_or_else(|| "`query_id` must be a non-negative integer".into())
 }
 
-async fn undo(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Bytes) -> Response {
+async fn undo<P: Page>(
+    Extension(page): Extension<Arc<P>>,
+    headers: HeaderMap,
+    body: Bytes,
+) -> Response {
     if let Some(refusal) = foreign(&headers) {
         return refusal;
     }
@@ -332,9 +407,12 @@ async fn undo(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Bytes
         Err(message) => return error(StatusCode::BAD_REQUEST, message),
     };
     let undone = {
-        let shared = Arc::clone(&shared);
-        tokio::task::spawn_blocking(move || shared.session().undo(query_id)).await
+        let page = Arc::clone(&page);
+        tokio::task::spawn_blocking(move || page.session().undo(query_id)).await
     };
+    if matches!(undone, Ok(Ok(()))) {
+        page.wake();
+    }
     match undone {
         Ok(Ok(())) => with_type(
             "application/json",
@@ -345,8 +423,14 @@ async fn undo(State(shared): State<Arc<Shared>>, headers: HeaderMap, body: Bytes
     }
 }
 
-async fn demo_file(State(shared): State<Arc<Shared>>, Path(file): Path<String>) -> Response {
-    let demo = &shared.demo;
+async fn demo_file<P: Page>(
+    Extension(page): Extension<Arc<P>>,
+    Path(params): Path<HashMap<String, String>>,
+) -> Response {
+    let file = file_of(&params);
+    let Some(demo) = page.demo() else {
+        return not_found("demonstration yet (the session is being prepared)");
+    };
     match file.as_str() {
         "first.svg" => svg(demo.first_svg.clone()),
         "last.svg" => svg(demo.last_svg.clone()),
@@ -355,8 +439,12 @@ async fn demo_file(State(shared): State<Arc<Shared>>, Path(file): Path<String>) 
     }
 }
 
-async fn result_file(State(shared): State<Arc<Shared>>, Path(file): Path<String>) -> Response {
-    let session = shared.session();
+async fn result_file<P: Page>(
+    Extension(page): Extension<Arc<P>>,
+    Path(params): Path<HashMap<String, String>>,
+) -> Response {
+    let file = file_of(&params);
+    let session = page.session();
     let Some(outcome) = session.outcome() else {
         return error(
             StatusCode::NOT_FOUND,

@@ -18,6 +18,43 @@ pub fn rfc3339(time: SystemTime) -> String {
     )
 }
 
+/// Seconds since the epoch of a timestamp [`rfc3339`] wrote (`2026-11-01T09:30:12.345Z`), or
+/// `None` for any other text.
+pub fn parse_rfc3339(text: &str) -> Option<f64> {
+    let (date, time) = text.strip_suffix('Z')?.split_once('T')?;
+    let mut date = date.split('-').map(|p| p.parse::<u64>().ok());
+    let (year, month, day) = (date.next()??, date.next()??, date.next()??);
+    let mut time = time.split(':');
+    let (hour, minute) = (
+        time.next()?.parse::<u64>().ok()?,
+        time.next()?.parse::<u64>().ok()?,
+    );
+    let second: f64 = time.next()?.parse().ok()?;
+    if date.next().is_some() || time.next().is_some() || !(1..=12).contains(&month) {
+        return None;
+    }
+    if !(1..=31).contains(&day) || hour > 23 || minute > 59 || !(0.0..61.0).contains(&second) {
+        return None;
+    }
+    let days = days_from_civil(year, month, day)?;
+    Some((days * 86_400 + hour * 3600 + minute * 60) as f64 + second)
+}
+
+/// Days since 1970-01-01 of a proleptic Gregorian date: the inverse of [`civil_date`].
+fn days_from_civil(year: u64, month: u64, day: u64) -> Option<u64> {
+    let year = if month <= 2 {
+        year.checked_sub(1)?
+    } else {
+        year
+    };
+    let era = year / 400;
+    let year_of_era = year % 400;
+    let shifted_month = if month > 2 { month - 3 } else { month + 9 };
+    let day_of_year = (153 * shifted_month + 2) / 5 + day - 1;
+    let day_of_era = year_of_era * 365 + year_of_era / 4 - year_of_era / 100 + day_of_year;
+    (era * 146_097 + day_of_era).checked_sub(719_468)
+}
+
 /// The proleptic Gregorian (year, month, day) of a day count since 1970-01-01, computed in
 /// 400-year eras (each era has exactly 146 097 days, so the leap rules become arithmetic).
 fn civil_date(days_since_epoch: u64) -> (u64, u64, u64) {
@@ -58,5 +95,30 @@ mod tests {
         // 2100 is not a leap year.
         assert_eq!(at(4_107_542_400, 0), "2100-03-01T00:00:00.000Z");
         assert_eq!(at(1_735_689_599, 999), "2024-12-31T23:59:59.999Z");
+    }
+
+    #[test]
+    fn timestamps_read_back() {
+        for (seconds, millis) in [
+            (0, 0),
+            (951_782_400, 7),
+            (1_700_000_000, 123),
+            (4_107_542_400, 0),
+        ] {
+            let text = at(seconds, millis);
+            let back = parse_rfc3339(&text).expect("parses");
+            assert!(
+                (back - (seconds as f64 + millis as f64 / 1000.0)).abs() < 1e-6,
+                "{text}"
+            );
+        }
+        for bad in [
+            "",
+            "2026-13-01T00:00:00.000Z",
+            "2026-01-01 00:00:00Z",
+            "2026-01-01T00:00:00",
+        ] {
+            assert_eq!(parse_rfc3339(bad), None, "{bad}");
+        }
     }
 }

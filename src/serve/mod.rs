@@ -12,20 +12,22 @@
 //! pending query again — no answer lost, none asked for twice.
 
 pub mod answers;
-mod api;
-mod clock;
+pub mod api;
+pub mod clock;
 pub mod hosts;
-mod pictures;
-mod session;
+pub mod learner;
+pub mod pictures;
+pub mod session;
 
 use crate::error::bad_input;
-use answers::{AnswerLog, AnswerRecord};
-use anyhow::{anyhow, bail, Context, Result};
-use api::Shared;
-use gem_driver::{Driver, ResolvedRun, Start};
+use answers::AnswerLog;
+use anyhow::{anyhow, Context, Result};
+use api::{Page, Shared};
+use gem_driver::{Driver, ResolvedRun};
 use hosts::{AllowedHost, Hosts};
+use learner::SessionLearner;
 use serde_json::json;
-use session::{Message, Outcome, Session, ShownQuery};
+use session::{Message, Session};
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
@@ -72,32 +74,21 @@ pub fn run(options: Options) -> Result<()> {
     let log = AnswerLog::open(&run.dir.answers())?;
     let resumed_answers = log.records().len();
     let budget = run.config.queries;
-    // Opening the run plans the demonstration and trains R0 when it is not cached yet (about
-    // ten seconds, once per task and seed), before the page is served.
-    let mut driver = Driver::open(run, Start::Resume, true)?;
-    driver.keep_undo_points()?;
+    // Opening the run plans the demonstration and trains R0 when it is not cached yet, before
+    // the page is served.
+    let learner = SessionLearner::open(run)?;
+    let driver = &learner.driver;
 
     let (answers_tx, answers_rx) = mpsc::channel();
     let scenario = driver.run.scenario.clone();
     let config = &driver.run.config;
     let shared = Arc::new(Shared {
         session: Mutex::new(Session::new(log, answers_tx, annotator.clone(), budget)),
-        demo: pictures::DemoPictures::new(&scenario, &driver.demo)?,
-        info: json!({
-            "task": scenario.name,
-            "description": scenario.description,
-            "method": config.method,
-            "seed": config.seed,
-            "annotator": annotator,
-            "queries_total": budget,
-            "demo_length": driver.demo.len(),
-            "objects": scenario.objects.len(),
-            "tests": scenario.tests.len(),
-            "legend": pictures::legend(),
-        }),
+        demo: Arc::new(pictures::DemoPictures::new(&scenario, &driver.demo)?),
+        info: session_info(driver, &annotator),
         scenario,
-        hosts: Hosts::new(local.port(), allowed_hosts),
     });
+    let hosts = Hosts::new(local.port(), allowed_hosts);
     println!(
         "gem serve: {} with {}, {budget} queries, annotator {annotator}",
         config.task, config.method
@@ -106,12 +97,12 @@ pub fn run(options: Options) -> Result<()> {
     if resumed_answers > 0 {
         println!("resuming after {resumed_answers} answers");
     }
-    print_where_to_open(local, &shared.hosts);
+    print_where_to_open(local, &hosts, "");
 
     let (failure_tx, failure_rx) = tokio::sync::oneshot::channel::<anyhow::Error>();
     let job = LearnerJob {
         shared: Arc::clone(&shared),
-        driver,
+        learner,
         answers: answers_rx,
     };
     std::thread::Builder::new()
@@ -123,12 +114,30 @@ pub fn run(options: Options) -> Result<()> {
         })
         .context("cannot start the learner thread")?;
 
-    serve_until_stopped(listener, api::router(shared), failure_rx)
+    serve_until_stopped(listener, api::router(shared, hosts), failure_rx)
+}
+
+/// `GET api/info` of a session: what the page shows of it.
+pub fn session_info(driver: &Driver, annotator: &str) -> serde_json::Value {
+    let (scenario, config) = (&driver.run.scenario, &driver.run.config);
+    json!({
+        "task": scenario.name,
+        "description": scenario.description,
+        "method": config.method,
+        "seed": config.seed,
+        "annotator": annotator,
+        "queries_total": config.queries,
+        "demo_length": driver.demo.len(),
+        "objects": scenario.objects.len(),
+        "tests": scenario.tests.len(),
+        "legend": pictures::legend(),
+    })
 }
 
 /// Says where the page is: which hosts it answers to when it listens beyond this machine, and
 /// last, on a line of its own (scripts and tests wait for it), a URL to open here.
-fn print_where_to_open(local: SocketAddr, hosts: &Hosts) {
+/// `path` is where the page is under the server's root (empty for `gem serve`'s `/`).
+pub fn print_where_to_open(local: SocketAddr, hosts: &Hosts, path: &str) {
     let port = local.port();
     let names: Vec<String> = hosts
         .extra()
@@ -163,12 +172,12 @@ fn print_where_to_open(local: SocketAddr, hosts: &Hosts) {
         IpAddr::V6(ip) if ip.is_unspecified() => SocketAddr::new(Ipv6Addr::LOCALHOST.into(), port),
         _ => local,
     };
-    println!("open http://{here}/");
+    println!("open http://{here}/{path}");
 }
 
 /// Serves `router` on `listener` until Ctrl-C (a clean stop) or until the learner reports a
 /// failure (returned as the error).
-fn serve_until_stopped(
+pub fn serve_until_stopped(
     listener: std::net::TcpListener,
     router: axum::Router,
     learner_failure: tokio::sync::oneshot::Receiver<anyhow::Error>,
@@ -204,117 +213,26 @@ fn serve_until_stopped(
 /// The learner's side of a session, run on its own thread.
 struct LearnerJob {
     shared: Arc<Shared>,
-    driver: Driver,
+    learner: SessionLearner,
     answers: Receiver<Message>,
 }
 
 impl LearnerJob {
     fn run(mut self) -> Result<()> {
-        self.replay()?;
-        let budget = self.driver.budget();
-        let mut started = std::time::Instant::now();
-        while !self.driver.done() {
-            self.shared.session().think(format!(
-                "computing query {} of {budget}",
-                self.driver.answered() + 1
-            ));
-            let query = self.prepare()?;
-            // Checkpointed with the query pending, so that a restart asks this very query.
-            self.driver.checkpoint()?;
-            let mut session = self.shared.session();
-            session.record_pace(started.elapsed().as_secs_f64());
-            session.ask(query);
-            drop(session);
+        let page = &*self.shared;
+        self.learner.catch_up(page)?;
+        while !self.learner.done() {
+            self.learner.ask_next(page)?;
             let Ok(message) = self.answers.recv() else {
                 // The server is shutting down.
                 return Ok(());
             };
-            started = std::time::Instant::now();
-            match message {
-                Message::Answer(answer) => {
-                    self.driver.resolve(answer)?;
-                }
-                Message::Undo => self.driver.undo()?,
-            }
+            self.learner.apply(message)?;
         }
-        self.shared
-            .session()
+        page.session()
             .think("choosing the learned goal in the test layouts");
-        let outcome = self.outcome()?;
-        self.shared.session().finish(outcome);
+        let outcome = self.learner.finish()?;
+        page.session().finish(outcome);
         Ok(())
-    }
-
-    fn prepare(&mut self) -> Result<ShownQuery> {
-        let query = self
-            .driver
-            .prepare()?
-            .context("this method asks no query")?;
-        Ok(ShownQuery::of(query))
-    }
-
-    /// Applies the answers logged after the checkpoint: the server stopped between logging an
-    /// answer and checkpointing its effect (or between logging an undo and taking it back).
-    fn replay(&mut self) -> Result<()> {
-        let logged: Vec<AnswerRecord> = self.shared.session().logged().to_vec();
-        let log_path = self.driver.run.dir.answers();
-        if self.driver.answered() == logged.len() + 1 && self.driver.can_undo() {
-            self.driver.undo()?;
-        }
-        let done = self.driver.answered();
-        if done > logged.len() {
-            bail!(
-                "{}: the learner has {done} answers, the log only {}",
-                log_path.display(),
-                logged.len()
-            );
-        }
-        for record in &logged[done..] {
-            self.shared
-                .session()
-                .think(format!("replaying answer {}", record.query_id + 1));
-            let query = self.prepare()?;
-            if query.iteration != record.query_id
-                || gem_driver::state_json(&query.state) != record.state
-            {
-                bail!(
-                    "{}: answer {} is to another query than the learner's",
-                    log_path.display(),
-                    record.query_id + 1
-                );
-            }
-            self.driver.resolve(record.answer)?;
-        }
-        Ok(())
-    }
-
-    /// The learned goal in every test layout and the inferred graph as pictures for the page
-    /// (the run directory gets the driver's PNGs and `summary.json`).
-    fn outcome(&self) -> Result<Outcome> {
-        let finished = self.driver.finish()?;
-        let scenario = &self.driver.run.scenario;
-        let graph = self.driver.learner().inferred_graph();
-        let test_svgs = finished
-            .evaluation
-            .trials
-            .iter()
-            .map(|trial| {
-                pictures::goal_svg(
-                    scenario,
-                    &scenario.tests[trial.layout],
-                    &trial.choice.state,
-                    graph,
-                    format!("test layout {}: learned goal", trial.layout),
-                )
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let graph_svg = graph
-            .map(|g| pictures::graph_svg(scenario, &self.driver.demo, g))
-            .transpose()?;
-        Ok(Outcome {
-            graph: finished.summary.graph_text,
-            graph_svg,
-            test_svgs,
-        })
     }
 }

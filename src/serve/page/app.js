@@ -1,5 +1,6 @@
-// The page of `gem serve`: polls /api/state, shows the waiting query, posts the answer.
-// No framework and no build step: the binary serves this file as it is.
+// The page of `gem serve` and of a study's links: polls api/state, shows the waiting query,
+// posts the answer. Every URL is relative, so the same page works at `/` and under a study
+// participant's `/p/<token>/`. No framework and no build step: the binary serves it as it is.
 "use strict";
 
 const POLL_MS = 400;
@@ -20,6 +21,10 @@ let finished = false;
 let disconnected = false;
 // The last answered query, while its answer may be taken back (null otherwise).
 let undoable = null;
+// In a study: the session this page was loaded for (its number from 1), and whether the
+// participant began. A new session reloads the page (another demonstration, another method).
+let loadedSession = null;
+let began = false;
 
 function setAnswerable(on) {
   answerable = on;
@@ -53,6 +58,20 @@ function showProgress(s) {
 }
 
 function render(s) {
+  if (s.session && loadedSession !== null && s.session.number !== loadedSession) {
+    location.reload();
+    return;
+  }
+  if (s.status === "intro") {
+    showIntro();
+    return;
+  }
+  if (s.status === "finished") {
+    showThanks();
+    return;
+  }
+  $("intro").hidden = true;
+  $("ask").hidden = false;
   showProgress(s);
   showPace(s);
   $("stage").dataset.status = s.status;
@@ -68,7 +87,7 @@ function render(s) {
           setAnswerable(true);
         }
       };
-      img.src = `/api/query/${s.query_id}.svg`;
+      img.src = `api/query/${s.query_id}.svg`;
     }
     $("question").textContent = `Query ${s.query_id + 1}: does this state reach the same goal?`;
   } else {
@@ -88,12 +107,12 @@ function showResult(result) {
   const graph = $("graph");
   for (let i = 0; i < result.tests; i++) {
     const img = document.createElement("img");
-    img.src = `/api/result/test${i}.svg`;
+    img.src = `api/result/test${i}.svg`;
     img.alt = `the learned goal in test layout ${i}`;
     graph.before(img);
   }
   if (result.graph) {
-    graph.src = "/api/result/graph.svg";
+    graph.src = "api/result/graph.svg";
     $("graph-text").textContent = `inferred graph ${result.graph}; edge colours:`;
   } else {
     graph.hidden = true;
@@ -101,9 +120,41 @@ function showResult(result) {
   }
 }
 
+function showIntro() {
+  $("ask").hidden = true;
+  $("intro").hidden = false;
+  $("begin").disabled = began;
+}
+
+function showThanks() {
+  finished = true;
+  $("intro").hidden = true;
+  $("ask").hidden = true;
+  $("progress").hidden = true;
+  $("thanks").hidden = false;
+}
+
+async function begin() {
+  began = true;
+  $("begin").disabled = true;
+  try {
+    const response = await fetch("api/begin", { method: "POST" });
+    if (!response.ok) {
+      const body = await response.json().catch(() => ({}));
+      notice(body.error || `the server answered ${response.status}`);
+      began = false;
+      $("begin").disabled = false;
+    }
+  } catch (err) {
+    notice(`cannot reach the server (${err.message}); try again`);
+    began = false;
+    $("begin").disabled = false;
+  }
+}
+
 async function poll() {
   try {
-    const response = await fetch("/api/state", { cache: "no-store" });
+    const response = await fetch("api/state", { cache: "no-store" });
     if (!response.ok) throw new Error(`the server answered ${response.status}`);
     render(await response.json());
     if (disconnected) {
@@ -127,7 +178,7 @@ async function answer(kind) {
   $("stage").dataset.status = "thinking";
   $("thinking-message").textContent = "sending your answer";
   try {
-    const response = await fetch("/api/answer", {
+    const response = await fetch("api/answer", {
       method: "POST",
       headers: { "Content-Type": "application/json" },
       body: JSON.stringify({
@@ -158,7 +209,7 @@ async function undo() {
   setAnswerable(false);
   notice("");
   try {
-    const response = await fetch("/api/undo", {
+    const response = await fetch("api/undo", {
       method: "POST",
       headers: { "Content-Type": "application/json" },
       body: JSON.stringify({ query_id: queryId }),
@@ -176,6 +227,7 @@ async function undo() {
 
 buttons.forEach((b) => b.addEventListener("click", () => answer(b.id)));
 $("undo").addEventListener("click", undo);
+$("begin").addEventListener("click", begin);
 document.addEventListener("keydown", (e) => {
   if (e.ctrlKey || e.metaKey || e.altKey) return;
   const key = e.key.toLowerCase();
@@ -193,9 +245,16 @@ document.addEventListener("keydown", (e) => {
 
 async function loadInfo() {
   try {
-    const info = await (await fetch("/api/info")).json();
-    $("session").textContent =
-      `${info.task} · method ${info.method} · seed ${info.seed} · annotator ${info.annotator}`;
+    const info = await (await fetch("api/info")).json();
+    if (info.session) {
+      // A study: which session this is, but not its method (it must not lead the person).
+      loadedSession = info.session.number;
+      $("session").textContent = `session ${info.session.number} of ${info.session.of}`;
+      $("intro-text").innerHTML = info.intro_html || "";
+    } else {
+      $("session").textContent =
+        `${info.task} · method ${info.method} · seed ${info.seed} · annotator ${info.annotator}`;
+    }
     if (info.description) {
       $("description").textContent = info.description;
       $("description").hidden = false;

@@ -1,0 +1,232 @@
+//! `gem study`: a study of many people at once (see `crate::study` and docs/study.md).
+
+use super::options::{EvaluationOptions, TuningOptions};
+use crate::error::bad_input;
+use crate::files::{print_json, read_text};
+use crate::serve::hosts::AllowedHost;
+use crate::study::{create, db::Db, report, server, status};
+use crate::task_arg::TaskArg;
+use anyhow::Result;
+use gem_driver::{MethodName, RunSpec};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::PathBuf;
+
+/// A study of many people at once: one database, a personal link per participant, one server,
+/// and the paper's human-experiment figure as a report.
+#[derive(clap::Subcommand, Debug)]
+#[command(after_help = "Example:\n  \
+    gem study create task5 --methods gem,request --queries 30 --participants 12 --out study1\n  \
+    gem study serve study1 --bind 0.0.0.0 --port 8080\n  \
+    gem study status study1 --links\n  \
+    gem study report study1\n\nSee docs/study.md.")]
+pub enum Command {
+    Create(CreateArgs),
+    Serve(ServeArgs),
+    Status(StatusArgs),
+    Report(ReportArgs),
+}
+
+/// Create a study: its database in DIR, a personal link per participant, every participant
+/// doing every method once in a balanced order.
+#[derive(clap::Args, Debug)]
+pub struct CreateArgs {
+    #[command(flatten)]
+    task: TaskArg,
+    /// The methods, comma-separated: each participant does each once (gem, request, …).
+    #[arg(long, default_value = "gem,request", value_delimiter = ',')]
+    methods: Vec<String>,
+    /// Queries per session.
+    #[arg(long, default_value_t = 30)]
+    queries: usize,
+    /// How many participants (and links).
+    #[arg(long)]
+    participants: usize,
+    /// The first session's seed: the study's k-th session (from 0, participant by participant,
+    /// each in their order) has seed SEED + k.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// A Markdown file shown before the first query: instructions, consent (default: a short
+    /// built-in text).
+    #[arg(long, value_name = "FILE.md")]
+    intro: Option<PathBuf>,
+    /// The study's directory (it must not hold a study yet).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    #[command(flatten)]
+    tuning: TuningOptions,
+    #[command(flatten)]
+    evaluation: EvaluationOptions,
+    /// Print the participants and their links as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Serve the whole study from one server: every participant's link, and the admin page.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Stop with Ctrl-C (or a kill): the same command continues every session \
+    where it was."
+)]
+pub struct ServeArgs {
+    /// The study's directory.
+    dir: PathBuf,
+    /// Port to listen on (0: any free port).
+    #[arg(long, default_value_t = 8080)]
+    port: u16,
+    /// Address to listen on (the default serves this machine only; 0.0.0.0 all addresses).
+    #[arg(long, default_value_t = IpAddr::V4(Ipv4Addr::LOCALHOST))]
+    bind: IpAddr,
+    /// Another host name (or address) the pages may be opened under; repeat for more.
+    #[arg(long = "allow-host", value_name = "NAME", value_parser = AllowedHost::parse)]
+    allow_host: Vec<AllowedHost>,
+    /// Worker threads running the learners (default: one per core): never more learners
+    /// compute at once, however many people answer.
+    #[arg(long)]
+    workers: Option<usize>,
+}
+
+/// Progress: answers per participant, time per answer, sessions done.
+#[derive(clap::Args, Debug)]
+pub struct StatusArgs {
+    /// The study's directory.
+    dir: PathBuf,
+    /// Show each participant's link (and the admin page's).
+    #[arg(long)]
+    links: bool,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The report: R_eval against answers per method, a table per participant and session, a CSV
+/// of every answer.
+#[derive(clap::Args, Debug)]
+pub struct ReportArgs {
+    /// The study's directory.
+    dir: PathBuf,
+    /// Where the report goes (default: DIR/report).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print the counts as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `gem study …`.
+pub fn run(command: Command) -> Result<()> {
+    match command {
+        Command::Create(args) => create_study(args),
+        Command::Serve(args) => server::run(server::Options {
+            dir: args.dir,
+            addr: SocketAddr::new(args.bind, args.port),
+            allowed_hosts: args.allow_host,
+            workers: args.workers,
+        }),
+        Command::Status(args) => show_status(args),
+        Command::Report(args) => write_report(args),
+    }
+}
+
+fn create_study(args: CreateArgs) -> Result<()> {
+    let methods = args
+        .methods
+        .iter()
+        .map(|m| m.trim().parse::<MethodName>().map_err(bad_input))
+        .collect::<Result<Vec<_>>>()?;
+    let intro = match &args.intro {
+        Some(path) => read_text(path)?,
+        None => create::DEFAULT_INTRO.to_string(),
+    };
+    let tuning = args.tuning.tuning();
+    let run = RunSpec {
+        task: args.task.task,
+        task_file: args.task.task_file,
+        method: *methods
+            .first()
+            .ok_or_else(|| bad_input("--methods names no method"))?,
+        seed: args.seed,
+        queries: Some(args.queries),
+        runs_dir: PathBuf::from(create::RUNS),
+        mairl_steps: tuning.mairl_steps,
+        finetune_steps: tuning.finetune_steps,
+        edge_input: tuning.edge_input,
+        oracle: Default::default(),
+        eval_layouts: args.evaluation.eval_layouts,
+    };
+    let listing = create::create(create::Plan {
+        run,
+        methods,
+        queries: args.queries,
+        participants: args.participants,
+        seed: args.seed,
+        intro,
+        out: args.out.clone(),
+    })?;
+    if args.json {
+        print_json(&listing);
+        return Ok(());
+    }
+    println!(
+        "study {}: {} participants × {} ({} queries each)",
+        args.out.display(),
+        args.participants,
+        args.methods.join(", "),
+        args.queries
+    );
+    println!("participant  link                                  sessions (method seed)");
+    for p in listing["participants"].as_array().into_iter().flatten() {
+        let sessions: Vec<String> = p["sessions"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|s| format!("{} {}", s["method"].as_str().unwrap_or(""), s["seed"]))
+            .collect();
+        println!(
+            "{:<12} {:<37} {}",
+            p["label"].as_str().unwrap_or(""),
+            p["link"].as_str().unwrap_or(""),
+            sessions.join(", ")
+        );
+    }
+    println!(
+        "admin page: {}  (links are paths: prefix them with the server's address)",
+        listing["admin"].as_str().unwrap_or("")
+    );
+    println!("serve it with: gem study serve {}", args.out.display());
+    Ok(())
+}
+
+fn show_status(args: StatusArgs) -> Result<()> {
+    let db = Db::open_read_only(&args.dir)?;
+    let progress = status::of(&args.dir, &db)?;
+    if args.json {
+        print_json(&serde_json::to_value(&progress)?);
+        return Ok(());
+    }
+    print!("{}", status::text(&progress, args.links));
+    if args.links {
+        println!("admin page: /admin/{}/", db.settings()?.admin_token);
+    }
+    Ok(())
+}
+
+fn write_report(args: ReportArgs) -> Result<()> {
+    let out = args.out.unwrap_or_else(|| args.dir.join("report"));
+    let counts = report::write(&args.dir, &out)?;
+    if args.json {
+        print_json(&counts);
+        return Ok(());
+    }
+    println!(
+        "{} participants, {} of {} sessions over, {} answers stored ({} in effect)",
+        counts["participants"],
+        counts["sessions_finished"],
+        counts["sessions"],
+        counts["answers_stored"],
+        counts["answers"]
+    );
+    for file in counts["files"].as_array().into_iter().flatten() {
+        println!("wrote {}", file.as_str().unwrap_or(""));
+    }
+    Ok(())
+}

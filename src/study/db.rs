@@ -1,0 +1,517 @@
+//! The study's database, `study.db` in its directory: SQLite (compiled into the binary), the
+//! one place a study's answers are kept.
+//!
+//! | table | one row per |
+//! |---|---|
+//! | `settings` | the study's settings (`study`: [`Settings`] as JSON) |
+//! | `participants` | participant: label, link token, when they began |
+//! | `sessions` | participant × method: its position in their order, seed, run directory, start, end |
+//! | `queries` | query shown: its session, id, state, what it tested, when it was ready |
+//! | `answers` | entry of a session's answer log, in order: an answer, or an undo of the last one |
+//! | `events` | thing that happened: a server start, a participant beginning, a session starting or ending, a learner failing |
+//!
+//! Every write is its own transaction, in WAL mode with `synchronous = FULL`: once a write
+//! returns, it survives a killed process and a power cut. `UNIQUE (session, entry)` makes a
+//! second copy of an answer impossible, not merely unlikely.
+
+use crate::serve::answers::{AnswerRecord, Entry, UndoRecord};
+use anyhow::{bail, Context, Result};
+use gem_driver::RunSpec;
+use gem_learn::oracle::Answer;
+use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The database's file in a study's directory.
+pub const FILE: &str = "study.db";
+
+/// The layout this program reads and writes (`PRAGMA user_version`).
+const SCHEMA_VERSION: i64 = 1;
+
+const SCHEMA: &str = "
+CREATE TABLE settings (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE participants (
+    id INTEGER PRIMARY KEY,
+    label TEXT NOT NULL UNIQUE,
+    token TEXT NOT NULL UNIQUE,
+    began_at TEXT
+);
+CREATE TABLE sessions (
+    id INTEGER PRIMARY KEY,
+    participant INTEGER NOT NULL REFERENCES participants(id),
+    position INTEGER NOT NULL,
+    method TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    run_dir TEXT NOT NULL,
+    started_at TEXT,
+    finished_at TEXT,
+    UNIQUE (participant, position)
+);
+CREATE TABLE queries (
+    id INTEGER PRIMARY KEY,
+    session INTEGER NOT NULL REFERENCES sessions(id),
+    query_id INTEGER NOT NULL,
+    state TEXT NOT NULL,
+    proposal TEXT NOT NULL,
+    ready_at TEXT NOT NULL
+);
+CREATE TABLE answers (
+    id INTEGER PRIMARY KEY,
+    session INTEGER NOT NULL REFERENCES sessions(id),
+    entry INTEGER NOT NULL,
+    kind TEXT NOT NULL CHECK (kind IN ('answer', 'undo')),
+    query_id INTEGER NOT NULL,
+    answer TEXT CHECK (answer IN ('accept', 'reject', 'skip')),
+    state TEXT,
+    proposal TEXT,
+    ready_at TEXT,
+    shown_at TEXT,
+    at TEXT NOT NULL,
+    annotator TEXT NOT NULL,
+    UNIQUE (session, entry)
+);
+CREATE TABLE events (
+    id INTEGER PRIMARY KEY,
+    at TEXT NOT NULL,
+    participant INTEGER REFERENCES participants(id),
+    session INTEGER REFERENCES sessions(id),
+    kind TEXT NOT NULL,
+    detail TEXT
+);
+";
+
+/// What a study was created with; stored once, read by every command after.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    /// The version of `gem` that created the study.
+    pub program_version: String,
+    /// When (RFC 3339 UTC).
+    pub created_at: String,
+    /// Every session's run: the task and the tuning; each session sets the method, the seed,
+    /// the budget and the run directories' root (the study's `runs/`).
+    pub run: RunSpec,
+    /// The methods, in the order `--methods` gave them.
+    pub methods: Vec<String>,
+    /// Queries per session.
+    pub queries: usize,
+    /// The first session's seed: session `k` of the study (counted from 0, participant by
+    /// participant, in each one's order) has seed `seed + k`.
+    pub seed: u64,
+    /// The task as its file reads (`task.toml`), to check at every start that it is the same.
+    pub task_toml: String,
+    /// The intro shown before the first query (Markdown).
+    pub intro: String,
+    /// The admin page's token (`/admin/<token>/`).
+    pub admin_token: String,
+}
+
+/// A participant.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Participant {
+    /// The row id.
+    pub id: i64,
+    /// `p01`, `p02`, …: the name their answers are recorded under.
+    pub label: String,
+    /// Their link's secret: the link is `/p/<token>/`.
+    pub token: String,
+    /// When they began (after the intro); `None` before.
+    pub began_at: Option<String>,
+}
+
+/// A session: one participant with one method.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Session {
+    /// The row id.
+    pub id: i64,
+    /// The participant's row id.
+    pub participant: i64,
+    /// Its place in the participant's order, from 0.
+    pub position: usize,
+    /// The method.
+    pub method: String,
+    /// The run seed.
+    pub seed: u64,
+    /// The run directory, relative to the study's directory.
+    pub run_dir: PathBuf,
+    /// When its learner first started (RFC 3339 UTC).
+    pub started_at: Option<String>,
+    /// When its last answer's effect and the final goal were saved.
+    pub finished_at: Option<String>,
+}
+
+/// A participant and their sessions, as `create` writes them.
+pub struct NewParticipant {
+    /// Their label.
+    pub label: String,
+    /// Their link's token.
+    pub token: String,
+    /// Their sessions in order: (method, seed, run directory relative to the study's).
+    pub sessions: Vec<(String, u64, PathBuf)>,
+}
+
+/// One row of `answers`, with its session's place in the study, for status and report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredEntry {
+    /// The session's row id.
+    pub session: i64,
+    /// Its number in the session's log, from 0.
+    pub entry: usize,
+    /// The entry.
+    pub value: Entry,
+}
+
+/// An open study database.
+pub struct Db {
+    conn: Connection,
+    path: PathBuf,
+}
+
+impl Db {
+    /// Creates `study.db` in `dir` with `settings` and `participants`, all in one transaction:
+    /// the study exists whole or not at all. Refused if `dir` holds one already.
+    pub fn create(dir: &Path, settings: &Settings, participants: &[NewParticipant]) -> Result<Db> {
+        let path = dir.join(FILE);
+        if path.exists() {
+            return Err(crate::error::bad_input(format!(
+                "{} holds a study already: choose another --out",
+                dir.display()
+            )));
+        }
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let mut db = Db::connect(&path, OpenFlags::default())?;
+        let tx = db.conn.transaction()?;
+        tx.execute_batch(SCHEMA)?;
+        tx.pragma_update(None, "user_version", SCHEMA_VERSION)?;
+        tx.execute(
+            "INSERT INTO settings (key, value) VALUES ('study', ?1)",
+            [serde_json::to_string(settings)?],
+        )?;
+        for p in participants {
+            tx.execute(
+                "INSERT INTO participants (label, token) VALUES (?1, ?2)",
+                params![p.label, p.token],
+            )?;
+            let id = tx.last_insert_rowid();
+            for (position, (method, seed, run_dir)) in p.sessions.iter().enumerate() {
+                tx.execute(
+                    "INSERT INTO sessions (participant, position, method, seed, run_dir) \
+                     VALUES (?1, ?2, ?3, ?4, ?5)",
+                    params![
+                        id,
+                        position as i64,
+                        method,
+                        *seed as i64,
+                        run_dir.to_string_lossy()
+                    ],
+                )?;
+            }
+        }
+        tx.commit()?;
+        Ok(db)
+    }
+
+    /// Opens the study in `dir` to read and write.
+    pub fn open(dir: &Path) -> Result<Db> {
+        Db::open_with(dir, OpenFlags::SQLITE_OPEN_READ_WRITE)
+    }
+
+    /// Opens the study in `dir` to read only (`status`, `report`): a running server may go on
+    /// writing meanwhile.
+    pub fn open_read_only(dir: &Path) -> Result<Db> {
+        Db::open_with(dir, OpenFlags::SQLITE_OPEN_READ_ONLY)
+    }
+
+    fn open_with(dir: &Path, flags: OpenFlags) -> Result<Db> {
+        let path = dir.join(FILE);
+        if !path.is_file() {
+            return Err(crate::error::bad_input(format!(
+                "{} is not a study: it has no {FILE} (make one with `gem study create`)",
+                dir.display()
+            )));
+        }
+        let db = Db::connect(&path, flags | OpenFlags::SQLITE_OPEN_NO_MUTEX)?;
+        let version: i64 = db
+            .conn
+            .pragma_query_value(None, "user_version", |row| row.get(0))?;
+        if version != SCHEMA_VERSION {
+            bail!(
+                "{}: a study database of layout {version}; this gem reads layout {SCHEMA_VERSION}",
+                path.display()
+            );
+        }
+        Ok(db)
+    }
+
+    fn connect(path: &Path, flags: OpenFlags) -> Result<Db> {
+        let conn = Connection::open_with_flags(path, flags)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        // A writer waits for another (a `status` reading, the other server refused by its lock)
+        // rather than failing at once.
+        conn.busy_timeout(std::time::Duration::from_secs(10))?;
+        if !flags.contains(OpenFlags::SQLITE_OPEN_READ_ONLY) {
+            conn.pragma_update(None, "journal_mode", "WAL")?;
+            conn.pragma_update(None, "synchronous", "FULL")?;
+        }
+        conn.pragma_update(None, "foreign_keys", true)?;
+        Ok(Db {
+            conn,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The database's file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The study's settings.
+    pub fn settings(&self) -> Result<Settings> {
+        let text: String = self
+            .conn
+            .query_row("SELECT value FROM settings WHERE key = 'study'", [], |r| {
+                r.get(0)
+            })
+            .context("the study has no settings")?;
+        serde_json::from_str(&text).context("the study's settings are damaged")
+    }
+
+    /// Every participant, in order.
+    pub fn participants(&self) -> Result<Vec<Participant>> {
+        let mut statement = self
+            .conn
+            .prepare("SELECT id, label, token, began_at FROM participants ORDER BY id")?;
+        let rows = statement.query_map([], |r| {
+            Ok(Participant {
+                id: r.get(0)?,
+                label: r.get(1)?,
+                token: r.get(2)?,
+                began_at: r.get(3)?,
+            })
+        })?;
+        Ok(rows.collect::<Result<_, _>>()?)
+    }
+
+    /// Every session, participant by participant, each in their order.
+    pub fn sessions(&self) -> Result<Vec<Session>> {
+        let mut statement = self.conn.prepare(
+            "SELECT id, participant, position, method, seed, run_dir, started_at, finished_at \
+             FROM sessions ORDER BY participant, position",
+        )?;
+        let rows = statement.query_map([], |r| {
+            Ok(Session {
+                id: r.get(0)?,
+                participant: r.get(1)?,
+                position: r.get::<_, i64>(2)? as usize,
+                method: r.get(3)?,
+                seed: r.get::<_, i64>(4)? as u64,
+                run_dir: PathBuf::from(r.get::<_, String>(5)?),
+                started_at: r.get(6)?,
+                finished_at: r.get(7)?,
+            })
+        })?;
+        Ok(rows.collect::<Result<_, _>>()?)
+    }
+
+    /// The answer log of session `session`, in order.
+    pub fn entries(&self, session: i64) -> Result<Vec<Entry>> {
+        Ok(self
+            .all_entries(Some(session))?
+            .into_iter()
+            .map(|e| e.value)
+            .collect())
+    }
+
+    /// Every session's answer log (or one session's), session by session, each in order.
+    pub fn all_entries(&self, session: Option<i64>) -> Result<Vec<StoredEntry>> {
+        let mut statement = self.conn.prepare(
+            "SELECT session, entry, kind, query_id, answer, state, proposal, ready_at, shown_at, \
+             at, annotator FROM answers WHERE ?1 IS NULL OR session = ?1 ORDER BY session, entry",
+        )?;
+        let rows = statement.query_map([session], |r| {
+            Ok((
+                r.get::<_, i64>(0)?,
+                r.get::<_, i64>(1)?,
+                r.get::<_, String>(2)?,
+                r.get::<_, i64>(3)?,
+                r.get::<_, Option<String>>(4)?,
+                r.get::<_, Option<String>>(5)?,
+                r.get::<_, Option<String>>(6)?,
+                r.get::<_, Option<String>>(7)?,
+                r.get::<_, Option<String>>(8)?,
+                r.get::<_, String>(9)?,
+                r.get::<_, String>(10)?,
+            ))
+        })?;
+        let mut out = Vec::new();
+        for row in rows {
+            let (session, entry, kind, query_id, answer, state, proposal, ready, shown, at, who) =
+                row?;
+            let damaged = || {
+                format!(
+                    "{}: answer entry {entry} of session {session} is damaged",
+                    self.path.display()
+                )
+            };
+            let query_id = query_id as usize;
+            let value = if kind == "undo" {
+                Entry::Undo(UndoRecord {
+                    undo: query_id,
+                    undone_at: at,
+                    annotator: who,
+                })
+            } else {
+                let json = |text: Option<String>| -> Result<serde_json::Value> {
+                    serde_json::from_str(text.as_deref().unwrap_or("null")).with_context(damaged)
+                };
+                Entry::Answer(AnswerRecord {
+                    query_id,
+                    iteration: query_id,
+                    state: json(state)?,
+                    proposal: json(proposal)?,
+                    ready_at: ready,
+                    shown_at: shown.with_context(damaged)?,
+                    answered_at: at,
+                    answer: parse_answer(answer.as_deref()).with_context(damaged)?,
+                    annotator: who,
+                })
+            };
+            out.push(StoredEntry {
+                session,
+                entry: entry as usize,
+                value,
+            });
+        }
+        Ok(out)
+    }
+
+    /// Stores `entry` as number `number` of session `session`'s log, committed when this
+    /// returns. A second entry of the same number is refused by the database itself.
+    pub fn append_entry(&self, session: i64, number: usize, entry: &Entry) -> Result<()> {
+        let number = number as i64;
+        match entry {
+            Entry::Answer(a) => self.conn.execute(
+                "INSERT INTO answers (session, entry, kind, query_id, answer, state, proposal, \
+                 ready_at, shown_at, at, annotator) \
+                 VALUES (?1, ?2, 'answer', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+                params![
+                    session,
+                    number,
+                    a.query_id as i64,
+                    a.answer.name(),
+                    a.state.to_string(),
+                    a.proposal.to_string(),
+                    a.ready_at,
+                    a.shown_at,
+                    a.answered_at,
+                    a.annotator
+                ],
+            ),
+            Entry::Undo(u) => self.conn.execute(
+                "INSERT INTO answers (session, entry, kind, query_id, at, annotator) \
+                 VALUES (?1, ?2, 'undo', ?3, ?4, ?5)",
+                params![session, number, u.undo as i64, u.undone_at, u.annotator],
+            ),
+        }
+        .with_context(|| format!("cannot store answer entry {number} of session {session}"))?;
+        Ok(())
+    }
+
+    /// Records that query `query_id` of `session` was shown.
+    pub fn record_query(
+        &self,
+        session: i64,
+        query_id: usize,
+        state: &serde_json::Value,
+        proposal: &serde_json::Value,
+        ready_at: &str,
+    ) -> Result<()> {
+        self.conn.execute(
+            "INSERT INTO queries (session, query_id, state, proposal, ready_at) \
+             VALUES (?1, ?2, ?3, ?4, ?5)",
+            params![
+                session,
+                query_id as i64,
+                state.to_string(),
+                proposal.to_string(),
+                ready_at
+            ],
+        )?;
+        Ok(())
+    }
+
+    /// Queries shown per session (a query asked again after an undo or a restart counts again).
+    pub fn queries_shown(&self) -> Result<Vec<(i64, usize)>> {
+        let mut statement = self
+            .conn
+            .prepare("SELECT session, COUNT(*) FROM queries GROUP BY session ORDER BY session")?;
+        let rows = statement.query_map([], |r| Ok((r.get(0)?, r.get::<_, i64>(1)? as usize)))?;
+        Ok(rows.collect::<Result<_, _>>()?)
+    }
+
+    /// Records that `participant` began at `at` (the first time only); whether this was the
+    /// first time.
+    pub fn begin(&self, participant: i64, at: &str) -> Result<bool> {
+        let changed = self.conn.execute(
+            "UPDATE participants SET began_at = ?2 WHERE id = ?1 AND began_at IS NULL",
+            params![participant, at],
+        )?;
+        Ok(changed == 1)
+    }
+
+    /// Records that `session`'s learner started (the first time only).
+    pub fn start_session(&self, session: i64, at: &str) -> Result<()> {
+        self.conn.execute(
+            "UPDATE sessions SET started_at = ?2 WHERE id = ?1 AND started_at IS NULL",
+            params![session, at],
+        )?;
+        Ok(())
+    }
+
+    /// Records that `session` is over.
+    pub fn finish_session(&self, session: i64, at: &str) -> Result<()> {
+        self.conn.execute(
+            "UPDATE sessions SET finished_at = ?2 WHERE id = ?1 AND finished_at IS NULL",
+            params![session, at],
+        )?;
+        Ok(())
+    }
+
+    /// Records an event.
+    pub fn event(
+        &self,
+        at: &str,
+        participant: Option<i64>,
+        session: Option<i64>,
+        kind: &str,
+        detail: &str,
+    ) -> Result<()> {
+        self.conn.execute(
+            "INSERT INTO events (at, participant, session, kind, detail) \
+             VALUES (?1, ?2, ?3, ?4, ?5)",
+            params![at, participant, session, kind, detail],
+        )?;
+        Ok(())
+    }
+
+    /// The latest event of `kind` for `session`, if any: (when, detail).
+    pub fn last_event(&self, session: i64, kind: &str) -> Result<Option<(String, String)>> {
+        Ok(self
+            .conn
+            .query_row(
+                "SELECT at, COALESCE(detail, '') FROM events WHERE session = ?1 AND kind = ?2 \
+                 ORDER BY id DESC LIMIT 1",
+                params![session, kind],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )
+            .optional()?)
+    }
+}
+
+fn parse_answer(name: Option<&str>) -> Result<Answer> {
+    match name {
+        Some("accept") => Ok(Answer::Accept),
+        Some("reject") => Ok(Answer::Reject),
+        Some("skip") => Ok(Answer::Skip),
+        other => bail!("not an answer: {other:?}"),
+    }
+}

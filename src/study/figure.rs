@@ -1,0 +1,143 @@
+//! The study's figure, as the paper draws its human experiment: R_eval against the number of
+//! answers, one line per method (the mean across participants) in a band of ± one standard
+//! error, and each method's oracle line dashed.
+
+use super::report::MethodCurve;
+use crate::experiment::chart::{
+    self, axis_range, label, line, middle, Axes, Drawing, Fonts, Pattern, Pen, Weight, TEXT_COLOUR,
+};
+use crate::experiment::figure::pen;
+use anyhow::Result;
+use plotters::coord::Shift;
+use plotters::prelude::{ChartBuilder, Color, DrawingArea, DrawingBackend, Polygon};
+use std::path::{Path, PathBuf};
+
+const SIZE: (f64, f64) = (720.0, 420.0);
+/// The plot's left, top, right and bottom insets, pixels.
+const INSETS: (u32, u32, u32, u32) = (70, 16, 24, 56);
+const MARGIN: f64 = 16.0;
+const TEXT_PX: f64 = 13.0;
+const LEGEND_ROW: f64 = 20.0;
+
+struct StudyFigure<'a> {
+    fonts: Fonts,
+    curves: &'a [MethodCurve],
+}
+
+impl StudyFigure<'_> {
+    fn legend_height(&self) -> f64 {
+        LEGEND_ROW * self.curves.len() as f64
+    }
+
+    fn y_bounds(&self) -> (f64, f64) {
+        let values = self.curves.iter().flat_map(|c| {
+            c.points
+                .iter()
+                .flat_map(|p| [p.1 - p.2, p.1 + p.2])
+                .chain(c.oracle)
+        });
+        let (low, high) = values
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                (l.min(v), h.max(v))
+            });
+        if low.is_finite() {
+            (low, high)
+        } else {
+            (-1.0, 1.0)
+        }
+    }
+}
+
+impl Drawing for StudyFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        let height = MARGIN + 24.0 + SIZE.1 + self.legend_height();
+        (SIZE.0 as u32, height.ceil() as u32)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let bold = self.fonts.text(16.0, Weight::Bold, TEXT_COLOUR);
+        let title = "R_eval against the number of answers, mean ± s.e. across participants";
+        label(root, title, (MARGIN, middle(MARGIN + 14.0, 16.0)), &bold)?;
+        let text = self.fonts.text(TEXT_PX, Weight::Regular, TEXT_COLOUR);
+        for (place, curve) in self.curves.iter().enumerate() {
+            let y = middle(MARGIN + 24.0 + LEGEND_ROW * (place as f64 + 0.7), TEXT_PX);
+            let pen = pen(&curve.method, place);
+            let (start, y_px) = (MARGIN as i32, y.round() as i32);
+            let end = start + pen.pattern.sample_length(30) as i32;
+            line(root, &[(start, y_px), (end, y_px)], pen)?;
+            let n = curve.points.first().map_or(0, |p| p.3);
+            let oracle = curve
+                .oracle
+                .map_or(String::new(), |o| format!(", oracle line {o:+.2} (dashed)"));
+            label(
+                root,
+                &format!("{} ({n} participants{oracle})", curve.method),
+                (MARGIN + 36.0, y),
+                &text,
+            )?;
+        }
+        let top = (MARGIN + 24.0 + self.legend_height()) as i32;
+        let area = root
+            .clone()
+            .shrink((0, top), (SIZE.0 as u32, SIZE.1 as u32));
+        let longest = self
+            .curves
+            .iter()
+            .filter_map(|c| c.points.last().map(|p| p.0))
+            .max()
+            .unwrap_or(1);
+        let (x_range, x_decimals) = axis_range(0.0, longest as f64, 6);
+        let (low, high) = self.y_bounds();
+        let (y_range, y_decimals) = axis_range(low, high, 6);
+        let (x_span, y_span) = ((x_range.start, x_range.end), (y_range.start, y_range.end));
+        let mut chart = ChartBuilder::on(&area)
+            .margin_top(INSETS.1)
+            .margin_right(INSETS.2)
+            .x_label_area_size(INSETS.3)
+            .y_label_area_size(INSETS.0)
+            .build_cartesian_2d(x_range, y_range)
+            .map_err(chart::failed)?;
+        let axes = Axes {
+            ticks: (6, 6),
+            decimals: (x_decimals, y_decimals),
+            x_title: ("answers", 14.0),
+            y_title: Some(("R_eval (test layouts)", MARGIN + 8.0)),
+        };
+        chart::axes(root, &mut chart, &self.fonts, &axes)?;
+        for (place, curve) in self.curves.iter().enumerate() {
+            let pen = pen(&curve.method, place);
+            let upper = curve.points.iter().map(|p| (p.0 as f64, p.1 + p.2));
+            let lower = curve.points.iter().rev().map(|p| (p.0 as f64, p.1 - p.2));
+            let band: Vec<(f64, f64)> = upper.chain(lower).collect();
+            if band.len() >= 3 {
+                chart
+                    .plotting_area()
+                    .draw(&Polygon::new(band, pen.colour.mix(0.18).filled()))
+                    .map_err(chart::failed)?;
+            }
+            let means: Vec<(f64, f64)> = curve.points.iter().map(|p| (p.0 as f64, p.1)).collect();
+            line(chart.plotting_area(), &means, pen)?;
+            if let Some(oracle) = curve.oracle {
+                let dashed = Pen {
+                    width: 1,
+                    pattern: Pattern::Dashed(6, 4),
+                    ..pen
+                };
+                let (x0, x1) = x_span;
+                let y = oracle.clamp(y_span.0, y_span.1);
+                line(chart.plotting_area(), &[(x0, y), (x1, y)], dashed)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Writes `r_eval.svg` and `r_eval.png` into `dir`.
+pub fn write(dir: &Path, curves: &[MethodCurve]) -> Result<(PathBuf, PathBuf)> {
+    let figure = StudyFigure {
+        fonts: Fonts::embedded()?,
+        curves,
+    };
+    chart::write(dir, "r_eval", &figure)
+}

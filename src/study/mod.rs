@@ -1,0 +1,16 @@
+//! `gem study`: the paper's human experiment for many people at once — one database, one
+//! personal link per participant, one server, and the report (see docs/study.md).
+//!
+//! `create` writes the database ([`db`]) with every participant's sessions in a balanced order
+//! ([`order`]); `serve` ([`server`]) shows each link `gem serve`'s page and runs every
+//! session's learner on a shared pool of workers; `status` ([`status`]) and `report`
+//! ([`report`], [`figure`]) read the database and the sessions' run directories.
+
+pub mod create;
+pub mod db;
+pub mod figure;
+pub mod order;
+pub mod report;
+pub mod server;
+pub mod status;
+pub mod tally;
