@@ -51,7 +51,8 @@ fn a_session_answered_by_a_script() {
     assert_eq!(request(server.addr, "GET", "/api/query/1.svg", None).0, 404);
     let (status, page) = request(server.addr, "GET", "/", None);
     assert_eq!(status, 200);
-    assert!(page.contains("<script src=\"/app.js\">"));
+    // Relative, so that the same page works under a study link.
+    assert!(page.contains("<script src=\"app.js\">"));
     for path in [
         "/app.js",
         "/style.css",
