@@ -10,6 +10,7 @@
 mod serve_support;
 
 use serde_json::{json, Value};
+use serve_support::study::{self, StudyServer};
 use serve_support::{oracle_answer, request, Server, PATIENCE};
 use std::net::{SocketAddr, TcpListener};
 use std::path::{Path, PathBuf};
@@ -142,7 +143,7 @@ impl Browser {
         self.wait_for(
             &format!("query {query_id}"),
             &format!(
-                "document.getElementById('query').getAttribute('src') === '/api/query/{query_id}.svg' \
+                "document.getElementById('query').getAttribute('src') === 'api/query/{query_id}.svg' \
                  && !document.getElementById('accept').disabled"
             ),
         );
@@ -192,8 +193,8 @@ fn decode_base64(text: &str) -> Vec<u8> {
     out
 }
 
-#[test]
-fn a_person_answers_in_a_real_browser() {
+/// Chromium and chromedriver, or `None` (with why) where they are missing and that is allowed.
+fn browser_programs() -> Option<(PathBuf, PathBuf)> {
     let chromium = find_program(
         "GEM_CHROMIUM",
         &["chromium", "chromium-browser", "google-chrome"],
@@ -204,6 +205,14 @@ fn a_person_answers_in_a_real_browser() {
                        `chromium-driver` (or set GEM_CHROMIUM / GEM_CHROMEDRIVER)";
         assert!(std::env::var("CI").as_deref() != Ok("true"), "{message}");
         println!("skipping the browser test: {message}");
+        return None;
+    };
+    Some((chromium, chromedriver))
+}
+
+#[test]
+fn a_person_answers_in_a_real_browser() {
+    let Some((chromium, chromedriver)) = browser_programs() else {
         return;
     };
     let runs = tempfile::tempdir().expect("temp dir");
@@ -247,7 +256,7 @@ fn a_person_answers_in_a_real_browser() {
     browser.press("u");
     browser.wait_for(
         "query 2 again",
-        "document.getElementById('query').getAttribute('src') === '/api/query/1.svg' \
+        "document.getElementById('query').getAttribute('src') === 'api/query/1.svg' \
          && !document.getElementById('accept').disabled \
          && document.getElementById('undo').disabled",
     );
@@ -311,6 +320,65 @@ fn a_person_answers_in_a_real_browser() {
         let (ready, shown, answered) = (time("ready_at"), time("shown_at"), time("answered_at"));
         assert!(ready <= shown && shown <= answered, "{line}");
     }
+}
+
+/// A study participant's link, walked in the browser: the intro, two sessions one after the
+/// other (the page moves on by itself), and the thank-you.
+#[test]
+fn a_participant_walks_a_study_link_in_a_real_browser() {
+    let Some((chromium, chromedriver)) = browser_programs() else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let created = study::create(dir.path(), "gem,request", 2, 1);
+    let link = &study::links(&created)[0];
+    let server = StudyServer::start(dir.path());
+    let browser = Browser::start(&chromium, &chromedriver);
+    browser.open(&format!("http://{}{link}", server.addr));
+    browser.wait_for(
+        "the intro",
+        "!document.getElementById('intro').hidden \
+         && document.getElementById('intro-text').textContent.includes('Welcome')",
+    );
+    assert_eq!(server.state(link)["status"], "intro");
+    browser.click("#begin");
+    for session in 1..=2 {
+        browser.wait_for(
+            &format!("session {session}"),
+            &format!("document.getElementById('session').textContent === 'session {session} of 2'"),
+        );
+        for query in 0..2 {
+            browser.wait_for_query(query);
+            let state = server.state(link);
+            assert_eq!(state["session"]["number"], session);
+            browser.press(if oracle_answer(&state) == "accept" {
+                "y"
+            } else {
+                "n"
+            });
+            // The next query (or the next session) replaces this one.
+            browser.wait_for(
+                "the answer to be taken",
+                &format!(
+                    "document.getElementById('accept').disabled \
+                     || document.getElementById('query').getAttribute('src') !== 'api/query/{query}.svg'"
+                ),
+            );
+        }
+    }
+    browser.wait_for(
+        "the thank-you",
+        "!document.getElementById('thanks').hidden && document.getElementById('ask').hidden",
+    );
+    assert_eq!(server.state(link)["status"], "finished");
+    let status = study::json_of(&study::gem(&[
+        "study",
+        "status",
+        &dir.path().to_string_lossy(),
+        "--json",
+    ]));
+    assert_eq!(status["answers_stored"], 4);
+    assert_eq!(status["finished"], 1);
 }
 
 #[test]

@@ -3,13 +3,14 @@
 //!
 //! `create` writes the database ([`db`]) with every participant's sessions in a balanced order
 //! ([`order`]); `serve` ([`server`]) shows each link `gem serve`'s page and runs every
-//! session's learner on a shared pool of workers; `status` ([`status`]) and `report`
+//! session's learner on a shared pool of workers ([`pool`]); `status` ([`status`]) and `report`
 //! ([`report`], [`figure`]) read the database and the sessions' run directories.
 
 pub mod create;
 pub mod db;
 pub mod figure;
 pub mod order;
+pub mod pool;
 pub mod report;
 pub mod server;
 pub mod status;

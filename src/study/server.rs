@@ -15,6 +15,7 @@
 
 use super::create::session_spec;
 use super::db::{self, Db};
+use super::pool;
 use super::status;
 use crate::error::bad_input;
 use crate::serve::answers::{AnswerLog, AnswerStore, Entry};
@@ -38,7 +39,7 @@ use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::mpsc::{self, Receiver, Sender};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::time::SystemTime;
 use watchmove::{Scenario, Task};
 
@@ -410,7 +411,16 @@ pub fn run(options: Options) -> Result<()> {
         &format!("{workers} workers"),
     )?;
 
-    let (jobs_tx, jobs_rx) = mpsc::channel::<usize>();
+    // The workers find a participant by index; the list exists only once they all do.
+    let all: Arc<OnceLock<Arc<[Arc<Participant>]>>> = Arc::new(OnceLock::new());
+    let jobs_tx = {
+        let all = Arc::clone(&all);
+        pool::start(workers, move |index| {
+            if let Some(p) = all.get().and_then(|all| all.get(index)) {
+                p.advance();
+            }
+        })?
+    };
     let mut participants = Vec::with_capacity(rows.len());
     for (index, row) in rows.iter().enumerate() {
         let planned = sessions
@@ -463,18 +473,7 @@ pub fn run(options: Options) -> Result<()> {
         }));
     }
     let participants: Arc<[Arc<Participant>]> = participants.into();
-    let jobs = Arc::new(Mutex::new(jobs_rx));
-    for worker in 0..workers {
-        let (jobs, participants) = (Arc::clone(&jobs), Arc::clone(&participants));
-        std::thread::Builder::new()
-            .name(format!("learner-{worker}"))
-            .spawn(move || loop {
-                let job = lock(&jobs).recv();
-                let Ok(index) = job else { return };
-                participants[index].advance();
-            })
-            .context("cannot start a worker thread")?;
-    }
+    let _ = all.set(Arc::clone(&participants));
     // Everyone who began and is not done continues: their learners are restored now, not when
     // they come back, so that the page is ready for them.
     let mut resuming = 0;

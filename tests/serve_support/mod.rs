@@ -4,6 +4,8 @@
 
 #![allow(dead_code)] // Each test file uses a different part of this module.
 
+pub mod study;
+
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};

@@ -1,0 +1,161 @@
+//! `gem study` for the tests: create a study of task 9 with quick budgets, serve it, and
+//! answer through a participant's link.
+
+use super::{oracle_answer, request, PATIENCE};
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The quick budgets of a study in a test.
+pub const QUICK: [&str; 6] = [
+    "--mairl-steps",
+    "3000",
+    "--finetune-steps",
+    "50",
+    "--eval-layouts",
+    "2",
+];
+
+pub fn gem(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gem"))
+        .args(args)
+        .output()
+        .expect("gem runs")
+}
+
+pub fn json_of(output: &Output) -> Value {
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).expect("one JSON object")
+}
+
+/// `gem study create task9 … --json` into `dir`.
+pub fn create(dir: &Path, methods: &str, queries: usize, participants: usize) -> Value {
+    let (dir, queries, participants) = (
+        dir.to_string_lossy().into_owned(),
+        queries.to_string(),
+        participants.to_string(),
+    );
+    let mut args = vec![
+        "study",
+        "create",
+        "task9",
+        "--methods",
+        methods,
+        "--queries",
+        &queries,
+        "--participants",
+        &participants,
+        "--out",
+        &dir,
+        "--json",
+    ];
+    args.extend(QUICK);
+    json_of(&gem(&args))
+}
+
+/// A running `gem study serve`, killed when dropped.
+pub struct StudyServer {
+    child: Child,
+    /// Where it listens.
+    pub addr: SocketAddr,
+    /// The admin page's path, `/admin/<token>/`.
+    pub admin: String,
+}
+
+impl StudyServer {
+    pub fn start(dir: &Path) -> StudyServer {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_gem"))
+            .args(["study", "serve", &dir.to_string_lossy(), "--port", "0"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("gem study serve starts");
+        let stdout = child.stdout.take().expect("piped stdout");
+        let mut lines = BufReader::new(stdout).lines();
+        let mut found = None;
+        for line in lines.by_ref() {
+            let line = line.expect("stdout is text");
+            if let Some(url) = line.strip_prefix("open http://") {
+                let (addr, path) = url.split_once('/').expect("an address and a path");
+                found = Some((addr.parse().expect("an address"), format!("/{path}")));
+                break;
+            }
+        }
+        std::thread::spawn(move || lines.for_each(drop));
+        let (addr, admin) = found.expect("gem study serve prints its admin URL");
+        StudyServer { child, addr, admin }
+    }
+
+    pub fn state(&self, link: &str) -> Value {
+        let (status, body) = request(self.addr, "GET", &format!("{link}api/state"), None);
+        assert_eq!(status, 200, "{body}");
+        serde_json::from_str(&body).expect("the state is JSON")
+    }
+
+    pub fn post(&self, link: &str, what: &str, body: &str) -> (u16, Value) {
+        let (status, text) = request(self.addr, "POST", &format!("{link}api/{what}"), Some(body));
+        (status, serde_json::from_str(&text).expect("JSON"))
+    }
+
+    pub fn answer(&self, link: &str, query_id: u64, answer: &str) -> u16 {
+        let body = format!(r#"{{"query_id": {query_id}, "answer": "{answer}"}}"#);
+        self.post(link, "answer", &body).0
+    }
+
+    /// Polls `link`'s state until `done(state)`.
+    pub fn wait_until(&self, link: &str, what: &str, done: impl Fn(&Value) -> bool) -> Value {
+        let deadline = Instant::now() + PATIENCE;
+        loop {
+            let state = self.state(link);
+            if done(&state) {
+                return state;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "waited too long for {what}: {state}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits for a query or the end, and answers from the true goal; false once finished.
+    pub fn answer_next(&self, link: &str) -> bool {
+        let state = self.wait_until(link, "a query or the end", |s| {
+            s["status"] == "waiting" || s["status"] == "finished"
+        });
+        if state["status"] == "finished" {
+            return false;
+        }
+        let id = state["query_id"].as_u64().expect("a query id");
+        assert_eq!(self.answer(link, id, oracle_answer(&state)), 200);
+        true
+    }
+
+    pub fn kill(mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for StudyServer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+pub fn links(created: &Value) -> Vec<String> {
+    created["participants"]
+        .as_array()
+        .expect("participants")
+        .iter()
+        .map(|p| p["link"].as_str().expect("a link").to_string())
+        .collect()
+}
