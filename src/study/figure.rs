@@ -2,7 +2,6 @@
 //! answers, one line per method (the mean across participants) in a band of ± one standard
 //! error, and each method's oracle line dashed.
 
-use super::report::MethodCurve;
 use crate::experiment::chart::{
     self, axis_range, label, line, middle, Axes, Drawing, Fonts, Pattern, Pen, Weight, TEXT_COLOUR,
 };
@@ -10,7 +9,20 @@ use crate::experiment::figure::pen;
 use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::{ChartBuilder, Color, DrawingArea, DrawingBackend, Polygon};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
+
+/// One method's curve: after k answers (k from 1), mean and standard error of R_eval across
+/// the participants whose session reached k, and how many did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MethodCurve {
+    /// The method.
+    pub method: String,
+    /// `(answers, mean, s.e., sessions)`.
+    pub points: Vec<(usize, f64, f64, usize)>,
+    /// The oracle line: mean over the method's finished sessions.
+    pub oracle: Option<f64>,
+}
 
 const SIZE: (f64, f64) = (720.0, 420.0);
 /// The plot's left, top, right and bottom insets, pixels.

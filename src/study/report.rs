@@ -9,7 +9,7 @@
 
 use super::create::session_spec;
 use super::db::{self, Db, StoredEntry};
-use super::figure;
+use super::figure::{self, MethodCurve};
 use super::tally::{answer_seconds, Tally};
 use crate::error::bad_input;
 use crate::experiment::results::mean_se;
@@ -51,18 +51,6 @@ pub struct SessionRow {
     pub curve: Vec<f64>,
     /// The oracle line of the session's test (once it is over).
     pub oracle_r_eval: Option<f64>,
-}
-
-/// One method's curve: after k answers (k from 1), mean and standard error of R_eval across
-/// the participants whose session reached k, and how many did.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct MethodCurve {
-    /// The method.
-    pub method: String,
-    /// `(answers, mean, s.e., sessions)`.
-    pub points: Vec<(usize, f64, f64, usize)>,
-    /// The oracle line: mean over the method's finished sessions.
-    pub oracle: Option<f64>,
 }
 
 /// What the report found.
