@@ -1,5 +1,5 @@
 //! A person's session seen from the learner's side: the run driver, fed the answers the page's
-//! [`Session`] logged, publishing each query it computes. `gem serve` drives one on a thread of
+//! [`Session`](super::session::Session) logged, publishing each query it computes. `gem serve` drives one on a thread of
 //! its own; a study drives many from a shared pool of worker threads, one step at a time.
 //!
 //! The order on disk is what makes a restart exact: a query is checkpointed (pending) before it
