@@ -6,7 +6,7 @@ mod serve_support;
 
 use serde_json::Value;
 use serve_support::study::{create, gem, json_of, links, StudyServer};
-use serve_support::{oracle_answer, request, request_sending};
+use serve_support::{oracle_answer, request, request_sending, request_to};
 use std::time::Duration;
 
 #[test]
@@ -107,6 +107,18 @@ fn a_study_is_created_served_answered_and_reported() {
         404
     );
     assert_eq!(request(server.addr, "GET", "/", None).0, 404);
+    let (status, _, _) = request_to(
+        server.addr,
+        "evil.example:80",
+        "GET",
+        &format!("{}api/state", links[0]),
+        None,
+        &[],
+    );
+    assert_eq!(
+        status, 421,
+        "a page under another host name (DNS rebinding) reads nothing"
+    );
     let wrong_admin = format!("/admin/{}/", tokens[0]);
     assert_eq!(request(server.addr, "GET", &wrong_admin, None).0, 404);
     let (status, page) = request(server.addr, "GET", &server.admin, None);
