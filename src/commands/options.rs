@@ -2,11 +2,13 @@
 //! experiment`), declared once so that their names, defaults and help agree.
 
 use crate::error::bad_input;
+use crate::serve::hosts::AllowedHost;
 use anyhow::Result;
 use gem_driver::{parse_edge_input, MethodName};
 use gem_driver::{RunSpec, Tuning};
 use gem_learn::nn::EdgeInput;
 use gem_learn::oracle::OracleSpec;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 
 /// Which run: the method, the seed, the budget and where its directory goes.
@@ -25,6 +27,31 @@ pub struct RunOptions {
     /// Root of the run directories.
     #[arg(long, default_value = "runs")]
     pub runs_dir: PathBuf,
+}
+
+/// Where a web server listens, and under which names it may be reached (`gem serve`,
+/// `gem study serve`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct ListenOptions {
+    /// Port to listen on (0: any free port; the URL printed says which).
+    #[arg(long, default_value_t = 8080)]
+    pub port: u16,
+    /// Address to listen on. The default serves this machine only; another address (or
+    /// 0.0.0.0, all of them) lets anyone who reaches it answer, by IP address.
+    #[arg(long, default_value_t = IpAddr::V4(Ipv4Addr::LOCALHOST))]
+    pub bind: IpAddr,
+    /// Another host name (or address) the page may be opened under, without the port; repeat
+    /// for more. Requests naming any other host than localhost, a loopback address, the
+    /// address they reached or these are refused (421).
+    #[arg(long = "allow-host", value_name = "NAME", value_parser = AllowedHost::parse)]
+    pub allow_host: Vec<AllowedHost>,
+}
+
+impl ListenOptions {
+    /// The address to listen on.
+    pub fn addr(&self) -> SocketAddr {
+        SocketAddr::new(self.bind, self.port)
+    }
 }
 
 /// Who answers a simulated run.

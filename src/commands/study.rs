@@ -1,14 +1,12 @@
 //! `gem study`: a study of many people at once (see `crate::study` and docs/study.md).
 
-use super::options::{EvaluationOptions, TuningOptions};
+use super::options::{EvaluationOptions, ListenOptions, TuningOptions};
 use crate::error::bad_input;
 use crate::files::{print_json, read_text};
-use crate::serve::hosts::AllowedHost;
 use crate::study::{create, db::Db, report, server, status};
 use crate::task_arg::TaskArg;
 use anyhow::Result;
 use gem_driver::{MethodName, RunSpec};
-use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 
 /// A study of many people at once: one database, a personal link per participant, one server,
@@ -70,15 +68,8 @@ pub struct CreateArgs {
 pub struct ServeArgs {
     /// The study's directory.
     dir: PathBuf,
-    /// Port to listen on (0: any free port).
-    #[arg(long, default_value_t = 8080)]
-    port: u16,
-    /// Address to listen on (the default serves this machine only; 0.0.0.0 all addresses).
-    #[arg(long, default_value_t = IpAddr::V4(Ipv4Addr::LOCALHOST))]
-    bind: IpAddr,
-    /// Another host name (or address) the pages may be opened under; repeat for more.
-    #[arg(long = "allow-host", value_name = "NAME", value_parser = AllowedHost::parse)]
-    allow_host: Vec<AllowedHost>,
+    #[command(flatten)]
+    listen: ListenOptions,
     /// Worker threads running the learners (default: one per core): never more learners
     /// compute at once, however many people answer.
     #[arg(long)]
@@ -118,8 +109,8 @@ pub fn run(command: Command) -> Result<()> {
         Command::Create(args) => create_study(args),
         Command::Serve(args) => server::run(server::Options {
             dir: args.dir,
-            addr: SocketAddr::new(args.bind, args.port),
-            allowed_hosts: args.allow_host,
+            addr: args.listen.addr(),
+            allowed_hosts: args.listen.allow_host,
             workers: args.workers,
         }),
         Command::Status(args) => show_status(args),

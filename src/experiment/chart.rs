@@ -27,7 +27,7 @@ use plotters::drawing::{DrawingArea, IntoDrawingArea};
 use plotters::element::{
     DashedPathElement, DottedPathElement, Drawable, PathElement, PointCollection, Rectangle,
 };
-use plotters::prelude::{BitMapBackend, ChartContext, SVGBackend};
+use plotters::prelude::{BitMapBackend, ChartBuilder, ChartContext, SVGBackend};
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{
     Color, FontDesc, FontFamily, FontStyle, FontTransform, RGBColor, ShapeStyle, BLACK,
@@ -395,6 +395,38 @@ where
         }
     }
     .map_err(failed)
+}
+
+/// A plot of `x` against `y` on `area`, inset by (left, top, right, bottom) pixels for the tick
+/// labels and the titles [`axes`] draws.
+pub fn plot<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    (left, top, right, bottom): (u32, u32, u32, u32),
+    x: Range<f64>,
+    y: Range<f64>,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>> {
+    ChartBuilder::on(area)
+        .margin_top(top)
+        .margin_right(right)
+        .x_label_area_size(bottom)
+        .y_label_area_size(left)
+        .build_cartesian_2d(x, y)
+        .map_err(failed)
+}
+
+/// One row of a legend on `root`: a sample of `pen`'s line from `left`, then `text`, centred
+/// on `y`.
+pub fn legend_row<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    (left, y): (f64, f64),
+    pen: Pen,
+    text: &str,
+    style: &Text,
+) -> Result<()> {
+    let (start, y_px) = (left as i32, y.round() as i32);
+    let end = start + pen.pattern.sample_length(30) as i32;
+    line(root, &[(start, y_px), (end, y_px)], pen)?;
+    label(root, text, (left + 36.0, y), style)
 }
 
 /// What [`axes`] draws besides the grid and the axis lines.

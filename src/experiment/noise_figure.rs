@@ -14,7 +14,7 @@ use super::figure::pen;
 use super::results::{held_at, runs, Row};
 use anyhow::Result;
 use plotters::coord::Shift;
-use plotters::prelude::{ChartBuilder, Circle, Color, DrawingArea, DrawingBackend};
+use plotters::prelude::{Circle, Color, DrawingArea, DrawingBackend};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -106,13 +106,7 @@ impl NoiseFigure<'_> {
         label(&area, &title[panel], at, &bold)?;
         let (x_range, x_decimals) = axis_range(0.0, self.max_rate.max(0.05), 5);
         let (y_range, y_decimals) = axis_range(0.0, 1.0, 6);
-        let mut chart = ChartBuilder::on(&area)
-            .margin_top(INSETS.1)
-            .margin_right(INSETS.2)
-            .x_label_area_size(INSETS.3)
-            .y_label_area_size(INSETS.0)
-            .build_cartesian_2d(x_range, y_range)
-            .map_err(chart::failed)?;
+        let mut chart = chart::plot(&area, INSETS, x_range, y_range)?;
         let axes = Axes {
             ticks: (5, 6),
             decimals: (x_decimals, y_decimals),
@@ -170,11 +164,7 @@ impl Drawing for NoiseFigure<'_> {
         let text = self.fonts.text(TEXT_PX, Weight::Regular, TEXT_COLOUR);
         for (place, method) in self.series.keys().enumerate() {
             let y = middle(MARGIN + 24.0 + LEGEND_ROW * (place as f64 + 0.7), TEXT_PX);
-            let pen = pen(method, place);
-            let (start, y_px) = (MARGIN as i32, y.round() as i32);
-            let end = start + pen.pattern.sample_length(30) as i32;
-            line(root, &[(start, y_px), (end, y_px)], pen)?;
-            label(root, method, (MARGIN + 36.0, y), &text)?;
+            chart::legend_row(root, (MARGIN, y), pen(method, place), method, &text)?;
         }
         let top = MARGIN + 24.0 + self.legend_height();
         for panel in 0..2 {

@@ -8,7 +8,7 @@ use crate::experiment::chart::{
 use crate::experiment::figure::pen;
 use anyhow::Result;
 use plotters::coord::Shift;
-use plotters::prelude::{ChartBuilder, Color, DrawingArea, DrawingBackend, Polygon};
+use plotters::prelude::{Color, DrawingArea, DrawingBackend, Polygon};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -74,20 +74,12 @@ impl Drawing for StudyFigure<'_> {
         let text = self.fonts.text(TEXT_PX, Weight::Regular, TEXT_COLOUR);
         for (place, curve) in self.curves.iter().enumerate() {
             let y = middle(MARGIN + 24.0 + LEGEND_ROW * (place as f64 + 0.7), TEXT_PX);
-            let pen = pen(&curve.method, place);
-            let (start, y_px) = (MARGIN as i32, y.round() as i32);
-            let end = start + pen.pattern.sample_length(30) as i32;
-            line(root, &[(start, y_px), (end, y_px)], pen)?;
             let n = curve.points.first().map_or(0, |p| p.3);
             let oracle = curve
                 .oracle
                 .map_or(String::new(), |o| format!(", oracle line {o:+.2} (dashed)"));
-            label(
-                root,
-                &format!("{} ({n} participants{oracle})", curve.method),
-                (MARGIN + 36.0, y),
-                &text,
-            )?;
+            let entry = format!("{} ({n} participants{oracle})", curve.method);
+            chart::legend_row(root, (MARGIN, y), pen(&curve.method, place), &entry, &text)?;
         }
         let top = (MARGIN + 24.0 + self.legend_height()) as i32;
         let area = root
@@ -103,13 +95,7 @@ impl Drawing for StudyFigure<'_> {
         let (low, high) = self.y_bounds();
         let (y_range, y_decimals) = axis_range(low, high, 6);
         let (x_span, y_span) = ((x_range.start, x_range.end), (y_range.start, y_range.end));
-        let mut chart = ChartBuilder::on(&area)
-            .margin_top(INSETS.1)
-            .margin_right(INSETS.2)
-            .x_label_area_size(INSETS.3)
-            .y_label_area_size(INSETS.0)
-            .build_cartesian_2d(x_range, y_range)
-            .map_err(chart::failed)?;
+        let mut chart = chart::plot(&area, INSETS, x_range, y_range)?;
         let axes = Axes {
             ticks: (6, 6),
             decimals: (x_decimals, y_decimals),

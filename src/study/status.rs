@@ -118,16 +118,21 @@ pub fn of(dir: &Path, db: &Db) -> Result<Status> {
     })
 }
 
-fn seconds(value: Option<f64>) -> String {
-    value.map_or("–".into(), |s| format!("{s:.1}"))
+/// What a participant is doing now, in words: `done`, the session under way and its answers,
+/// or their learner's failure (as `failed` words it).
+fn doing(p: &ParticipantStatus, queries: usize, failed: impl Fn(&str) -> String) -> String {
+    match (&p.current, &p.failure) {
+        (_, Some(failure)) => failed(failure),
+        (Some((n, method, answers)), None) => format!("{n}: {method} {answers}/{queries}"),
+        (None, None) => "done".to_string(),
+    }
 }
 
-/// The progress as a terminal table; with `links`, each participant's link too.
-pub fn text(status: &Status, links: bool) -> String {
-    let mut out = format!(
-        "study {}: {} × {} queries; {} of {} participants began, {} finished; sessions {}/{}; \
-         {} answers stored\n",
-        status.study.display(),
+/// The study in a line: methods, budget, who began and finished, sessions and answers.
+fn summary(status: &Status) -> String {
+    format!(
+        "{} × {} queries; {} of {} participants began, {} finished; sessions {}/{}; {} answers \
+         stored",
         status.methods.join(", "),
         status.queries,
         status.began,
@@ -136,16 +141,19 @@ pub fn text(status: &Status, links: bool) -> String {
         status.sessions_done,
         status.sessions,
         status.answers_stored,
-    );
+    )
+}
+
+fn seconds(value: Option<f64>) -> String {
+    value.map_or("–".into(), |s| format!("{s:.1}"))
+}
+
+/// The progress as a terminal table; with `links`, each participant's link too.
+pub fn text(status: &Status, links: bool) -> String {
+    let mut out = format!("study {}: {}\n", status.study.display(), summary(status));
     out.push_str("participant  began  sessions  now                answers  skips  undos  s/answer  last answer\n");
     for p in &status.participants {
-        let now = match (&p.current, &p.failure) {
-            (_, Some(_)) => "FAILED".to_string(),
-            (Some((n, method, answers)), None) => {
-                format!("{n}: {method} {answers}/{}", status.queries)
-            }
-            (None, None) => "done".to_string(),
-        };
+        let now = doing(p, status.queries, |_| "FAILED".into());
         let _ = write!(
             out,
             "{:<12} {:<6} {:>3}/{:<4}  {:<18} {:>7}  {:>5}  {:>5}  {:>8}  {}",
@@ -183,17 +191,7 @@ fn escape(text: &str) -> String {
 pub fn html(status: &Status) -> String {
     let mut rows = String::new();
     for p in &status.participants {
-        let now = match (&p.current, &p.failure) {
-            (_, Some(f)) => format!("<b>failed</b>: {}", escape(f)),
-            (Some((n, method, answers)), None) => {
-                format!(
-                    "session {n}: {} {answers}/{}",
-                    escape(method),
-                    status.queries
-                )
-            }
-            (None, None) => "done".into(),
-        };
+        let now = escape(&doing(p, status.queries, |f| format!("failed: {f}")));
         let _ = write!(
             rows,
             "<tr><td>{}</td><td>{}</td><td>{}/{}</td><td>{now}</td><td>{}</td><td>{}</td>\
@@ -215,19 +213,11 @@ pub fn html(status: &Status) -> String {
          <meta http-equiv=\"refresh\" content=\"5\"><title>gem study: progress</title>\
          <style>body{{font:14px system-ui,sans-serif;margin:2em}}table{{border-collapse:collapse}}\
          td,th{{padding:4px 10px;border-bottom:1px solid #ddd;text-align:left}}</style></head>\
-         <body><h1>Study progress</h1><p>{} × {} queries · {} of {} participants began, {} \
-         finished · sessions {}/{} · {} answers stored</p><table><tr><th>participant</th>\
+         <body><h1>Study progress</h1><p>{}</p><table><tr><th>participant</th>\
          <th>began</th><th>sessions</th><th>now</th><th>answers</th><th>skips</th>\
          <th>undos</th><th>median s/answer</th><th>last answer</th><th>their page</th></tr>{rows}\
          </table><p>JSON: <a href=\"api/status\">api/status</a> · refreshed every 5 s</p>\
          </body></html>",
-        escape(&status.methods.join(", ")),
-        status.queries,
-        status.began,
-        status.participants.len(),
-        status.finished,
-        status.sessions_done,
-        status.sessions,
-        status.answers_stored,
+        escape(&summary(status)),
     )
 }

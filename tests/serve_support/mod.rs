@@ -107,18 +107,7 @@ impl Server {
 
     /// Polls the state until `done(state)`, and returns that state.
     pub fn wait_until(&self, what: &str, done: impl Fn(&Value) -> bool) -> Value {
-        let deadline = Instant::now() + PATIENCE;
-        loop {
-            let state = self.state();
-            if done(&state) {
-                return state;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "waited too long for {what}: {state}"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        poll_until(what, || self.state(), done)
     }
 
     /// Waits for query `query_id` to be asked, and returns the state then.
@@ -135,16 +124,36 @@ impl Server {
 
     /// Kills the server at once, as a crash would.
     pub fn kill(mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        kill(&mut self.child);
     }
 }
 
 impl Drop for Server {
     fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        kill(&mut self.child);
     }
+}
+
+/// Polls `state()` until `done(state)` (failing after [`PATIENCE`]), and returns that state.
+pub fn poll_until(what: &str, state: impl Fn() -> Value, done: impl Fn(&Value) -> bool) -> Value {
+    let deadline = Instant::now() + PATIENCE;
+    loop {
+        let state = state();
+        if done(&state) {
+            return state;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "waited too long for {what}: {state}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Kills `child` at once, as a crash would, and reaps it.
+pub fn kill(child: &mut Child) {
+    let _ = child.kill();
+    let _ = child.wait();
 }
 
 /// The lines of `answers.jsonl` in `run_dir` (none if it does not exist).

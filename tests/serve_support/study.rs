@@ -1,13 +1,12 @@
 //! `gem study` for the tests: create a study of task 9 with quick budgets, serve it, and
 //! answer through a participant's link.
 
-use super::{oracle_answer, request, PATIENCE};
+use super::{kill, oracle_answer, poll_until, request};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
 
 /// The quick budgets of a study in a test.
 pub const QUICK: [&str; 6] = [
@@ -111,18 +110,7 @@ impl StudyServer {
 
     /// Polls `link`'s state until `done(state)`.
     pub fn wait_until(&self, link: &str, what: &str, done: impl Fn(&Value) -> bool) -> Value {
-        let deadline = Instant::now() + PATIENCE;
-        loop {
-            let state = self.state(link);
-            if done(&state) {
-                return state;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "waited too long for {what}: {state}"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        poll_until(what, || self.state(link), done)
     }
 
     /// Waits for a query or the end, and answers from the true goal; false once finished.
@@ -139,15 +127,13 @@ impl StudyServer {
     }
 
     pub fn kill(mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        kill(&mut self.child);
     }
 }
 
 impl Drop for StudyServer {
     fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        kill(&mut self.child);
     }
 }
 
