@@ -1,7 +1,7 @@
 //! `gem bench`: the performance suite, measured on this machine and printed as a table or as
 //! one JSON object. Each part is a module: the environment, the learner's inner loops (the
-//! library's own fine-tune and scoring), M-AIRL, whole `gem run`s of this very binary, and the
-//! PyTorch comparison.
+//! library's own fine-tune and scoring), M-AIRL, whole `gem run`s of this very binary, the
+//! PyTorch comparison, and (only when asked for) a study's server under scripted participants.
 //!
 //! Every in-process figure is the median of several repetitions in the thread's CPU time (wall
 //! time for the parallel one), because the machines this runs on are often shared: CPU time
@@ -9,11 +9,13 @@
 //! wall time.
 
 mod environment;
+mod http;
 mod learning;
 mod mairl;
 mod options;
 mod report;
 mod runs;
+mod study;
 mod timing;
 mod torch;
 mod workload;
@@ -65,6 +67,12 @@ pub fn run(args: Args) -> Result<()> {
     if wanted(Part::Torch) {
         progress("PyTorch comparison");
         torch::bench(&args, &mut report);
+    }
+    // Minutes of scripted think time with the machine's cores shared by a server: not part of
+    // the default suite.
+    if args.only.contains(&Part::Study) {
+        progress("a study's server under load (scripted participants over HTTP)");
+        study::bench(args.quick, &mut report)?;
     }
 
     let machine = json!({

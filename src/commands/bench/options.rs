@@ -9,7 +9,8 @@ use std::path::PathBuf;
 #[command(
     after_help = "Examples:\n  gem bench --quick          # under a minute: skips the M-AIRL phase and the task-5 run\n  \
                   gem bench --json           # the whole suite (several minutes), one JSON object\n  \
-                  gem bench --threads 2      # the parallel figures"
+                  gem bench --threads 2      # the parallel figures\n  \
+                  gem bench --only study     # a study's server under 20 scripted participants"
 )]
 pub struct Args {
     /// Print one JSON object on stdout instead of the table.
@@ -29,7 +30,8 @@ pub struct Args {
     /// The PyTorch comparison script (default: bench/finetune_torch.py of the source tree).
     #[arg(long)]
     pub(super) torch_script: Option<PathBuf>,
-    /// Only these parts of the suite (e.g. for profiling one of them).
+    /// Only these parts of the suite (e.g. for profiling one of them); `study` runs only when
+    /// named here.
     #[arg(long, value_enum, value_delimiter = ',')]
     pub(super) only: Vec<Part>,
 }
@@ -51,6 +53,9 @@ pub(super) enum Part {
     Scaling,
     /// The PyTorch comparison (needs the fine-tune part for the ratio).
     Torch,
+    /// A study's server under load: 20 scripted participants at once (quick: 4). Minutes of
+    /// think time, so only when named (`--only study`).
+    Study,
 }
 
 /// How many times each kind of figure is measured (the median is reported).

@@ -12,10 +12,12 @@ use std::time::Instant;
 use watchmove::generate::{generate, GeneratorConfig};
 
 /// A scratch directory removed when dropped.
-struct ScratchDir(PathBuf);
+pub(super) struct ScratchDir(pub(super) PathBuf);
 
 impl ScratchDir {
-    fn new() -> Result<Self> {
+    /// A new empty directory under the system's temporary directory, named after this
+    /// process and the clock so that concurrent benches do not share it.
+    pub(super) fn new() -> Result<Self> {
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.subsec_nanos());

@@ -55,6 +55,18 @@ pub(super) fn median(values: &mut [f64]) -> f64 {
     }
 }
 
+/// The `p`-quantile (0 < p ≤ 1) of `values` by the nearest rank: the smallest value that at
+/// least a share `p` of them do not exceed (so a reported p95 is a latency someone had).
+pub(super) fn percentile(values: &mut [f64], p: f64) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let rank = (p * n as f64).ceil() as usize;
+    values[rank.clamp(1, n) - 1]
+}
+
 /// Seconds per call of `f`: the median over `reps` repetitions of enough calls to fill about
 /// [`MICRO_REP_SECONDS`] each (the kernel's CPU-time counter is only as fine as a scheduler tick).
 pub(super) fn median_per_call(reps: usize, mut f: impl FnMut()) -> f64 {
@@ -113,5 +125,15 @@ mod tests {
         assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
         assert!(median(&mut []).is_nan());
+    }
+
+    #[test]
+    fn percentiles_by_the_nearest_rank() {
+        let mut values: Vec<f64> = (1..=20).rev().map(f64::from).collect();
+        assert_eq!(percentile(&mut values, 0.95), 19.0);
+        assert_eq!(percentile(&mut values, 1.0), 20.0);
+        assert_eq!(percentile(&mut values, 0.5), 10.0);
+        assert_eq!(percentile(&mut [7.0], 0.95), 7.0);
+        assert!(percentile(&mut [], 0.95).is_nan());
     }
 }
