@@ -178,8 +178,21 @@ impl Db {
             )));
         }
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        let mut db = Db::connect(&path, OpenFlags::default())?;
-        let tx = db.conn.transaction()?;
+        let created = Db::connect(&path, OpenFlags::default())
+            .and_then(|mut db| db.fill(settings, participants).map(|()| db));
+        if created.is_err() {
+            // Nothing half-made stays behind to refuse the next attempt.
+            for suffix in ["", "-wal", "-shm"] {
+                let _ = std::fs::remove_file(dir.join(format!("{FILE}{suffix}")));
+            }
+        }
+        created
+    }
+
+    /// Writes the schema, `settings` and `participants` into a new database, in one
+    /// transaction.
+    fn fill(&mut self, settings: &Settings, participants: &[NewParticipant]) -> Result<()> {
+        let tx = self.conn.transaction()?;
         tx.execute_batch(SCHEMA)?;
         tx.pragma_update(None, "user_version", SCHEMA_VERSION)?;
         tx.execute(
@@ -207,7 +220,7 @@ impl Db {
             }
         }
         tx.commit()?;
-        Ok(db)
+        Ok(())
     }
 
     /// Opens the study in `dir` to read and write.
