@@ -1,23 +1,14 @@
 //! `gem study` for the tests: create a study of task 9 with quick budgets, serve it, and
 //! answer through a participant's link.
 
-use super::{kill, oracle_answer, poll_until, request};
+use super::{kill, oracle_answer, poll_until, request, QUICK};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 
-/// The quick budgets of a study in a test.
-pub const QUICK: [&str; 6] = [
-    "--mairl-steps",
-    "3000",
-    "--finetune-steps",
-    "50",
-    "--eval-layouts",
-    "2",
-];
-
+/// Runs `gem` with `args` and waits for it.
 pub fn gem(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_gem"))
         .args(args)
@@ -25,6 +16,7 @@ pub fn gem(args: &[&str]) -> Output {
         .expect("gem runs")
 }
 
+/// The one JSON object a successful `gem … --json` printed.
 pub fn json_of(output: &Output) -> Value {
     assert!(
         output.status.success(),
@@ -55,7 +47,8 @@ pub fn create(dir: &Path, methods: &str, queries: usize, participants: usize) ->
         &dir,
         "--json",
     ];
-    args.extend(QUICK);
+    // A test session's budgets, but the study's own budget of queries.
+    args.extend(&QUICK[2..]);
     json_of(&gem(&args))
 }
 
@@ -137,6 +130,7 @@ impl Drop for StudyServer {
     }
 }
 
+/// The participants' links of `gem study create --json`'s output.
 pub fn links(created: &Value) -> Vec<String> {
     created["participants"]
         .as_array()
