@@ -10,11 +10,11 @@
 use super::create::session_spec;
 use super::db::{self, Db, StoredEntry};
 use super::figure::{self, MethodCurve};
-use super::tally::{answer_seconds, Tally};
+use super::tally::{answer_seconds, kept, Tally};
 use crate::error::bad_input;
 use crate::experiment::results::mean_se;
 use crate::files::{read_text, write_atomic};
-use crate::serve::answers::Entry;
+use crate::serve::answers::{AnswerRecord, Entry};
 use crate::serve::session::state_from_value;
 use anyhow::{Context, Result};
 use gem_driver::{resolve, MethodName, RunDir};
@@ -144,30 +144,32 @@ pub fn read(dir: &Path) -> Result<(Report, Vec<CsvLine>)> {
 
 /// Whether each answer in effect said what the exact goal says: (accepts and rejects, agreed).
 fn agreement(entries: &[&StoredEntry], goal: &Goal) -> (usize, usize) {
-    let mut in_effect = Vec::new();
-    for e in entries {
-        match &e.value {
-            Entry::Answer(a) => in_effect.push(a),
-            Entry::Undo(_) => {
-                in_effect.pop();
-            }
-        }
-    }
-    let mut judged = 0;
-    let mut agreed = 0;
-    for a in in_effect {
-        let Some(state) = state_from_value(&a.state) else {
-            continue;
-        };
-        let accepted = match a.answer {
-            Answer::Accept => true,
-            Answer::Reject => false,
-            Answer::Skip => continue,
-        };
-        judged += 1;
-        agreed += usize::from(accepted == goal.holds(&state));
-    }
-    (judged, agreed)
+    let values: Vec<&Entry> = entries.iter().map(|e| &e.value).collect();
+    let agrees: Vec<bool> = values
+        .iter()
+        .zip(kept(&values))
+        .filter(|(_, kept)| *kept)
+        .filter_map(|(entry, _)| match entry {
+            Entry::Answer(a) => agrees(a, goal),
+            Entry::Undo(_) => None,
+        })
+        .collect();
+    (agrees.len(), agrees.iter().filter(|&&a| a).count())
+}
+
+/// Whether the exact goal holds in the state `answer` judged (`None` for a damaged state).
+fn goal_holds(answer: &AnswerRecord, goal: &Goal) -> Option<bool> {
+    state_from_value(&answer.state).map(|s| goal.holds(&s))
+}
+
+/// Whether `answer` said what the exact goal says of its state; `None` for a skip.
+fn agrees(answer: &AnswerRecord, goal: &Goal) -> Option<bool> {
+    let accepted = match answer.answer {
+        Answer::Accept => true,
+        Answer::Reject => false,
+        Answer::Skip => return None,
+    };
+    goal_holds(answer, goal).map(|holds| holds == accepted)
 }
 
 /// R_eval after each answer of the session in `run_dir`, from its `queries.jsonl` (empty
@@ -234,19 +236,8 @@ fn csv_lines(
     entries: &[&StoredEntry],
     goal: &Goal,
 ) -> Vec<CsvLine> {
-    // Which answers the learner kept: an undo removes the answer before it.
-    let mut kept = vec![true; entries.len()];
-    let mut open: Vec<usize> = Vec::new();
-    for (i, e) in entries.iter().enumerate() {
-        match &e.value {
-            Entry::Answer(_) => open.push(i),
-            Entry::Undo(_) => {
-                if let Some(j) = open.pop() {
-                    kept[j] = false;
-                }
-            }
-        }
-    }
+    let values: Vec<&Entry> = entries.iter().map(|e| &e.value).collect();
+    let kept = kept(&values);
     entries
         .iter()
         .zip(kept)
@@ -260,12 +251,8 @@ fn csv_lines(
             ];
             let rest = match &e.value {
                 Entry::Answer(a) => {
-                    let holds = state_from_value(&a.state).map(|s| goal.holds(&s));
-                    let agrees = match (a.answer, holds) {
-                        (Answer::Accept, Some(h)) => h.to_string(),
-                        (Answer::Reject, Some(h)) => (!h).to_string(),
-                        _ => String::new(),
-                    };
+                    let holds = goal_holds(a, goal);
+                    let agrees = agrees(a, goal).map_or(String::new(), |a| a.to_string());
                     vec![
                         "answer".into(),
                         a.query_id.to_string(),

@@ -186,7 +186,8 @@ impl Participant {
                 return Ok(());
             }
             self.session().think("saving this session");
-            learner.finish()?;
+            // The run's own end (summary, pictures); the page shows no outcome in a study.
+            learner.driver.finish()?;
             {
                 let db = lock(&self.db);
                 db.finish_session(planned.id, &now())?;
@@ -488,9 +489,11 @@ pub fn run(options: Options) -> Result<()> {
 
     let hosts = Hosts::new(local.port(), allowed_hosts);
     let study = Arc::new(Study {
-        by_token: participants
+        // The participants were built from `rows`, in order.
+        by_token: rows
             .iter()
-            .map(|p| (token_of(&rows, p.id), Arc::clone(p)))
+            .zip(participants.iter())
+            .map(|(row, p)| (row.token.clone(), Arc::clone(p)))
             .collect(),
         admin_token: settings.admin_token.clone(),
         dir: dir.clone(),
@@ -513,13 +516,6 @@ pub fn run(options: Options) -> Result<()> {
     let (_keep_open, never) = tokio::sync::oneshot::channel();
     print_where_to_open(local, &hosts, &format!("admin/{}/", settings.admin_token));
     serve_until_stopped(listener, router(study, hosts), never)
-}
-
-fn token_of(rows: &[db::Participant], id: i64) -> String {
-    rows.iter()
-        .find(|r| r.id == id)
-        .map(|r| r.token.clone())
-        .unwrap_or_default()
 }
 
 /// The intro's Markdown as HTML (the study's own text: its HTML is passed through).

@@ -28,31 +28,50 @@ pub struct Tally {
 impl Tally {
     /// Counts `entries`, a session's log in order.
     pub fn of<'a>(entries: impl IntoIterator<Item = &'a Entry>) -> Tally {
+        let entries: Vec<&Entry> = entries.into_iter().collect();
         let mut tally = Tally::default();
-        let mut in_effect: Vec<Answer> = Vec::new();
         let mut seconds = Vec::new();
-        for entry in entries {
+        for (entry, kept) in entries.iter().zip(kept(&entries)) {
             match entry {
                 Entry::Answer(a) => {
                     tally.stored += 1;
-                    in_effect.push(a.answer);
+                    if kept {
+                        tally.answers += 1;
+                        tally.skips += usize::from(a.answer == Answer::Skip);
+                        tally.accepts += usize::from(a.answer == Answer::Accept);
+                    }
                     if let Some(s) = answer_seconds(&a.shown_at, &a.answered_at) {
                         seconds.push(s);
                     }
                     tally.last_answer_at = Some(a.answered_at.clone());
                 }
-                Entry::Undo(_) => {
-                    tally.undos += 1;
-                    in_effect.pop();
-                }
+                Entry::Undo(_) => tally.undos += 1,
             }
         }
-        tally.answers = in_effect.len();
-        tally.skips = in_effect.iter().filter(|&&a| a == Answer::Skip).count();
-        tally.accepts = in_effect.iter().filter(|&&a| a == Answer::Accept).count();
         tally.median_answer_s = median(&mut seconds);
         tally
     }
+}
+
+/// Per entry of a session's log, whether it is an answer still in effect: an undo takes back
+/// the answer before it (undos themselves are `false`).
+pub fn kept(entries: &[&Entry]) -> Vec<bool> {
+    let mut kept = vec![false; entries.len()];
+    let mut open: Vec<usize> = Vec::new();
+    for (i, entry) in entries.iter().enumerate() {
+        match entry {
+            Entry::Answer(_) => {
+                kept[i] = true;
+                open.push(i);
+            }
+            Entry::Undo(_) => {
+                if let Some(j) = open.pop() {
+                    kept[j] = false;
+                }
+            }
+        }
+    }
+    kept
 }
 
 /// Seconds between two of the log's timestamps.

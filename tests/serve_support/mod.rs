@@ -4,6 +4,8 @@
 
 #![allow(dead_code)] // Each test file uses a different part of this module.
 
+#[path = "../bin_support/mod.rs"]
+pub mod bin_support;
 pub mod study;
 
 use serde_json::Value;

@@ -1,30 +1,13 @@
 //! `gem study` for the tests: create a study of task 9 with quick budgets, serve it, and
 //! answer through a participant's link.
 
+pub use super::bin_support::{gem, json_of};
 use super::{kill, oracle_answer, poll_until, request, QUICK};
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
-
-/// Runs `gem` with `args` and waits for it.
-pub fn gem(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gem"))
-        .args(args)
-        .output()
-        .expect("gem runs")
-}
-
-/// The one JSON object a successful `gem … --json` printed.
-pub fn json_of(output: &Output) -> Value {
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    serde_json::from_slice(&output.stdout).expect("one JSON object")
-}
+use std::process::{Child, Command, Stdio};
 
 /// `gem study create task9 … --json` into `dir`.
 pub fn create(dir: &Path, methods: &str, queries: usize, participants: usize) -> Value {
