@@ -3,7 +3,8 @@
 use super::options::{EvaluationOptions, ListenOptions, TuningOptions};
 use crate::error::bad_input;
 use crate::files::{print_json, read_text};
-use crate::study::{create, db::Db, report, server, status};
+use crate::study::db::{Db, Protocol};
+use crate::study::{create, report, server, status};
 use crate::task_arg::TaskArg;
 use anyhow::Result;
 use gem_driver::{MethodName, RunSpec};
@@ -43,10 +44,41 @@ pub struct CreateArgs {
     /// each in their order) has seed SEED + k.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// A Markdown file shown before the first query: instructions, consent (default: a short
+    /// A Markdown file shown before the first query: the instructions (default: a short
     /// built-in text).
     #[arg(long, value_name = "FILE.md")]
     intro: Option<PathBuf>,
+    /// A Markdown file: the consent form, shown after the intro with "I agree" and "I do not
+    /// agree" (default: a short built-in text; read it before using it with people).
+    #[arg(long, value_name = "FILE.md")]
+    consent: Option<PathBuf>,
+    /// The consent form's version, stored with every participant's choice.
+    #[arg(long, default_value = "1", value_name = "V")]
+    consent_version: String,
+    /// Where a participant is sent when their study ends (done, declined, timed out or
+    /// failed): `{code}` in it is replaced by their completion code; without `{code}`,
+    /// `cc=CODE` is added (Prolific's https://app.prolific.com/submissions/complete).
+    #[arg(long, value_name = "URL")]
+    completion_url: Option<String>,
+    /// A completion code of your own, as KIND=CODE (KIND: completed, declined, failed,
+    /// timed_out), e.g. the ones Prolific made; repeatable. The others are drawn at random.
+    #[arg(long = "completion-code", value_name = "KIND=CODE", value_parser = parse_code)]
+    completion_codes: Vec<(String, String)>,
+    /// The share of the queries shown that are catch queries (states whose answer the task's
+    /// goal decides; never handed to the learner), in [0, 1).
+    #[arg(long, default_value_t = 0.1, value_name = "R")]
+    catch_rate: f64,
+    /// Answers given sooner than this after their query was shown are flagged in the report.
+    #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
+    min_answer_seconds: f64,
+    /// A time limit from consenting to the last answer, shown to the participant; past it
+    /// no answer is taken and the participant gets the `timed_out` code.
+    #[arg(long, value_name = "MINUTES")]
+    time_limit: Option<f64>,
+    /// How long the study takes, as the intro announces it (default: an estimate, 8 s a
+    /// query and a minute a session).
+    #[arg(long, value_name = "MINUTES")]
+    duration: Option<f64>,
     /// The study's directory (it must not hold a study yet).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -128,6 +160,23 @@ fn create_study(args: CreateArgs) -> Result<()> {
         Some(path) => read_text(path)?,
         None => create::DEFAULT_INTRO.to_string(),
     };
+    let consent = match &args.consent {
+        Some(path) => read_text(path)?,
+        None => create::DEFAULT_CONSENT.to_string(),
+    };
+    let protocol = Protocol {
+        consent,
+        consent_version: args.consent_version.clone(),
+        completion_url: args.completion_url.clone(),
+        catch_rate: args.catch_rate,
+        min_answer_s: args.min_answer_seconds,
+        time_limit_min: args.time_limit,
+        duration_min: args.duration.unwrap_or(0.0),
+        ..Protocol::default()
+    };
+    if args.duration.is_some_and(|d| !(d > 0.0 && d.is_finite())) {
+        return Err(bad_input("--duration must be a positive number of minutes"));
+    }
     let tuning = args.tuning.tuning();
     let run = RunSpec {
         task: args.task.task,
@@ -151,6 +200,8 @@ fn create_study(args: CreateArgs) -> Result<()> {
         participants: args.participants,
         seed: args.seed,
         intro,
+        protocol,
+        codes: args.completion_codes.clone(),
         out: args.out.clone(),
     })?;
     if args.json {
@@ -183,8 +234,30 @@ fn create_study(args: CreateArgs) -> Result<()> {
         "admin page: {}  (links are paths: prefix them with the server's address)",
         listing["admin"].as_str().unwrap_or("")
     );
+    if let Some(join) = listing["join"].as_str() {
+        println!(
+            "join URL:   {join}?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}&STUDY_ID={{{{%STUDY_ID%}}}}&SESSION_ID={{{{%SESSION_ID%}}}}"
+        );
+        println!("            (or {join}?participant=ID: each new ID gets a free link, a returning one its own)");
+    }
+    let codes = &listing["completion_codes"];
+    println!(
+        "completion codes: completed {}, declined {}, failed {}, timed_out {}",
+        codes["completed"].as_str().unwrap_or(""),
+        codes["declined"].as_str().unwrap_or(""),
+        codes["failed"].as_str().unwrap_or(""),
+        codes["timed_out"].as_str().unwrap_or("")
+    );
     println!("serve it with: gem study serve {}", args.out.display());
     Ok(())
+}
+
+/// `KIND=CODE` of `--completion-code`.
+fn parse_code(text: &str) -> Result<(String, String), String> {
+    let (kind, code) = text
+        .split_once('=')
+        .ok_or_else(|| format!("{text:?} is not KIND=CODE (e.g. completed=C1A2B3C4)"))?;
+    Ok((kind.trim().to_string(), code.trim().to_string()))
 }
 
 fn show_status(args: StatusArgs) -> Result<()> {

@@ -62,6 +62,24 @@ pub trait Page: Send + Sync + 'static {
     fn state(&self) -> Value {
         self.session().status()
     }
+    /// The state of the query the page calls `id`, and its answer once given.
+    fn query_state(&self, id: usize) -> Option<(watchmove::State, Option<Answer>)> {
+        self.session().query_state(id)
+    }
+    /// `POST api/answer` to the query the page calls `id`: whether the learner has a new
+    /// answer to take up.
+    fn submit(
+        &self,
+        id: usize,
+        answer: Answer,
+        shown_for: Option<Duration>,
+    ) -> Result<bool, Refusal> {
+        self.session().submit(id, answer, shown_for).map(|()| true)
+    }
+    /// `POST api/undo` of the answer to the query the page calls `id`.
+    fn undo(&self, id: usize) -> Result<(), Refusal> {
+        self.session().undo(id)
+    }
     /// An answer or an undo was handed to the learner: let it run.
     fn wake(&self) {}
 }
@@ -232,12 +250,21 @@ fn not_found(what: &str) -> Response {
     error(StatusCode::NOT_FOUND, format!("no {what}"))
 }
 
+/// `what(page)` off the async workers (it may wait for a lock, or render the demonstration
+/// the first time), answered as JSON.
+async fn blocking_json<P: Page>(page: Arc<P>, what: fn(&P) -> Value) -> Response {
+    match tokio::task::spawn_blocking(move || what(&page)).await {
+        Ok(value) => with_type("application/json", Json(value)),
+        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+    }
+}
+
 async fn info<P: Page>(Extension(page): Extension<Arc<P>>) -> Response {
-    with_type("application/json", Json(page.info()))
+    blocking_json(page, P::info).await
 }
 
 async fn state<P: Page>(Extension(page): Extension<Arc<P>>) -> Response {
-    with_type("application/json", Json(page.state()))
+    blocking_json(page, P::state).await
 }
 
 /// `{id}.svg`: the picture of a waiting or an answered query.
@@ -253,7 +280,7 @@ async fn query_picture<P: Page>(
         return not_found("such picture (ask for /api/query/<id>.svg)");
     };
     // Serving the picture records nothing: a GET from anywhere must not change the session.
-    let found = page.session().query_state(query_id);
+    let found = page.query_state(query_id);
     let Some((query_state, answer)) = found else {
         return not_found(&format!("query {query_id} (not asked yet)"));
     };
@@ -340,7 +367,7 @@ pub fn foreign(headers: &HeaderMap) -> Option<Response> {
 }
 
 /// The HTTP response to a session's refusal.
-fn refused(refusal: Refusal) -> Response {
+pub fn refused(refusal: Refusal) -> Response {
     match refusal {
         Refusal::Storage(_) => error(StatusCode::INTERNAL_SERVER_ERROR, refusal.to_string()),
         _ => error(StatusCode::CONFLICT, refusal.to_string()),
@@ -366,14 +393,13 @@ async fn answer<P: Page>(
     // Logging syncs the disk: keep it off the async workers.
     let submitted = {
         let page = Arc::clone(&page);
-        tokio::task::spawn_blocking(move || page.session().submit(query_id, answer, shown_for))
-            .await
+        tokio::task::spawn_blocking(move || page.submit(query_id, answer, shown_for)).await
     };
-    if matches!(submitted, Ok(Ok(()))) {
+    if matches!(submitted, Ok(Ok(true))) {
         page.wake();
     }
     match submitted {
-        Ok(Ok(())) => with_type(
+        Ok(Ok(_)) => with_type(
             "application/json",
             Json(json!({ "ok": true, "query_id": query_id, "answer": answer.name() })),
         ),
@@ -408,7 +434,7 @@ async fn undo<P: Page>(
     };
     let undone = {
         let page = Arc::clone(&page);
-        tokio::task::spawn_blocking(move || page.session().undo(query_id)).await
+        tokio::task::spawn_blocking(move || page.undo(query_id)).await
     };
     if matches!(undone, Ok(Ok(()))) {
         page.wake();
@@ -428,7 +454,8 @@ async fn demo_file<P: Page>(
     Path(params): Path<HashMap<String, String>>,
 ) -> Response {
     let file = file_of(&params);
-    let Some(demo) = page.demo() else {
+    let found = tokio::task::spawn_blocking(move || page.demo()).await;
+    let Ok(Some(demo)) = found else {
         return not_found("demonstration yet (the session is being prepared)");
     };
     match file.as_str() {

@@ -95,6 +95,9 @@ pub enum Refusal {
     /// Nothing can be taken back: no answer yet, the one before was just taken back, the
     /// session is over, or the id is not the last answer's.
     NothingToUndo(usize),
+    /// No answer is taken now at all: why (a study's participant before consenting, after
+    /// the time limit, …).
+    Closed(String),
 }
 
 impl std::fmt::Display for Refusal {
@@ -116,6 +119,7 @@ impl std::fmt::Display for Refusal {
                 "query {submitted} is not waiting for an answer (no query is waiting now)"
             ),
             Refusal::Storage(message) => write!(f, "the answer could not be saved: {message}"),
+            Refusal::Closed(why) => write!(f, "no answer is taken now: {why}"),
             Refusal::NothingToUndo(query) => write!(
                 f,
                 "the answer to query {query} cannot be taken back (only the last answer, once, \

@@ -8,7 +8,12 @@
 //! | `sessions` | participant × method: its position in their order, seed, run directory, start, end |
 //! | `queries` | query shown: its session, id, state, what it tested, when it was ready |
 //! | `answers` | entry of a session's answer log, in order: an answer, or an undo of the last one |
-//! | `events` | thing that happened: a server start, a participant beginning, a session starting or ending, a learner failing |
+//! | `events` | thing that happened: a server start, a participant joining, consenting or declining, a session starting or ending, a learner failing |
+//! | `catches` | catch query answered: its place in the session, the state, the answer the task's goal gives, the participant's |
+//!
+//! A participant row also holds what a recruiting platform said of them (`external_id`, unique:
+//! a returning person gets the same row) and their consent (agree or decline, the text's
+//! version, when).
 //!
 //! Every write is its own transaction, in WAL mode with `synchronous = FULL`: once a write
 //! returns, it survives a killed process and a power cut. `UNIQUE (session, entry)` makes a
@@ -25,10 +30,16 @@ use std::path::{Path, PathBuf};
 /// The database's file in a study's directory.
 pub const FILE: &str = "study.db";
 
-/// The layout this program reads and writes (`PRAGMA user_version`).
-const SCHEMA_VERSION: i64 = 1;
+/// The layout this program reads and writes (`PRAGMA user_version`): the number of
+/// [`MIGRATIONS`].
+const SCHEMA_VERSION: i64 = MIGRATIONS.len() as i64;
 
-const SCHEMA: &str = "
+/// The schema, one step per layout version: a new study runs them all; a study of an older
+/// layout is brought up to date when a server opens it to write. A study of a newer layout
+/// than this program knows is refused.
+const MIGRATIONS: [&str; 2] = [SCHEMA_1, SCHEMA_2];
+
+const SCHEMA_1: &str = "
 CREATE TABLE settings (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE participants (
     id INTEGER PRIMARY KEY,
@@ -80,6 +91,31 @@ CREATE TABLE events (
 );
 ";
 
+/// Recruitment, consent and catch queries.
+const SCHEMA_2: &str = "
+ALTER TABLE participants ADD COLUMN external_id TEXT;
+ALTER TABLE participants ADD COLUMN platform TEXT;
+ALTER TABLE participants ADD COLUMN platform_study TEXT;
+ALTER TABLE participants ADD COLUMN platform_session TEXT;
+ALTER TABLE participants ADD COLUMN joined_at TEXT;
+ALTER TABLE participants ADD COLUMN consent TEXT CHECK (consent IN ('agree', 'decline'));
+ALTER TABLE participants ADD COLUMN consent_version TEXT;
+ALTER TABLE participants ADD COLUMN consent_at TEXT;
+CREATE UNIQUE INDEX participants_external_id ON participants (external_id);
+CREATE TABLE catches (
+    id INTEGER PRIMARY KEY,
+    session INTEGER NOT NULL REFERENCES sessions(id),
+    slot INTEGER NOT NULL,
+    item TEXT NOT NULL,
+    state TEXT NOT NULL,
+    expected TEXT NOT NULL CHECK (expected IN ('accept', 'reject')),
+    answer TEXT NOT NULL CHECK (answer IN ('accept', 'reject', 'skip')),
+    shown_at TEXT NOT NULL,
+    at TEXT NOT NULL,
+    UNIQUE (session, slot)
+);
+";
+
 /// What a study was created with; stored once, read by every command after.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Settings {
@@ -103,6 +139,150 @@ pub struct Settings {
     pub intro: String,
     /// The admin page's token (`/admin/<token>/`).
     pub admin_token: String,
+    /// Recruitment, consent, completion and quality control (a study made before they existed
+    /// has the defaults: no join URL, no catch queries).
+    #[serde(default)]
+    pub protocol: Protocol,
+}
+
+/// How a study meets its participants: how they join, what they consent to, where they go
+/// when done, and how their answers are checked.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Protocol {
+    /// The join URL's secret (`/join/<token>`); empty: no join URL.
+    pub join_token: String,
+    /// The consent form (Markdown), shown after the intro with Agree and Decline.
+    pub consent: String,
+    /// The consent form's version, stored with every participant's choice.
+    pub consent_version: String,
+    /// The completion codes.
+    pub codes: CompletionCodes,
+    /// Where a participant is sent at the end (`{code}` replaced by their code), if anywhere.
+    pub completion_url: Option<String>,
+    /// The share of the queries shown that are catch queries, in [0, 1).
+    pub catch_rate: f64,
+    /// An answer given sooner than this many seconds after its query was shown is flagged.
+    pub min_answer_s: f64,
+    /// The time a participant has from consenting to the last answer, in minutes.
+    pub time_limit_min: Option<f64>,
+    /// How long the study takes, in minutes, as the intro announces it.
+    pub duration_min: f64,
+}
+
+impl Default for Protocol {
+    fn default() -> Self {
+        Protocol {
+            join_token: String::new(),
+            consent: String::new(),
+            consent_version: String::new(),
+            codes: CompletionCodes::default(),
+            completion_url: None,
+            catch_rate: 0.0,
+            min_answer_s: 0.0,
+            time_limit_min: None,
+            duration_min: 0.0,
+        }
+    }
+}
+
+/// The codes a participant is shown (and redirected with) at the end, one per way of ending.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CompletionCodes {
+    /// Every session done.
+    pub completed: String,
+    /// Consent declined.
+    pub declined: String,
+    /// The server could not go on with them (their learner failed).
+    pub failed: String,
+    /// The time limit passed before the last answer.
+    pub timed_out: String,
+}
+
+impl CompletionCodes {
+    /// The code of an ending, by its name (`completed`, `declined`, `failed`, `timed_out`).
+    pub fn get_mut(&mut self, kind: &str) -> Option<&mut String> {
+        match kind {
+            "completed" => Some(&mut self.completed),
+            "declined" => Some(&mut self.declined),
+            "failed" => Some(&mut self.failed),
+            "timed_out" => Some(&mut self.timed_out),
+            _ => None,
+        }
+    }
+}
+
+/// Who a recruiting platform says a participant is, from the join URL's parameters.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ExternalId {
+    /// The person's ID on the platform (`PROLIFIC_PID`, `workerId`, `participant`).
+    pub id: String,
+    /// `prolific`, `mturk` or `url`.
+    pub platform: &'static str,
+    /// The platform's study (`STUDY_ID`, `hitId`).
+    pub study: Option<String>,
+    /// The platform's attempt (`SESSION_ID`, `assignmentId`).
+    pub session: Option<String>,
+}
+
+/// What a join came to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Joined {
+    /// A person seen before: their own link's token again.
+    Returning(String),
+    /// A new person: the token of the free link they now hold.
+    New(String),
+    /// No link is free.
+    Full,
+}
+
+/// A participant's answer to the consent form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Consent {
+    /// They agreed.
+    Agree,
+    /// They declined.
+    Decline,
+}
+
+impl Consent {
+    fn name(self) -> &'static str {
+        match self {
+            Consent::Agree => "agree",
+            Consent::Decline => "decline",
+        }
+    }
+
+    fn parse(name: &str) -> Option<Consent> {
+        match name {
+            "agree" => Some(Consent::Agree),
+            "decline" => Some(Consent::Decline),
+            _ => None,
+        }
+    }
+}
+
+/// A catch query's answer, as stored.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CatchAnswer {
+    /// The session's row id.
+    pub session: i64,
+    /// Its place among the queries the session shows, from 0.
+    pub slot: usize,
+    /// Which state of the catch pool it showed (`test layout 2`, `demonstration end`, …).
+    pub item: String,
+    /// The state, as JSON.
+    pub state: serde_json::Value,
+    /// What the task's goal says of the state.
+    pub expected: Answer,
+    /// The participant's answer.
+    pub answer: Answer,
+    /// When it was shown (RFC 3339 UTC).
+    pub shown_at: String,
+    /// When it was answered.
+    pub answered_at: String,
 }
 
 /// A participant.
@@ -114,8 +294,20 @@ pub struct Participant {
     pub label: String,
     /// Their link's secret: the link is `/p/<token>/`.
     pub token: String,
-    /// When they began (after the intro); `None` before.
+    /// When they began (agreed to the consent form); `None` before.
     pub began_at: Option<String>,
+    /// Their ID on the recruiting platform they joined from, if they joined.
+    pub external_id: Option<String>,
+    /// That platform (`prolific`, `mturk`, `url`).
+    pub platform: Option<String>,
+    /// The platform's study and attempt IDs, as the join URL gave them.
+    pub platform_study: Option<String>,
+    /// The platform's attempt (Prolific's `SESSION_ID`, MTurk's `assignmentId`).
+    pub platform_session: Option<String>,
+    /// When they joined through the join URL.
+    pub joined_at: Option<String>,
+    /// Their answer to the consent form, the form's version and when.
+    pub consent: Option<(Consent, String, String)>,
 }
 
 /// A session: one participant with one method.
@@ -193,7 +385,9 @@ impl Db {
     /// transaction.
     fn fill(&mut self, settings: &Settings, participants: &[NewParticipant]) -> Result<()> {
         let tx = self.conn.transaction()?;
-        tx.execute_batch(SCHEMA)?;
+        for step in MIGRATIONS {
+            tx.execute_batch(step)?;
+        }
         tx.pragma_update(None, "user_version", SCHEMA_VERSION)?;
         tx.execute(
             "INSERT INTO settings (key, value) VALUES ('study', ?1)",
@@ -243,16 +437,42 @@ impl Db {
             )));
         }
         let db = Db::connect(&path, flags | OpenFlags::SQLITE_OPEN_NO_MUTEX)?;
-        let version: i64 = db
-            .conn
-            .pragma_query_value(None, "user_version", |row| row.get(0))?;
-        if version != SCHEMA_VERSION {
+        let version = db.layout()?;
+        if version > SCHEMA_VERSION {
             bail!(
-                "{}: a study database of layout {version}; this gem reads layout {SCHEMA_VERSION}",
+                "{}: a study database of layout {version}, newer than this gem's \
+                 ({SCHEMA_VERSION}): use the gem that created it, or a newer one",
                 path.display()
             );
         }
+        if version < SCHEMA_VERSION {
+            drop(db);
+            Db::connect(&path, OpenFlags::SQLITE_OPEN_READ_WRITE)?.migrate(version)?;
+            return Db::connect(&path, flags | OpenFlags::SQLITE_OPEN_NO_MUTEX);
+        }
         Ok(db)
+    }
+
+    fn layout(&self) -> Result<i64> {
+        Ok(self
+            .conn
+            .pragma_query_value(None, "user_version", |row| row.get(0))?)
+    }
+
+    /// Brings a study of layout `from` up to this program's, in one transaction.
+    fn migrate(&mut self, from: i64) -> Result<()> {
+        let tx = self.conn.transaction()?;
+        for step in MIGRATIONS.iter().skip(from.max(0) as usize) {
+            tx.execute_batch(step).with_context(|| {
+                format!(
+                    "cannot update {} to layout {SCHEMA_VERSION}",
+                    self.path.display()
+                )
+            })?;
+        }
+        tx.pragma_update(None, "user_version", SCHEMA_VERSION)?;
+        tx.commit()?;
+        Ok(())
     }
 
     fn connect(path: &Path, flags: OpenFlags) -> Result<Db> {
@@ -290,15 +510,36 @@ impl Db {
 
     /// Every participant, in order.
     pub fn participants(&self) -> Result<Vec<Participant>> {
-        let mut statement = self
-            .conn
-            .prepare("SELECT id, label, token, began_at FROM participants ORDER BY id")?;
+        let mut statement = self.conn.prepare(
+            "SELECT id, label, token, began_at, external_id, platform, platform_study, \
+             platform_session, joined_at, consent, consent_version, consent_at \
+             FROM participants ORDER BY id",
+        )?;
         let rows = statement.query_map([], |r| {
+            let consent: Option<String> = r.get(9)?;
             Ok(Participant {
                 id: r.get(0)?,
                 label: r.get(1)?,
                 token: r.get(2)?,
                 began_at: r.get(3)?,
+                external_id: r.get(4)?,
+                platform: r.get(5)?,
+                platform_study: r.get(6)?,
+                platform_session: r.get(7)?,
+                joined_at: r.get(8)?,
+                consent: consent.as_deref().and_then(Consent::parse).map(|c| {
+                    (
+                        c,
+                        r.get::<_, Option<String>>(10)
+                            .ok()
+                            .flatten()
+                            .unwrap_or_default(),
+                        r.get::<_, Option<String>>(11)
+                            .ok()
+                            .flatten()
+                            .unwrap_or_default(),
+                    )
+                }),
             })
         })?;
         Ok(rows.collect::<Result<_, _>>()?)
@@ -461,14 +702,137 @@ impl Db {
         Ok(rows.collect::<Result<_, _>>()?)
     }
 
-    /// Records that `participant` began at `at` (the first time only); whether this was the
-    /// first time.
-    pub fn begin(&self, participant: i64, at: &str) -> Result<bool> {
+    /// Records `participant`'s answer to version `version` of the consent form, the first
+    /// time only (agreeing is beginning): whether this was the first time. The answer stored
+    /// stays what it was.
+    pub fn consent(
+        &self,
+        participant: i64,
+        consent: Consent,
+        version: &str,
+        at: &str,
+    ) -> Result<bool> {
+        let began = (consent == Consent::Agree).then_some(at);
         let changed = self.conn.execute(
-            "UPDATE participants SET began_at = ?2 WHERE id = ?1 AND began_at IS NULL",
-            params![participant, at],
+            "UPDATE participants SET consent = ?2, consent_version = ?3, consent_at = ?4, \
+             began_at = ?5 WHERE id = ?1 AND consent IS NULL AND began_at IS NULL",
+            params![participant, consent.name(), version, at, began],
         )?;
         Ok(changed == 1)
+    }
+
+    /// A person arriving through the join URL: their own link if their ID has one, else the
+    /// first link nobody holds or used yet, now theirs; in one transaction, so that two people
+    /// never get the same link and one person never gets two.
+    pub fn join(&mut self, person: &ExternalId, at: &str) -> Result<Joined> {
+        let tx = self.conn.transaction()?;
+        let held: Option<String> = tx
+            .query_row(
+                "SELECT token FROM participants WHERE external_id = ?1",
+                [&person.id],
+                |r| r.get(0),
+            )
+            .optional()?;
+        if let Some(token) = held {
+            return Ok(Joined::Returning(token));
+        }
+        let free: Option<(i64, String)> = tx
+            .query_row(
+                "SELECT id, token FROM participants WHERE external_id IS NULL \
+                 AND began_at IS NULL AND consent IS NULL ORDER BY id LIMIT 1",
+                [],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )
+            .optional()?;
+        let Some((id, token)) = free else {
+            return Ok(Joined::Full);
+        };
+        tx.execute(
+            "UPDATE participants SET external_id = ?2, platform = ?3, platform_study = ?4, \
+             platform_session = ?5, joined_at = ?6 WHERE id = ?1",
+            params![
+                id,
+                person.id,
+                person.platform,
+                person.study,
+                person.session,
+                at
+            ],
+        )?;
+        tx.execute(
+            "INSERT INTO events (at, participant, kind, detail) VALUES (?1, ?2, 'joined', ?3)",
+            params![at, id, format!("{} {}", person.platform, person.id)],
+        )?;
+        tx.commit()?;
+        Ok(Joined::New(token))
+    }
+
+    /// Stores a catch query's answer, committed when this returns (once per slot: a second is
+    /// refused by the database).
+    pub fn store_catch(&self, answer: &CatchAnswer) -> Result<()> {
+        self.conn
+            .execute(
+                "INSERT INTO catches (session, slot, item, state, expected, answer, shown_at, at) \
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+                params![
+                    answer.session,
+                    answer.slot as i64,
+                    answer.item,
+                    answer.state.to_string(),
+                    answer.expected.name(),
+                    answer.answer.name(),
+                    answer.shown_at,
+                    answer.answered_at
+                ],
+            )
+            .with_context(|| {
+                format!(
+                    "cannot store the catch answer {} of session {}",
+                    answer.slot, answer.session
+                )
+            })?;
+        Ok(())
+    }
+
+    /// Every catch answer (or one session's), session by session, each in order.
+    pub fn catches(&self, session: Option<i64>) -> Result<Vec<CatchAnswer>> {
+        let mut statement = self.conn.prepare(
+            "SELECT session, slot, item, state, expected, answer, shown_at, at FROM catches \
+             WHERE ?1 IS NULL OR session = ?1 ORDER BY session, slot",
+        )?;
+        let rows = statement.query_map([session], |r| {
+            Ok((
+                r.get::<_, i64>(0)?,
+                r.get::<_, i64>(1)?,
+                r.get::<_, String>(2)?,
+                r.get::<_, String>(3)?,
+                r.get::<_, String>(4)?,
+                r.get::<_, String>(5)?,
+                r.get::<_, String>(6)?,
+                r.get::<_, String>(7)?,
+            ))
+        })?;
+        let mut out = Vec::new();
+        for row in rows {
+            let (session, slot, item, state, expected, answer, shown_at, answered_at) = row?;
+            let damaged = || {
+                format!(
+                    "{}: catch answer {slot} of session {session} is damaged",
+                    self.path.display()
+                )
+            };
+            out.push(CatchAnswer {
+                session,
+                slot: slot as usize,
+                item,
+                state: serde_json::from_str(&state).with_context(damaged)?,
+                expected: parse_answer(Some(&expected)).with_context(damaged)?,
+                answer: parse_answer(Some(&answer)).with_context(damaged)?,
+                shown_at,
+                answered_at,
+            });
+        }
+        Ok(out)
     }
 
     /// Records that `session`'s learner started (the first time only).

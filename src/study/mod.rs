@@ -6,6 +6,7 @@
 //! session's learner on a shared pool of workers ([`pool`]); `status` ([`status`]) and `report`
 //! ([`report`], [`figure`]) read the database and the sessions' run directories.
 
+pub mod catch;
 pub mod create;
 pub mod db;
 pub mod figure;

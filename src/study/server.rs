@@ -1,6 +1,14 @@
 //! `gem study serve`: one server for the whole study. Every participant's link, `/p/<token>/`,
-//! shows `gem serve`'s page — the intro, then their sessions one after the other, then a
-//! thank-you — with `gem serve`'s API under the link. The admin page is `/admin/<token>/`.
+//! shows `gem serve`'s page — the intro and the consent form, then their sessions one after
+//! the other with a page between them, then their completion code — with `gem serve`'s API
+//! under the link. The join URL, `/join/<token>`, hands a free link to each new person a
+//! recruiting platform sends (and the same link to a returning one). The admin page is
+//! `/admin/<token>/`.
+//!
+//! What a participant's page is told is blind: neither the method nor the seed. Catch queries
+//! ([`super::catch`]) stand among the learner's queries under the same kind of id (the place
+//! among everything the session shows); their answers go to the database, never to the
+//! learner.
 //!
 //! The learners of all sessions share a bounded pool of worker threads (one per core by
 //! default): an answer or an undo wakes its participant's job, a worker takes it up, applies
@@ -13,35 +21,39 @@
 //! directory before it is shown, and a restart opens every unfinished session's learner as
 //! `gem serve` does — the checkpoint, then the answers logged after it.
 
-use super::create::session_spec;
-use super::db::{self, Db};
+use super::catch::{self, CatchItem, Schedule, Slot as Place};
+use super::create::{completion_redirect, join_path, session_spec};
+use super::db::{self, CatchAnswer, Consent, Db, ExternalId, Joined, Protocol};
 use super::pool;
 use super::status;
 use crate::error::bad_input;
 use crate::serve::answers::{AnswerLog, AnswerStore, Entry};
-use crate::serve::api::{self, error, foreign, html, lock, with_type, Page};
-use crate::serve::clock::rfc3339;
+use crate::serve::api::{self, error, foreign, html, lock, refused, with_type, Page};
+use crate::serve::clock::{parse_rfc3339, rfc3339};
 use crate::serve::hosts::{AllowedHost, Hosts};
 use crate::serve::learner::SessionLearner;
 use crate::serve::pictures::{self, DemoPictures};
-use crate::serve::session::{Message, Session, ShownQuery};
-use crate::serve::{print_where_to_open, serve_until_stopped, session_info};
+use crate::serve::session::{Message, Refusal, Session, ShownQuery};
+use crate::serve::{print_where_to_open, serve_until_stopped};
 use anyhow::{Context, Result};
-use axum::extract::{Path as UrlPath, Request, State};
+use axum::body::Bytes;
+use axum::extract::{Path as UrlPath, Query, Request, State};
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::routing::{get, post};
 use axum::{Extension, Json, Router};
 use gem_driver::{resolve, state_json, MethodName, RunDir, RunSpec};
+use gem_learn::oracle::Answer;
 use serde_json::{json, Value};
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
-use std::time::SystemTime;
-use watchmove::{Scenario, Task};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use watchmove::{Goal, Scenario, Task};
 
 /// Everything `gem study serve` was asked for.
 pub struct Options {
@@ -63,6 +75,13 @@ fn now() -> String {
     rfc3339(SystemTime::now())
 }
 
+/// Now, in seconds since 1970 (as [`parse_rfc3339`] reads the database's times).
+fn now_s() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
 /// A session's answer log in the database.
 struct DbAnswers {
     db: SharedDb,
@@ -81,18 +100,85 @@ impl AnswerStore for DbAnswers {
 /// One of a participant's sessions, as planned.
 struct Planned {
     id: i64,
-    method: String,
     spec: RunSpec,
+}
+
+/// What every participant's page shares: the study's rules and texts, and the task.
+struct Rules {
+    protocol: Protocol,
+    intro_html: String,
+    consent_html: String,
+    queries: usize,
+    scenario: Scenario,
+    /// The task's goal: the catch queries' judge (the experimenter's side; no learner sees it).
+    goal: Goal,
+}
+
+/// What a session shows besides its learner's queries, made before its learner is open
+/// (the demonstration is shown from the first visit on): its demonstration's pictures, its
+/// catch pool and where the catch queries stand.
+struct Prepared {
+    demo: Arc<DemoPictures>,
+    pool: Vec<CatchItem>,
+    schedule: Schedule,
+}
+
+/// How a participant's study ended, each with its completion code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ending {
+    Completed,
+    Declined,
+    Failed,
+    TimedOut,
+}
+
+impl Ending {
+    /// The page's `status`.
+    fn status(self) -> &'static str {
+        match self {
+            Ending::Completed => "finished",
+            Ending::Declined => "declined",
+            Ending::Failed => "failed",
+            Ending::TimedOut => "timed_out",
+        }
+    }
+
+    fn code(self, protocol: &Protocol) -> &str {
+        let codes = &protocol.codes;
+        match self {
+            Ending::Completed => &codes.completed,
+            Ending::Declined => &codes.declined,
+            Ending::Failed => &codes.failed,
+            Ending::TimedOut => &codes.timed_out,
+        }
+    }
+
+    fn message(self) -> &'static str {
+        match self {
+            Ending::Completed => "every session is done: thank you",
+            Ending::Declined => "you did not agree to take part; nothing was recorded",
+            Ending::Failed => {
+                "the study cannot go on for you because of a technical problem on our side \
+                 (your answers are saved)"
+            }
+            Ending::TimedOut => "the time limit has passed: no more answers are taken",
+        }
+    }
 }
 
 /// What the page shows of a participant beyond the session's own state.
 struct View {
     /// Their current session, from 0 (the number of sessions once all are done).
     number: usize,
-    began: bool,
+    /// Their answer to the consent form.
+    consent: Option<Consent>,
+    /// When they agreed, in seconds since 1970 (the time limit runs from then).
+    consented_at: Option<f64>,
     finished: bool,
-    /// The current session's demonstration and `api/info`, once its learner is open.
-    shown: Option<(Arc<DemoPictures>, Value)>,
+    /// The current session's learner is open.
+    ready: bool,
+    /// Their time-out is recorded as an event.
+    timed_out_noted: bool,
 }
 
 /// The learner side of a participant: the current session's learner (opened by the first job
@@ -100,8 +186,14 @@ struct View {
 struct Slot {
     learner: Option<SessionLearner>,
     inbox: Receiver<Message>,
-    /// A learner failed: this participant's jobs do nothing until the server restarts.
-    failed: bool,
+}
+
+/// A participant's catch answers, per session and place; and the catch on screen now, since
+/// when.
+#[derive(Default)]
+struct Catches {
+    answered: HashMap<i64, BTreeMap<usize, CatchAnswer>>,
+    shown: Option<(i64, usize, SystemTime)>,
 }
 
 /// A participant: their link's page and their learner.
@@ -110,29 +202,149 @@ pub struct Participant {
     label: String,
     index: usize,
     sessions: Vec<Planned>,
-    queries: usize,
-    scenario: Scenario,
-    intro_html: String,
+    rules: Arc<Rules>,
     db: SharedDb,
     session: Mutex<Session>,
     view: Mutex<View>,
     slot: Mutex<Slot>,
+    /// A learner failed: this participant's jobs do nothing until the server restarts.
+    failed: AtomicBool,
+    /// The current session's [`Prepared`], by its number.
+    prepared: Mutex<Option<(usize, Arc<Prepared>)>>,
+    /// Held while an answer or an undo is taken: the catch on screen cannot change under it.
+    catches: Mutex<Catches>,
     jobs: Sender<usize>,
+}
+
+/// What the page waits for now, in the places the page knows.
+enum Waiting {
+    /// A catch query: its place and pool item.
+    Catch(usize, usize),
+    /// The learner's query at this place, or the learner thinking (`None`).
+    Learner(Option<usize>),
 }
 
 impl Participant {
     /// The page's session for planned session `number`: its log from the database.
     fn session_of(&self, number: usize) -> Result<(Session, Receiver<Message>)> {
-        session_of(&self.db, &self.sessions[number], &self.label, self.queries)
+        session_of(
+            &self.db,
+            &self.sessions[number],
+            &self.label,
+            self.rules.queries,
+        )
     }
 
     fn session_json(&self, number: usize) -> Value {
         let shown = number.min(self.sessions.len() - 1);
-        json!({
-            "number": shown + 1,
-            "of": self.sessions.len(),
-            "method": self.sessions[shown].method,
-        })
+        json!({ "number": shown + 1, "of": self.sessions.len() })
+    }
+
+    /// Session `number`'s demonstration, catch pool and schedule, made the first time they are
+    /// needed (the page's first visit, or the learner opening).
+    fn prepared(&self, number: usize) -> Result<Arc<Prepared>> {
+        let number = number.min(self.sessions.len() - 1);
+        let mut cached = lock(&self.prepared);
+        if let Some((n, prepared)) = &*cached {
+            if *n == number {
+                return Ok(Arc::clone(prepared));
+            }
+        }
+        let rules = &self.rules;
+        let seed = self.sessions[number].spec.seed;
+        let demo = rules.scenario.demonstration(seed).with_context(|| {
+            format!("cannot plan the demonstration of `{}`", rules.scenario.name)
+        })?;
+        let pool = catch::pool(&rules.scenario, &rules.goal, &demo);
+        let schedule = Schedule::new(seed, rules.queries, rules.protocol.catch_rate, pool.len());
+        let prepared = Arc::new(Prepared {
+            demo: Arc::new(DemoPictures::new(&rules.scenario, &demo)?),
+            pool,
+            schedule,
+        });
+        *cached = Some((number, Arc::clone(&prepared)));
+        Ok(prepared)
+    }
+
+    /// How their study ended, if it did.
+    fn ending(&self, view: &View) -> Option<Ending> {
+        if view.consent == Some(Consent::Decline) {
+            Some(Ending::Declined)
+        } else if view.finished {
+            Some(Ending::Completed)
+        } else if self.failed.load(Ordering::SeqCst) {
+            Some(Ending::Failed)
+        } else if self.time_left(view).is_some_and(|left| left <= 0.0) {
+            Some(Ending::TimedOut)
+        } else {
+            None
+        }
+    }
+
+    /// Seconds left before the time limit, if the study has one and they agreed.
+    fn time_left(&self, view: &View) -> Option<f64> {
+        let limit = self.rules.protocol.time_limit_min?;
+        let since = view.consented_at?;
+        Some(since + limit * 60.0 - now_s())
+    }
+
+    /// Why no answer is taken now, if none is.
+    fn closed(&self) -> Option<String> {
+        let view = lock(&self.view);
+        if view.consent != Some(Consent::Agree) {
+            if let Some(ending) = self.ending(&view) {
+                return Some(ending.message().into());
+            }
+            return Some("the consent form is not agreed to yet".into());
+        }
+        self.ending(&view).map(|e| e.message().into())
+    }
+
+    /// What the page waits for in the current session: a catch query comes first when one
+    /// stands before the learner's next query and is not answered yet.
+    fn waiting(&self, prepared: &Prepared, session_id: i64, catches: &Catches) -> Waiting {
+        let session = self.session();
+        let answered = session.logged().len();
+        let done = catches.answered.get(&session_id);
+        let catch = prepared
+            .schedule
+            .catches_before(answered)
+            .find(|(place, _)| done.is_none_or(|d| !d.contains_key(place)));
+        if let Some((place, item)) = catch {
+            if answered < self.rules.queries {
+                return Waiting::Catch(place, item);
+            }
+        }
+        let status = session.status();
+        Waiting::Learner(
+            status["query_id"]
+                .as_u64()
+                .map(|i| prepared.schedule.place_of_query(i as usize)),
+        )
+    }
+
+    /// Whether the last answer of the session was to a catch query (it cannot be taken back,
+    /// and neither can the learner's answer before it).
+    fn last_was_catch(&self, prepared: &Prepared, session_id: i64, catches: &Catches) -> bool {
+        let answered = self.session().logged().len();
+        let done = catches.answered.get(&session_id);
+        prepared
+            .schedule
+            .catches_before(answered)
+            .any(|(place, _)| done.is_some_and(|d| d.contains_key(&place)))
+    }
+
+    /// A refusal of the session's, in the page's ids.
+    fn renumber(&self, refusal: Refusal, id: usize, waiting: &Waiting) -> Refusal {
+        match refusal {
+            Refusal::AlreadyAnswered(_) => Refusal::AlreadyAnswered(id),
+            Refusal::Stale { .. } => Refusal::Stale {
+                submitted: id,
+                waiting: waiting.place(),
+            },
+            Refusal::NothingToUndo(_) => Refusal::NothingToUndo(id),
+            other => other,
+        }
     }
 
     /// The job: brings the learner up to date with the page and shows the next query, moving
@@ -140,20 +352,16 @@ impl Participant {
     /// (the others go on) and is recorded; a restart of the server retries.
     fn advance(&self) {
         let mut slot = lock(&self.slot);
-        if slot.failed {
+        if self.failed.load(Ordering::SeqCst) {
             return;
         }
         if let Err(err) = self.step(&mut slot) {
-            slot.failed = true;
+            self.failed.store(true, Ordering::SeqCst);
             let message = format!("{err:#}");
             eprintln!("participant {}: the learner stopped: {message}", self.label);
             let number = lock(&self.view).number.min(self.sessions.len() - 1);
             let session = self.sessions[number].id;
             let _ = lock(&self.db).event(&now(), Some(self.id), Some(session), "failure", &message);
-            self.session().think(
-                "the learner stopped with an error: please tell the study's organiser \
-                 (your answers are saved)",
-            );
         }
     }
 
@@ -161,7 +369,7 @@ impl Participant {
         loop {
             let (number, began) = {
                 let view = lock(&self.view);
-                (view.number, view.began)
+                (view.number, view.consent == Some(Consent::Agree))
             };
             if !began || number >= self.sessions.len() {
                 return Ok(());
@@ -172,7 +380,7 @@ impl Participant {
                 slot.learner = Some(self.open(number)?);
                 moved = true;
             }
-            let Slot { learner, inbox, .. } = slot;
+            let Slot { learner, inbox } = slot;
             let learner = learner.as_mut().context("the learner is open")?;
             while let Ok(message) = inbox.try_recv() {
                 learner.apply(message)?;
@@ -208,7 +416,7 @@ impl Participant {
                 {
                     let mut view = lock(&self.view);
                     view.number = next;
-                    view.shown = None;
+                    view.ready = false;
                 }
                 *self.session() = session;
             } else {
@@ -220,20 +428,15 @@ impl Participant {
         }
     }
 
-    /// Opens session `number`'s learner (restoring it after a restart) and what the page shows
-    /// of it.
+    /// Opens session `number`'s learner (restoring it after a restart).
     fn open(&self, number: usize) -> Result<SessionLearner> {
         let planned = &self.sessions[number];
         self.session().think("preparing the session");
+        self.prepared(number)?;
         let run = resolve(&planned.spec)?.for_annotator(&self.label)?;
         let mut learner = SessionLearner::open(run)?;
         learner.catch_up(self)?;
-        let demo = Arc::new(DemoPictures::new(&self.scenario, &learner.driver.demo)?);
-        let mut info = session_info(&learner.driver, &self.label);
-        info["session"] = self.session_json(number);
-        info["intro_html"] = json!(self.intro_html);
-        info["ready"] = json!(true);
-        lock(&self.view).shown = Some((demo, info));
+        lock(&self.view).ready = true;
         let db = lock(&self.db);
         let resumed = learner.driver.answered();
         db.start_session(planned.id, &now())?;
@@ -267,15 +470,122 @@ impl Participant {
         )
     }
 
-    /// `POST api/begin`: the participant read the intro and agreed.
-    fn begin(&self) -> Result<()> {
-        let first = lock(&self.db).begin(self.id, &now())?;
-        if first {
-            lock(&self.db).event(&now(), Some(self.id), None, "began", "")?;
+    /// `POST api/consent`: the participant's answer to the consent form, once; the same
+    /// answer again changes nothing, another is refused (the inner error).
+    fn consent(&self, choice: Consent) -> Result<Result<(), String>> {
+        let mut view = lock(&self.view);
+        match view.consent {
+            Some(given) if given == choice => return Ok(Ok(())),
+            Some(Consent::Agree) => {
+                return Ok(Err(
+                    "you agreed to take part already: to stop, close the page".into(),
+                ))
+            }
+            Some(Consent::Decline) => {
+                return Ok(Err("you declined to take part: this link is closed".into()))
+            }
+            None => {}
         }
-        lock(&self.view).began = true;
-        self.wake();
+        let at = now();
+        {
+            let db = lock(&self.db);
+            db.consent(self.id, choice, &self.rules.protocol.consent_version, &at)?;
+            let kind = match choice {
+                Consent::Agree => "consented",
+                Consent::Decline => "declined",
+            };
+            db.event(
+                &at,
+                Some(self.id),
+                None,
+                kind,
+                &self.rules.protocol.consent_version,
+            )?;
+        }
+        view.consent = Some(choice);
+        view.consented_at = parse_rfc3339(&at);
+        drop(view);
+        if choice == Consent::Agree {
+            self.wake();
+        }
+        Ok(Ok(()))
+    }
+
+    /// The end's fields of `api/state`: the code, and where to go with it.
+    fn ending_json(&self, ending: Ending, state: &mut Value) {
+        let protocol = &self.rules.protocol;
+        let code = ending.code(protocol);
+        state["status"] = json!(ending.status());
+        state["message"] = json!(ending.message());
+        state["completion_code"] = json!(code);
+        if let Some(url) = &protocol.completion_url {
+            state["redirect"] = json!(completion_redirect(url, code));
+        }
+    }
+
+    /// The session's state in the page's ids, with the catch query on screen if one is.
+    fn session_state(&self, number: usize, state: &mut Value) -> Result<()> {
+        let prepared = self.prepared(number)?;
+        let session_id = self.sessions[number].id;
+        let mut catches = lock(&self.catches);
+        let schedule = &prepared.schedule;
+        let real_answered = state["iteration"].as_u64().unwrap_or(0) as usize;
+        let answered_catches = catches.answered.get(&session_id);
+        let catch_answers = answered_catches.map_or(0, BTreeMap::len);
+        let catch_accepts = answered_catches.map_or(0, |d| {
+            d.values().filter(|c| c.answer == Answer::Accept).count()
+        });
+        let last_was_catch = self.last_was_catch(&prepared, session_id, &catches);
+        let answered = real_answered + catch_answers;
+        let total = schedule.total();
+        state["queries_total"] = json!(total);
+        state["iteration"] = json!(answered);
+        state["answers_left"] = json!(total.saturating_sub(answered));
+        state["accepted"] = json!(state["accepted"].as_u64().unwrap_or(0) as usize + catch_accepts);
+        if last_was_catch {
+            state["can_undo"] = json!(false);
+        }
+        state["last_answered"] = json!(state["last_answered"]
+            .as_u64()
+            .map(|i| schedule.place_of_query(i as usize)));
+        match self.waiting(&prepared, session_id, &catches) {
+            Waiting::Catch(place, item) => {
+                let shown_since = match catches.shown {
+                    Some((s, p, since)) if s == session_id && p == place => since,
+                    _ => SystemTime::now(),
+                };
+                catches.shown = Some((session_id, place, shown_since));
+                state["status"] = json!("waiting");
+                state["query_id"] = json!(place);
+                state["state"] = state_json(&prepared.pool[item].state);
+                state["message"] = json!(format!(
+                    "query {} of {total}: is this a goal state?",
+                    place + 1
+                ));
+            }
+            Waiting::Learner(Some(place)) => {
+                state["query_id"] = json!(place);
+                state["message"] = json!(format!(
+                    "query {} of {total}: is this a goal state?",
+                    place + 1
+                ));
+            }
+            Waiting::Learner(None) => {
+                if state["status"] == "thinking" {
+                    state["message"] = json!("computing the next query");
+                }
+            }
+        }
         Ok(())
+    }
+}
+
+impl Waiting {
+    fn place(&self) -> Option<usize> {
+        match *self {
+            Waiting::Catch(place, _) => Some(place),
+            Waiting::Learner(place) => place,
+        }
     }
 }
 
@@ -285,46 +595,204 @@ impl Page for Participant {
     }
 
     fn scenario(&self) -> &Scenario {
-        &self.scenario
+        &self.rules.scenario
     }
 
     fn demo(&self) -> Option<Arc<DemoPictures>> {
-        lock(&self.view)
-            .shown
-            .as_ref()
-            .map(|(demo, _)| Arc::clone(demo))
+        let number = lock(&self.view).number;
+        match self.prepared(number) {
+            Ok(prepared) => Some(Arc::clone(&prepared.demo)),
+            Err(err) => {
+                eprintln!("participant {}: {err:#}", self.label);
+                None
+            }
+        }
     }
 
     fn info(&self) -> Value {
-        let view = lock(&self.view);
-        match &view.shown {
-            Some((_, info)) => info.clone(),
-            None => json!({
-                "session": self.session_json(view.number),
-                "intro_html": self.intro_html,
-                "legend": pictures::legend(),
-                "ready": false,
+        let (number, ready) = {
+            let view = lock(&self.view);
+            (view.number, view.ready)
+        };
+        let rules = &self.rules;
+        let protocol = &rules.protocol;
+        let total = self
+            .prepared(number)
+            .map_or(rules.queries, |p| p.schedule.total());
+        json!({
+            "study": true,
+            "description": rules.scenario.description,
+            "objects": rules.scenario.objects.len(),
+            "queries_total": total,
+            "session": self.session_json(number),
+            "intro_html": rules.intro_html,
+            "consent_html": rules.consent_html,
+            "consent_version": protocol.consent_version,
+            "duration_min": protocol.duration_min,
+            "time_limit_min": protocol.time_limit_min,
+            "legend": pictures::legend(),
+            "ready": ready,
+        })
+    }
+
+    fn state(&self) -> Value {
+        let mut view = lock(&self.view);
+        let (number, consent, ready) = (view.number, view.consent, view.ready);
+        let ending = self.ending(&view);
+        let time_left = self.time_left(&view);
+        let note_time_out = ending == Some(Ending::TimedOut) && !view.timed_out_noted;
+        view.timed_out_noted |= note_time_out;
+        drop(view);
+        if note_time_out {
+            let _ = lock(&self.db).event(&now(), Some(self.id), None, "timed out", "");
+        }
+        let mut state = self.session().status();
+        state.as_object_mut().map(|o| o.remove("annotator"));
+        state["session"] = self.session_json(number);
+        state["sessions_done"] = json!(number.min(self.sessions.len()));
+        state["ready"] = json!(ready);
+        state["time_left_s"] = json!(time_left.map(|t| t.max(0.0).round()));
+        if let Some(ending) = ending {
+            self.ending_json(ending, &mut state);
+        } else if consent.is_none() {
+            state["status"] = json!("consent");
+            state["message"] = json!("read the introduction and the consent form");
+        } else if let Err(err) = self.session_state(number, &mut state) {
+            eprintln!("participant {}: {err:#}", self.label);
+            state["status"] = json!("thinking");
+            state["message"] = json!("preparing the session");
+        }
+        state
+    }
+
+    fn query_state(&self, id: usize) -> Option<(watchmove::State, Option<Answer>)> {
+        let number = lock(&self.view).number.min(self.sessions.len() - 1);
+        let prepared = self.prepared(number).ok()?;
+        match prepared.schedule.at(id)? {
+            Place::Query(iteration) => self.session().query_state(iteration),
+            Place::Catch { item, .. } => {
+                let session_id = self.sessions[number].id;
+                let catches = lock(&self.catches);
+                let answer = catches
+                    .answered
+                    .get(&session_id)
+                    .and_then(|d| d.get(&id))
+                    .map(|c| c.answer);
+                let on_screen = matches!(
+                    self.waiting(&prepared, session_id, &catches),
+                    Waiting::Catch(place, _) if place == id
+                );
+                (answer.is_some() || on_screen).then(|| (prepared.pool[item].state.clone(), answer))
+            }
+        }
+    }
+
+    fn submit(
+        &self,
+        id: usize,
+        answer: Answer,
+        shown_for: Option<Duration>,
+    ) -> Result<bool, Refusal> {
+        if let Some(why) = self.closed() {
+            return Err(Refusal::Closed(why));
+        }
+        let number = lock(&self.view).number.min(self.sessions.len() - 1);
+        let prepared = self
+            .prepared(number)
+            .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
+        let session_id = self.sessions[number].id;
+        let mut catches = lock(&self.catches);
+        let waiting = self.waiting(&prepared, session_id, &catches);
+        match (prepared.schedule.at(id), &waiting) {
+            (Some(Place::Catch { item, .. }), Waiting::Catch(place, _)) if *place == id => {
+                let answered_at = SystemTime::now();
+                let since = match catches.shown {
+                    Some((s, p, since)) if s == session_id && p == id => since,
+                    _ => answered_at,
+                };
+                let shown_at = shown_for
+                    .and_then(|d| answered_at.checked_sub(d))
+                    .map_or(since, |t| t.max(since));
+                let pool_item = &prepared.pool[item];
+                let record = CatchAnswer {
+                    session: session_id,
+                    slot: id,
+                    item: pool_item.name.clone(),
+                    state: state_json(&pool_item.state),
+                    expected: pool_item.expected,
+                    answer,
+                    shown_at: rfc3339(shown_at),
+                    answered_at: rfc3339(answered_at),
+                };
+                lock(&self.db)
+                    .store_catch(&record)
+                    .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
+                catches
+                    .answered
+                    .entry(session_id)
+                    .or_default()
+                    .insert(id, record);
+                catches.shown = None;
+                Ok(false)
+            }
+            (Some(Place::Catch { .. }), _) => {
+                let done = catches
+                    .answered
+                    .get(&session_id)
+                    .is_some_and(|d| d.contains_key(&id));
+                Err(if done {
+                    Refusal::AlreadyAnswered(id)
+                } else {
+                    Refusal::Stale {
+                        submitted: id,
+                        waiting: waiting.place(),
+                    }
+                })
+            }
+            (Some(Place::Query(iteration)), Waiting::Learner(_)) => self
+                .session()
+                .submit(iteration, answer, shown_for)
+                .map(|()| true)
+                .map_err(|r| self.renumber(r, id, &waiting)),
+            (Some(Place::Query(iteration)), Waiting::Catch(..)) => {
+                let answered = self.session().logged().len();
+                Err(if iteration < answered {
+                    Refusal::AlreadyAnswered(id)
+                } else {
+                    Refusal::Stale {
+                        submitted: id,
+                        waiting: waiting.place(),
+                    }
+                })
+            }
+            (None, _) => Err(Refusal::Stale {
+                submitted: id,
+                waiting: waiting.place(),
             }),
         }
     }
 
-    fn state(&self) -> Value {
-        let (number, began, finished, ready) = {
-            let view = lock(&self.view);
-            (view.number, view.began, view.finished, view.shown.is_some())
-        };
-        let mut state = self.session().status();
-        state["session"] = self.session_json(number);
-        state["sessions_done"] = json!(number.min(self.sessions.len()));
-        state["ready"] = json!(ready);
-        if !began {
-            state["status"] = json!("intro");
-            state["message"] = json!("read the introduction, then begin");
-        } else if finished {
-            state["status"] = json!("finished");
-            state["message"] = json!("every session is done: thank you");
+    fn undo(&self, id: usize) -> Result<(), Refusal> {
+        if let Some(why) = self.closed() {
+            return Err(Refusal::Closed(why));
         }
-        state
+        let number = lock(&self.view).number.min(self.sessions.len() - 1);
+        let prepared = self
+            .prepared(number)
+            .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
+        let session_id = self.sessions[number].id;
+        let catches = lock(&self.catches);
+        if self.last_was_catch(&prepared, session_id, &catches) {
+            return Err(Refusal::NothingToUndo(id));
+        }
+        let waiting = self.waiting(&prepared, session_id, &catches);
+        match prepared.schedule.at(id) {
+            Some(Place::Query(iteration)) => self
+                .session()
+                .undo(iteration)
+                .map_err(|r| self.renumber(r, id, &waiting)),
+            _ => Err(Refusal::NothingToUndo(id)),
+        }
     }
 
     fn wake(&self) {
@@ -358,6 +826,7 @@ fn session_of(
 struct Study {
     by_token: HashMap<String, Arc<Participant>>,
     admin_token: String,
+    join_token: String,
     dir: PathBuf,
     db: SharedDb,
 }
@@ -401,8 +870,21 @@ pub fn run(options: Options) -> Result<()> {
             dir.display()
         )));
     }
-    let scenario = first_run.scenario;
-    let intro_html = markdown_to_html(&settings.intro);
+    let rules = Arc::new(Rules {
+        intro_html: markdown_to_html(&settings.intro),
+        consent_html: markdown_to_html(&settings.protocol.consent),
+        protocol: settings.protocol.clone(),
+        queries: settings.queries,
+        scenario: first_run.scenario,
+        goal: first_run.goal,
+    });
+    let mut catches: HashMap<i64, BTreeMap<usize, CatchAnswer>> = HashMap::new();
+    for answer in db.catches(None)? {
+        catches
+            .entry(answer.session)
+            .or_default()
+            .insert(answer.slot, answer);
+    }
     let db: SharedDb = Arc::new(Mutex::new(db));
     lock(&db).event(
         &now(),
@@ -424,13 +906,15 @@ pub fn run(options: Options) -> Result<()> {
     };
     let mut participants = Vec::with_capacity(rows.len());
     for (index, row) in rows.iter().enumerate() {
-        let planned = sessions
+        let own: Vec<&db::Session> = sessions
             .iter()
             .filter(|s| s.participant == row.id)
+            .collect();
+        let planned = own
+            .iter()
             .map(|s| {
                 Ok(Planned {
                     id: s.id,
-                    method: s.method.clone(),
                     spec: session_spec(
                         &settings.run,
                         &dir,
@@ -441,33 +925,46 @@ pub fn run(options: Options) -> Result<()> {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
-        let number = sessions
-            .iter()
-            .filter(|s| s.participant == row.id)
-            .take_while(|s| s.finished_at.is_some())
-            .count();
+        let number = own.iter().take_while(|s| s.finished_at.is_some()).count();
         let shown_number = number.min(planned.len() - 1);
         let (session, inbox) =
             session_of(&db, &planned[shown_number], &row.label, settings.queries)?;
+        // A study of the first layout recorded no consent: beginning was agreeing.
+        let (consent, consented_at) = match &row.consent {
+            Some((choice, _, at)) => (Some(*choice), parse_rfc3339(at)),
+            None => (
+                row.began_at.as_ref().map(|_| Consent::Agree),
+                row.began_at.as_deref().and_then(parse_rfc3339),
+            ),
+        };
+        let mine = own
+            .iter()
+            .filter_map(|s| catches.remove_entry(&s.id))
+            .collect();
         participants.push(Arc::new(Participant {
             id: row.id,
             label: row.label.clone(),
             index,
-            queries: settings.queries,
-            scenario: scenario.clone(),
-            intro_html: intro_html.clone(),
+            rules: Arc::clone(&rules),
             db: Arc::clone(&db),
             session: Mutex::new(session),
             view: Mutex::new(View {
                 number,
-                began: row.began_at.is_some(),
+                consent,
+                consented_at,
                 finished: number >= planned.len(),
-                shown: None,
+                ready: false,
+                timed_out_noted: false,
             }),
             slot: Mutex::new(Slot {
                 learner: None,
                 inbox,
-                failed: false,
+            }),
+            failed: AtomicBool::new(false),
+            prepared: Mutex::new(None),
+            catches: Mutex::new(Catches {
+                answered: mine,
+                shown: None,
             }),
             sessions: planned,
             jobs: jobs_tx.clone(),
@@ -480,7 +977,7 @@ pub fn run(options: Options) -> Result<()> {
     let mut resuming = 0;
     for p in participants.iter() {
         let view = lock(&p.view);
-        if view.began && !view.finished {
+        if view.consent == Some(Consent::Agree) && !view.finished {
             resuming += 1;
             drop(view);
             p.wake();
@@ -496,6 +993,7 @@ pub fn run(options: Options) -> Result<()> {
             .map(|(row, p)| (row.token.clone(), Arc::clone(p)))
             .collect(),
         admin_token: settings.admin_token.clone(),
+        join_token: settings.protocol.join_token.clone(),
         dir: dir.clone(),
         db: Arc::clone(&db),
     });
@@ -513,21 +1011,86 @@ pub fn run(options: Options) -> Result<()> {
         "participants' links: `gem study status {} --links`",
         dir.display()
     );
+    if let Some(join) = join_path(&settings) {
+        println!("join URL: {join}?PROLIFIC_PID=…&STUDY_ID=…&SESSION_ID=… (or ?participant=ID)");
+    }
     let (_keep_open, never) = tokio::sync::oneshot::channel();
     print_where_to_open(local, &hosts, &format!("admin/{}/", settings.admin_token));
     serve_until_stopped(listener, router(study, hosts), never)
 }
 
-/// The intro's Markdown as HTML (the study's own text: its HTML is passed through).
+/// The study's Markdown as HTML (the study's own text: its HTML is passed through): tables,
+/// strikethrough, task lists and footnotes rendered, links to other sites opened in a new tab.
 pub fn markdown_to_html(markdown: &str) -> String {
+    use pulldown_cmark::{CowStr, Event, Options as Extensions, Parser, Tag, TagEnd};
+    let extensions = Extensions::ENABLE_TABLES
+        | Extensions::ENABLE_STRIKETHROUGH
+        | Extensions::ENABLE_TASKLISTS
+        | Extensions::ENABLE_FOOTNOTES;
+    let mut in_external = false;
+    let events = Parser::new_ext(markdown, extensions).map(|event| match event {
+        Event::Start(Tag::Link {
+            dest_url, title, ..
+        }) if dest_url.starts_with("http://") || dest_url.starts_with("https://") => {
+            in_external = true;
+            let title = if title.is_empty() {
+                String::new()
+            } else {
+                format!(" title=\"{}\"", escape_attribute(&title))
+            };
+            Event::Html(CowStr::from(format!(
+                "<a href=\"{}\"{title} target=\"_blank\" rel=\"noopener noreferrer\">",
+                escape_attribute(&dest_url)
+            )))
+        }
+        Event::End(TagEnd::Link) if in_external => {
+            in_external = false;
+            Event::Html(CowStr::from("</a>"))
+        }
+        other => other,
+    });
     let mut out = String::new();
-    pulldown_cmark::html::push_html(&mut out, pulldown_cmark::Parser::new(markdown));
+    pulldown_cmark::html::push_html(&mut out, events);
     out
+}
+
+/// `text` inside a double-quoted HTML attribute.
+fn escape_attribute(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '"' => out.push_str("&quot;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A page for a person, with `status`: a title and a few sentences (plain text).
+fn message_page(status: StatusCode, title: &str, sentences: &[&str]) -> Response {
+    let paragraphs: String = sentences
+        .iter()
+        .map(|s| format!("<p>{}</p>\n", escape_attribute(s)))
+        .collect();
+    let body = format!(
+        "<!doctype html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
+         <title>{title}</title>\n<style>body {{ font-family: system-ui, sans-serif; \
+         max-width: 40rem; margin: 3rem auto; padding: 0 1rem; color: #1f2328; \
+         line-height: 1.5 }} h1 {{ font-size: 1.4rem }}</style>\n</head>\n<body>\n\
+         <h1>{title}</h1>\n{paragraphs}</body>\n</html>\n",
+        title = escape_attribute(title)
+    );
+    (status, html(body)).into_response()
 }
 
 fn router(study: Arc<Study>, hosts: Hosts) -> Router {
     let links = api::page_routes::<Participant>("/p/{token}")
-        .route("/p/{token}/api/begin", post(begin))
+        .route("/p/{token}/api/consent", post(consent))
         .route_layer(middleware::from_fn_with_state(
             Arc::clone(&study),
             participant_of_link,
@@ -540,16 +1103,26 @@ fn router(study: Arc<Study>, hosts: Hosts) -> Router {
             admin_only,
         ))
         .with_state(Arc::clone(&study));
+    let join = Router::new()
+        .route("/join/{token}", get(join))
+        .with_state(Arc::clone(&study));
     let router = Router::new()
         .merge(links)
         .merge(admin)
+        .merge(join)
         .route(
             "/p/{token}",
             get(|UrlPath(token): UrlPath<String>| async move {
                 Redirect::permanent(&format!("/p/{token}/"))
             }),
         )
-        .fallback(|| async { error(StatusCode::NOT_FOUND, "no such page".into()) });
+        .fallback(|| async {
+            message_page(
+                StatusCode::NOT_FOUND,
+                "No such page",
+                &["This address is not a page of this study. Check the link you were given."],
+            )
+        });
     api::guarded(router, hosts)
 }
 
@@ -563,7 +1136,19 @@ async fn participant_of_link(
 ) -> Response {
     let found = params.get("token").and_then(|t| study.by_token.get(t));
     let Some(participant) = found else {
-        return error(StatusCode::NOT_FOUND, "no such link".into());
+        if request.uri().path().contains("/api/") {
+            return error(StatusCode::NOT_FOUND, "no such link".into());
+        }
+        return message_page(
+            StatusCode::NOT_FOUND,
+            "This link is not valid",
+            &[
+                "The address does not lead to a place in this study: it may be mistyped or \
+                 cut short.",
+                "If you came from a recruiting platform, open the study again from there; \
+                 otherwise ask the researcher for your link.",
+            ],
+        );
     };
     request.extensions_mut().insert(Arc::clone(participant));
     next.run(request).await
@@ -581,16 +1166,147 @@ async fn admin_only(
     next.run(request).await
 }
 
-async fn begin(
+/// The longest participant ID a join URL may carry (Prolific's are 24 characters).
+const MAX_EXTERNAL_ID: usize = 128;
+
+/// MTurk's `assignmentId` while a worker only previews the HIT.
+const MTURK_PREVIEW: &str = "ASSIGNMENT_ID_NOT_AVAILABLE";
+
+/// Who the join URL's parameters say the person is: `Ok(None)` for an MTurk preview, an
+/// error (for the person) when no ID is given or it is not one.
+fn external_id(query: &HashMap<String, String>) -> Result<Option<ExternalId>, String> {
+    let get = |name: &str| query.get(name).map(|v| v.trim().to_string());
+    let (id, platform, study, session) = if let Some(id) = get("PROLIFIC_PID") {
+        (id, "prolific", get("STUDY_ID"), get("SESSION_ID"))
+    } else if get("assignmentId").as_deref() == Some(MTURK_PREVIEW) {
+        return Ok(None);
+    } else if let Some(id) = get("workerId") {
+        (id, "mturk", get("hitId"), get("assignmentId"))
+    } else if let Some(id) = get("participant") {
+        (id, "url", None, None)
+    } else {
+        return Err(
+            "The address has no participant ID. Open the study from your recruiting \
+                    platform's page, which adds your ID to the address."
+                .into(),
+        );
+    };
+    let fits = |v: &str| {
+        !v.is_empty()
+            && v.len() <= MAX_EXTERNAL_ID
+            && v.chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.@+:".contains(c))
+    };
+    if !fits(&id) {
+        return Err(format!(
+            "The participant ID in the address is not one this study takes (1 to \
+             {MAX_EXTERNAL_ID} letters, digits or -_.@+:). If it reads like {{{{%PROLIFIC_PID%}}}}, \
+             the platform did not fill it in: open the study from the platform's page."
+        ));
+    }
+    let clean = |v: Option<String>| v.filter(|v| fits(v));
+    Ok(Some(ExternalId {
+        id,
+        platform,
+        study: clean(study),
+        session: clean(session),
+    }))
+}
+
+/// `GET /join/<token>?PROLIFIC_PID=…`: the person's own link (303), a free one for a new ID.
+async fn join(
+    State(study): State<Arc<Study>>,
+    UrlPath(token): UrlPath<String>,
+    Query(query): Query<HashMap<String, String>>,
+) -> Response {
+    if study.join_token.is_empty() || token != study.join_token {
+        return message_page(
+            StatusCode::NOT_FOUND,
+            "This link is not valid",
+            &["The address does not lead to a study. Check the link you were given."],
+        );
+    }
+    let person = match external_id(&query) {
+        Ok(Some(person)) => person,
+        Ok(None) => {
+            return message_page(
+                StatusCode::OK,
+                "Preview",
+                &[
+                    "This study shows you a short demonstration in a 2D world, then asks you \
+                     to judge pictures with yes or no.",
+                    "Accept the HIT to begin.",
+                ],
+            )
+        }
+        Err(why) => {
+            return message_page(
+                StatusCode::BAD_REQUEST,
+                "A participant ID is needed",
+                &[&why],
+            )
+        }
+    };
+    let db = Arc::clone(&study.db);
+    let joined = tokio::task::spawn_blocking(move || lock(&db).join(&person, &now())).await;
+    match joined {
+        Ok(Ok(Joined::New(token) | Joined::Returning(token))) => {
+            Redirect::to(&format!("/p/{token}/")).into_response()
+        }
+        Ok(Ok(Joined::Full)) => message_page(
+            StatusCode::CONFLICT,
+            "This study is full",
+            &[
+                "Thank you for your interest: every place in this study is taken.",
+                "Please return the study on your recruiting platform; nothing was recorded \
+                 about you.",
+            ],
+        ),
+        Ok(Err(e)) => message_page(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "Something went wrong",
+            &[&format!(
+                "The study could not give you a place ({e:#}). Please try again in a minute."
+            )],
+        ),
+        Err(e) => message_page(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "Something went wrong",
+            &[&format!("{e}")],
+        ),
+    }
+}
+
+/// The body of `POST api/consent`, checked: `{"agree": true | false}`.
+fn parse_consent(body: &[u8]) -> Result<Consent, String> {
+    let value: Value =
+        serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
+    match value.get("agree").and_then(Value::as_bool) {
+        Some(true) => Ok(Consent::Agree),
+        Some(false) => Ok(Consent::Decline),
+        None => Err("`agree` must be true or false".into()),
+    }
+}
+
+async fn consent(
     Extension(participant): Extension<Arc<Participant>>,
     headers: HeaderMap,
+    body: Bytes,
 ) -> Response {
     if let Some(refusal) = foreign(&headers) {
         return refusal;
     }
-    let begun = tokio::task::spawn_blocking(move || participant.begin()).await;
-    match begun {
-        Ok(Ok(())) => with_type("application/json", Json(json!({ "ok": true }))),
+    let choice = match parse_consent(&body) {
+        Ok(choice) => choice,
+        Err(message) => return error(StatusCode::BAD_REQUEST, message),
+    };
+    let given = tokio::task::spawn_blocking(move || participant.consent(choice)).await;
+    match given {
+        Ok(Ok(Ok(()))) => with_type(
+            "application/json",
+            Json(json!({ "ok": true, "agree": choice == Consent::Agree })),
+        ),
+        Ok(Ok(Err(why))) => refused(Refusal::Closed(why)),
         Ok(Err(e)) => error(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")),
         Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
     }
@@ -624,5 +1340,62 @@ async fn admin_page(State(study): State<Arc<Study>>) -> Response {
         }
         Ok(Err(e)) => error(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")),
         Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn markdown_renders_tables_and_opens_other_sites_in_a_new_tab() {
+        let html = markdown_to_html(
+            "| a | b |\n|---|---|\n| 1 | 2 |\n\n[site](https://example.org/\"x) and [here](#top)",
+        );
+        assert!(
+            html.contains("<table>") && html.contains("<td>1</td>"),
+            "{html}"
+        );
+        assert!(
+            html.contains(
+                "<a href=\"https://example.org/&quot;x\" target=\"_blank\" rel=\"noopener noreferrer\">site</a>"
+            ),
+            "{html}"
+        );
+        assert!(html.contains("<a href=\"#top\">here</a>"), "{html}");
+    }
+
+    #[test]
+    fn join_parameters_name_the_person_and_their_platform() {
+        let query = |pairs: &[(&str, &str)]| -> HashMap<String, String> {
+            pairs
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect()
+        };
+        let prolific = external_id(&query(&[
+            ("PROLIFIC_PID", "5f1a2b3c4d5e6f7a8b9c0d1e"),
+            ("STUDY_ID", "s1"),
+            ("SESSION_ID", "x y"),
+        ]))
+        .expect("an ID")
+        .expect("not a preview");
+        assert_eq!(prolific.platform, "prolific");
+        assert_eq!(prolific.study.as_deref(), Some("s1"));
+        assert_eq!(prolific.session, None, "not an ID: dropped");
+        let worker = external_id(&query(&[("workerId", "A1"), ("assignmentId", "B2")]))
+            .expect("an ID")
+            .expect("not a preview");
+        assert_eq!(
+            (worker.platform, worker.session.as_deref()),
+            ("mturk", Some("B2"))
+        );
+        assert_eq!(
+            external_id(&query(&[("assignmentId", MTURK_PREVIEW)])),
+            Ok(None)
+        );
+        assert!(external_id(&query(&[])).is_err());
+        assert!(external_id(&query(&[("PROLIFIC_PID", "{{%PROLIFIC_PID%}}")])).is_err());
+        assert!(external_id(&query(&[("participant", &"a".repeat(129))])).is_err());
     }
 }
