@@ -224,7 +224,7 @@ fn a_person_answers_in_a_real_browser() {
     browser.wait_for_query(0);
     browser.wait_for(
         "the demonstration",
-        "document.querySelector('#demo img[src$=\"animation.gif\"]').naturalWidth > 0",
+        "document.getElementById('demo-animation').naturalWidth > 0",
     );
     let progress = browser.eval("document.getElementById('progress-text').textContent");
     assert_eq!(progress, "query 1 of 3 · 0 accepted so far");
@@ -322,41 +322,141 @@ fn a_person_answers_in_a_real_browser() {
     }
 }
 
-/// A study participant's link, walked in the browser: the intro, two sessions one after the
-/// other (the page moves on by itself), and the thank-you.
+/// A stand-in for a recruiting platform's completion page: answers every request with a short
+/// page and keeps the request lines it got. Ends with the test.
+struct Platform {
+    addr: SocketAddr,
+    requests: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+}
+
+impl Platform {
+    fn start() -> Platform {
+        use std::io::{BufRead, BufReader, Write};
+        let listener = TcpListener::bind("127.0.0.1:0").expect("a free port");
+        let addr = listener.local_addr().expect("an address");
+        let requests = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let seen = std::sync::Arc::clone(&requests);
+        std::thread::spawn(move || {
+            for stream in listener.incoming().flatten() {
+                let mut reader = BufReader::new(&stream);
+                let mut line = String::new();
+                if reader.read_line(&mut line).is_err() {
+                    continue;
+                }
+                seen.lock().expect("the list").push(line.trim().to_string());
+                let body = "<!doctype html><title>platform</title><p>submission received</p>";
+                let _ = write!(
+                    &stream,
+                    "HTTP/1.1 200 OK\r\ncontent-type: text/html\r\ncontent-length: {}\r\n\
+                     connection: close\r\n\r\n{body}",
+                    body.len()
+                );
+            }
+        });
+        Platform { addr, requests }
+    }
+
+    fn requests(&self) -> Vec<String> {
+        self.requests.lock().expect("the list").clone()
+    }
+}
+
+/// A study made for a browser walk: two participants of task 9, `methods` × `queries`, catch
+/// queries at `catch_rate`, the completion URL this `platform`'s.
+fn browser_study(dir: &Path, methods: &str, queries: usize, platform: &Platform) -> Value {
+    let url = format!("http://{}/submissions/complete?cc={{code}}", platform.addr);
+    study::create_with(
+        dir,
+        methods,
+        queries,
+        2,
+        &["--catch-rate", "0.25", "--completion-url", &url],
+    )
+}
+
+/// Joins as a Prolific participant would, from the study's shared URL: the browser lands on a
+/// personal link. Returns that link (its path).
+fn join_in_browser(browser: &Browser, server: &StudyServer, created: &Value, pid: &str) -> String {
+    let join = created["join"].as_str().expect("a join path");
+    browser.open(&format!(
+        "http://{}{join}?PROLIFIC_PID={pid}&STUDY_ID=study1&SESSION_ID=attempt1",
+        server.addr
+    ));
+    browser.wait_for(
+        "the consent form",
+        "!document.getElementById('intro').hidden \
+         && document.getElementById('intro-text').textContent.includes('Welcome') \
+         && document.getElementById('consent-text').textContent.includes('Consent')",
+    );
+    let url = browser.eval("location.pathname");
+    let link = url.as_str().expect("a path").to_string();
+    assert!(study::links(created).contains(&link), "{link}");
+    assert_eq!(server.state(&link)["status"], "consent");
+    link
+}
+
+/// A participant from a recruiting platform, walked in a real browser: the shared join URL
+/// with a `PROLIFIC_PID`, the intro and the consent form, every session's demonstration seen
+/// loaded, every query (catch queries among them) answered by clicking, the page between the
+/// sessions, and at the end the redirect to the platform with the completion code.
 #[test]
-fn a_participant_walks_a_study_link_in_a_real_browser() {
+fn a_prolific_participant_walks_a_study_in_a_real_browser() {
     let Some((chromium, chromedriver)) = browser_programs() else {
         return;
     };
     let dir = tempfile::tempdir().expect("temp dir");
-    let created = study::create(dir.path(), "gem,request", 2, 1);
-    let link = &study::links(&created)[0];
+    let platform = Platform::start();
+    let created = browser_study(dir.path(), "gem,request", 3, &platform);
+    let code = created["completion_codes"]["completed"]
+        .as_str()
+        .expect("a code")
+        .to_string();
     let server = StudyServer::start(dir.path());
     let browser = Browser::start(&chromium, &chromedriver);
-    browser.open(&format!("http://{}{link}", server.addr));
-    browser.wait_for(
-        "the intro",
-        "!document.getElementById('intro').hidden \
-         && document.getElementById('intro-text').textContent.includes('Welcome')",
-    );
-    assert_eq!(server.state(link)["status"], "intro");
-    browser.click("#begin");
+    let link = join_in_browser(&browser, &server, &created, "5f0c9d8e7b6a5f4e3d2c1b0a");
+    // With GEM_STUDY_SCREENSHOTS=DIR, the pages a participant sees, for docs/study.md.
+    let shots = std::env::var_os("GEM_STUDY_SCREENSHOTS").map(PathBuf::from);
+    let shoot = |name: &str| {
+        if let Some(dir) = &shots {
+            browser.screenshot(&dir.join(format!("study_{name}.png")));
+        }
+    };
+    shoot("intro");
+    browser.click("#agree");
+    let mut answered = 0;
     for session in 1..=2 {
         browser.wait_for(
             &format!("session {session}"),
             &format!("document.getElementById('session').textContent === 'session {session} of 2'"),
         );
-        for query in 0..2 {
+        // The demonstration is on the page, loaded: no broken picture.
+        browser.wait_for(
+            "the demonstration, loaded",
+            "['demo-first', 'demo-animation', 'demo-last'].every(id => \
+             document.getElementById(id).complete && document.getElementById(id).naturalWidth > 0)",
+        );
+        let total = server.state(&link)["queries_total"]
+            .as_u64()
+            .expect("a total");
+        assert_eq!(total, 4, "3 queries and a catch query");
+        for query in 0..total {
             browser.wait_for_query(query);
-            let state = server.state(link);
+            let state = server.state(&link);
             assert_eq!(state["session"]["number"], session);
-            browser.press(if oracle_answer(&state) == "accept" {
-                "y"
-            } else {
-                "n"
-            });
-            // The next query (or the next session) replaces this one.
+            if session == 1 && query == 1 {
+                shoot("query");
+            }
+            let progress = browser.eval("document.getElementById('progress-text').textContent");
+            let progress = progress.as_str().expect("text");
+            assert!(
+                progress.starts_with(&format!(
+                    "session {session} of 2 · query {} of 4",
+                    query + 1
+                )),
+                "{progress}"
+            );
+            browser.click(&format!("#{}", oracle_answer(&state)));
+            answered += 1;
             browser.wait_for(
                 "the answer to be taken",
                 &format!(
@@ -365,20 +465,95 @@ fn a_participant_walks_a_study_link_in_a_real_browser() {
                 ),
             );
         }
+        if session == 1 {
+            browser.wait_for(
+                "the page between the sessions",
+                "!document.getElementById('between').hidden \
+                 && document.getElementById('ask').hidden \
+                 && document.getElementById('between-title').textContent === 'Session 1 of 2 is done'",
+            );
+            shoot("between");
+            browser.click("#continue");
+        }
     }
+    assert_eq!(answered, 8);
     browser.wait_for(
-        "the thank-you",
-        "!document.getElementById('thanks').hidden && document.getElementById('ask').hidden",
+        "the completion code",
+        &format!(
+            "location.pathname !== '{link}' \
+             || document.getElementById('completion-code').textContent === '{code}'"
+        ),
     );
-    assert_eq!(server.state(link)["status"], "finished");
+    if location_is(&browser, &link) {
+        shoot("end");
+    }
+    let redirect = format!("http://{}/submissions/complete?cc={code}", platform.addr);
+    browser.wait_for(
+        "the redirect to the platform",
+        &format!("location.href === '{redirect}'"),
+    );
+    let completions: Vec<String> = platform
+        .requests()
+        .into_iter()
+        .filter(|r| r.contains("/submissions/"))
+        .collect();
+    assert_eq!(
+        completions,
+        [format!("GET /submissions/complete?cc={code} HTTP/1.1")]
+    );
+    let state = server.state(&link);
+    assert_eq!(state["status"], "finished");
+    assert_eq!(state["completion_code"], code.as_str());
     let status = study::json_of(&study::gem(&[
         "study",
         "status",
         &dir.path().to_string_lossy(),
         "--json",
     ]));
-    assert_eq!(status["answers_stored"], 4);
+    assert_eq!(status["answers_stored"], 6, "the learners' answers");
     assert_eq!(status["finished"], 1);
+}
+
+/// Whether the browser still shows the page at `path`.
+fn location_is(browser: &Browser, path: &str) -> bool {
+    browser.eval("location.pathname").as_str() == Some(path)
+}
+
+/// A participant who declines the consent form leaves with the declined code, and nothing
+/// of theirs starts.
+#[test]
+fn a_participant_who_declines_leaves_with_the_declined_code() {
+    let Some((chromium, chromedriver)) = browser_programs() else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let platform = Platform::start();
+    let created = browser_study(dir.path(), "gem", 3, &platform);
+    let code = created["completion_codes"]["declined"]
+        .as_str()
+        .expect("a code")
+        .to_string();
+    let server = StudyServer::start(dir.path());
+    let browser = Browser::start(&chromium, &chromedriver);
+    let link = join_in_browser(&browser, &server, &created, "decliner01");
+    browser.click("#decline");
+    browser.wait_for(
+        "the declined code",
+        &format!(
+            "location.pathname !== '{link}' \
+             || (!document.getElementById('end').hidden \
+                 && document.getElementById('completion-code').textContent === '{code}')"
+        ),
+    );
+    let redirect = format!("http://{}/submissions/complete?cc={code}", platform.addr);
+    browser.wait_for(
+        "the redirect to the platform",
+        &format!("location.href === '{redirect}'"),
+    );
+    let state = server.state(&link);
+    assert_eq!(state["status"], "declined");
+    assert_eq!(state["completion_code"], code.as_str());
+    assert_eq!(server.answer(&link, 0, "accept"), 409);
 }
 
 #[test]

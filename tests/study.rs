@@ -5,7 +5,7 @@
 mod serve_support;
 
 use serde_json::Value;
-use serve_support::study::{create, gem, json_of, links, StudyServer};
+use serve_support::study::{create, create_with, gem, json_of, links, StudyServer};
 use serve_support::{oracle_answer, request, request_sending, request_to};
 use std::time::Duration;
 
@@ -138,9 +138,9 @@ fn a_study_is_created_served_answered_and_reported() {
     assert_eq!(status, 200);
     assert!(page.contains("<script src=\"app.js\">"));
 
-    // The intro first: nothing is asked before the participant begins.
+    // The intro and the consent form first: nothing is asked before the participant agrees.
     let state = server.state(alice);
-    assert_eq!(state["status"], "intro");
+    assert_eq!(state["status"], "consent");
     assert_eq!(state["session"]["number"], 1);
     assert_eq!(state["session"]["of"], 2);
     let info: Value =
@@ -153,20 +153,38 @@ fn a_study_is_created_served_answered_and_reported() {
             .contains("<h1>Welcome</h1>"),
         "{info}"
     );
+    assert!(
+        info["consent_html"]
+            .as_str()
+            .expect("consent")
+            .contains("Consent"),
+        "{info}"
+    );
+    assert!(
+        info.get("method").is_none() && info.get("seed").is_none(),
+        "blind: {info}"
+    );
     let evil = [("Origin", "http://evil.example")];
     let (status, _, _) = request_sending(
         server.addr,
         "POST",
-        &format!("{alice}api/begin"),
-        Some(""),
+        &format!("{alice}api/consent"),
+        Some(r#"{"agree": true}"#),
         &evil,
     );
     assert_eq!(status, 403);
-    assert_eq!(server.state(alice)["status"], "intro");
-    assert_eq!(server.post(alice, "begin", "").0, 200);
+    assert_eq!(server.post(alice, "consent", r#"{"agree": "yes"}"#).0, 400);
+    assert_eq!(server.state(alice)["status"], "consent");
+    assert_eq!(server.consent(alice, true), 200);
+    assert_eq!(server.consent(alice, true), 200, "the same answer again");
+    assert_eq!(
+        server.consent(alice, false),
+        409,
+        "consent is not taken back here"
+    );
     let first = server.wait_until(alice, "alice's first query", |s| s["status"] == "waiting");
     assert_eq!(first["query_id"], 0);
-    assert_eq!(first["session"]["method"], "gem");
+    assert!(first["session"].get("method").is_none(), "blind: {first}");
     assert_eq!(first["ready"], true);
     assert_eq!(
         request(
@@ -185,8 +203,8 @@ fn a_study_is_created_served_answered_and_reported() {
 
     // Bob's link cannot answer Alice's query, before he begins or after.
     assert_eq!(server.answer(bob, 0, "accept"), 409);
-    assert_eq!(server.state(bob)["status"], "intro");
-    assert_eq!(server.post(bob, "begin", "").0, 200);
+    assert_eq!(server.state(bob)["status"], "consent");
+    assert_eq!(server.consent(bob, true), 200);
     server.wait_until(bob, "bob's first query", |s| s["status"] == "waiting");
     assert_eq!(server.answer(alice, 0, oracle_answer(&first)), 200);
     server.wait_until(alice, "alice's second query", |s| {
@@ -316,7 +334,7 @@ fn a_kill_in_the_middle_of_an_answer_loses_nothing() {
     let created = create(&study, "gem", 5, 1);
     let link = &links(&created)[0];
     let server = StudyServer::start(&study);
-    assert_eq!(server.post(link, "begin", "").0, 200);
+    assert_eq!(server.consent(link, true), 200);
     assert!(server.answer_next(link));
     assert!(server.answer_next(link));
     let state = server.wait_until(link, "query 2", |s| s["status"] == "waiting");
@@ -376,4 +394,245 @@ fn a_kill_in_the_middle_of_an_answer_loses_nothing() {
         "{}",
         String::from_utf8_lossy(&replay.stderr)
     );
+}
+
+/// The path and query of a `Location` header among `headers`.
+fn location(headers: &[String]) -> Option<String> {
+    headers
+        .iter()
+        .find_map(|h| h.strip_prefix("location: ").map(str::to_string))
+}
+
+#[test]
+fn a_recruiting_platforms_people_join_consent_and_leave_with_their_codes() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let study = dir.path().join("study");
+    let created = create_with(
+        &study,
+        "gem",
+        6,
+        2,
+        &[
+            "--catch-rate",
+            "0.25",
+            "--min-answer-seconds",
+            "1000",
+            "--completion-url",
+            "https://app.prolific.com/submissions/complete?cc={code}",
+            "--completion-code",
+            "completed=DONE1234",
+        ],
+    );
+    let join = created["join"].as_str().expect("a join path").to_string();
+    assert!(join.starts_with("/join/") && join.len() == 6 + 32, "{join}");
+    let codes = &created["completion_codes"];
+    assert_eq!(codes["completed"], "DONE1234");
+    let declined_code = codes["declined"].as_str().expect("a code");
+    assert_eq!(declined_code.len(), 8);
+    let links = links(&created);
+    let server = StudyServer::start(&study);
+    let join_as = |query: &str| {
+        let (status, headers, body) =
+            request_sending(server.addr, "GET", &format!("{join}?{query}"), None, &[]);
+        (status, location(&headers), body)
+    };
+
+    // Each new ID gets a free link, a returning one its own; nobody gets two, or someone
+    // else's.
+    let (status, first, _) = join_as("PROLIFIC_PID=aaaa1111&STUDY_ID=st1&SESSION_ID=se1");
+    assert_eq!(status, 303);
+    assert_eq!(first.as_deref(), Some(links[0].as_str()));
+    let (status, again, _) = join_as("PROLIFIC_PID=aaaa1111&STUDY_ID=st1&SESSION_ID=se2");
+    assert_eq!((status, again), (303, first.clone()), "a returning ID");
+    let (status, second, _) = join_as("participant=bbbb2222");
+    assert_eq!((status, second.as_deref()), (303, Some(links[1].as_str())));
+    let (status, _, page) = join_as("PROLIFIC_PID=cccc3333");
+    assert_eq!(status, 409, "no link is free");
+    assert!(page.contains("This study is full"), "{page}");
+    let (status, _, page) = join_as("");
+    assert_eq!(status, 400);
+    assert!(page.contains("participant ID"), "{page}");
+    let (status, _, _) = join_as("PROLIFIC_PID={{%PROLIFIC_PID%}}");
+    assert_eq!(status, 400, "a placeholder the platform did not fill in");
+    let (status, _, page) = request_sending(
+        server.addr,
+        "GET",
+        "/join/0123456789abcdef0123456789abcdef?PROLIFIC_PID=x",
+        None,
+        &[],
+    );
+    assert_eq!(status, 404);
+    assert!(
+        page.contains("<h1>This link is not valid</h1>"),
+        "an HTML page: {page}"
+    );
+    let (status, page) = request(
+        server.addr,
+        "GET",
+        "/p/0123456789abcdef0123456789abcdef/",
+        None,
+    );
+    assert_eq!(status, 404);
+    assert!(page.contains("<h1>This link is not valid</h1>"), "{page}");
+    let status = json_of(&gem(&[
+        "study",
+        "status",
+        &study.to_string_lossy(),
+        "--json",
+    ]));
+    let ids: Vec<&Value> = status["participants"]
+        .as_array()
+        .expect("participants")
+        .iter()
+        .map(|p| &p["external_id"])
+        .collect();
+    assert_eq!(
+        ids,
+        ["aaaa1111", "bbbb2222"],
+        "the refused joins changed nothing"
+    );
+
+    // The demonstration is there before consent.
+    let (alice, bob) = (&links[0], &links[1]);
+    for file in ["first.svg", "last.svg", "animation.gif"] {
+        let (status, _) = request(server.addr, "GET", &format!("{alice}api/demo/{file}"), None);
+        assert_eq!(status, 200, "{file}");
+    }
+
+    // Alice declines: her link is closed, with the declined code and the redirect.
+    assert_eq!(server.consent(alice, false), 200);
+    let state = server.state(alice);
+    assert_eq!(state["status"], "declined");
+    assert_eq!(state["completion_code"], declined_code);
+    assert_eq!(
+        state["redirect"],
+        format!("https://app.prolific.com/submissions/complete?cc={declined_code}")
+    );
+    assert_eq!(server.consent(alice, true), 409, "a decline stands");
+    assert_eq!(server.answer(alice, 0, "accept"), 409);
+
+    // Bob agrees and answers every query, catch queries among them.
+    assert_eq!(server.answer(bob, 0, "accept"), 409, "not before consent");
+    assert_eq!(server.consent(bob, true), 200);
+    let mut shown = Vec::new();
+    loop {
+        let state = server.wait_until(bob, "a query or the end", |s| {
+            s["status"] == "waiting" || s["status"] == "finished"
+        });
+        if state["status"] == "finished" {
+            assert_eq!(state["completion_code"], "DONE1234");
+            assert_eq!(
+                state["redirect"],
+                "https://app.prolific.com/submissions/complete?cc=DONE1234"
+            );
+            break;
+        }
+        let id = state["query_id"].as_u64().expect("a query id");
+        assert_eq!(state["queries_total"], 8, "6 queries and 2 catch queries");
+        let (status, _) = request(
+            server.addr,
+            "GET",
+            &format!("{bob}api/query/{id}.svg"),
+            None,
+        );
+        assert_eq!(status, 200);
+        assert_eq!(server.answer(bob, id, oracle_answer(&state)), 200);
+        assert_eq!(server.answer(bob, id, "reject"), 409, "answered once");
+        shown.push(id);
+    }
+    assert_eq!(
+        shown,
+        (0..8).collect::<Vec<u64>>(),
+        "one id per place, in order"
+    );
+    server.kill();
+
+    let out = dir.path().join("report");
+    let report = json_of(&gem(&[
+        "study",
+        "report",
+        &study.to_string_lossy(),
+        "--out",
+        &out.to_string_lossy(),
+        "--json",
+    ]));
+    assert_eq!(report["answers"], 6, "the learner's answers");
+    assert_eq!(report["catch_answers"], 2);
+    assert_eq!(
+        report["flagged_answers"], 8,
+        "every answer came sooner than 1000 s"
+    );
+    let csv = std::fs::read_to_string(out.join("answers.csv")).expect("answers.csv");
+    let header = csv.lines().next().expect("a header");
+    assert!(header.contains("external_id"), "{header}");
+    assert!(csv.lines().skip(1).all(|l| l.contains("bbbb2222")), "{csv}");
+    assert_eq!(
+        csv.lines().filter(|l| l.contains(",catch,")).count(),
+        2,
+        "{csv}"
+    );
+}
+
+#[test]
+fn a_time_limit_closes_the_link_with_its_code() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let study = dir.path().join("study");
+    // 1.2 s: enough to see the limit shown, short enough to pass in a test.
+    let created = create_with(&study, "gem", 3, 1, &["--time-limit", "0.02"]);
+    let link = &links(&created)[0];
+    let server = StudyServer::start(&study);
+    assert_eq!(
+        server.state(link)["time_left_s"],
+        Value::Null,
+        "not before consent"
+    );
+    assert_eq!(server.consent(link, true), 200);
+    let left = server.state(link)["time_left_s"]
+        .as_f64()
+        .expect("time left");
+    assert!(left <= 2.0, "{left}");
+    std::thread::sleep(Duration::from_millis(1500));
+    let state = server.state(link);
+    assert_eq!(state["status"], "timed_out");
+    assert_eq!(
+        state["completion_code"],
+        created["completion_codes"]["timed_out"]
+    );
+    assert_eq!(
+        state.get("redirect"),
+        None,
+        "no completion URL: no redirect"
+    );
+    assert_eq!(server.answer(link, 0, "accept"), 409);
+}
+
+#[test]
+fn a_study_that_makes_no_sense_is_refused_and_leaves_nothing() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("study");
+    for (option, value, says) in [
+        ("--completion-url", "ftp://example.org/done", "http(s)"),
+        ("--completion-url", "https:///done", "host"),
+        ("--completion-url", "https://example.org/a b", "character"),
+        ("--catch-rate", "1", "catch-rate"),
+        ("--catch-rate", "-0.1", "catch-rate"),
+        ("--catch-rate", "NaN", "catch-rate"),
+        ("--completion-code", "won=ABC", "endings"),
+        ("--time-limit", "0", "time-limit"),
+    ] {
+        let refused = gem(&[
+            "study",
+            "create",
+            "task9",
+            "--participants",
+            "1",
+            "--out",
+            &out.to_string_lossy(),
+            &format!("{option}={value}"),
+        ]);
+        let stderr = String::from_utf8_lossy(&refused.stderr);
+        assert_eq!(refused.status.code(), Some(2), "{option} {value}: {stderr}");
+        assert!(stderr.contains(says), "{option} {value}: {stderr}");
+        assert!(!out.join("study.db").exists(), "{option} {value}");
+    }
 }

@@ -132,11 +132,6 @@ impl Schedule {
         self.queries + self.catches.len()
     }
 
-    /// How many catch queries it shows.
-    pub fn catch_count(&self) -> usize {
-        self.catches.len()
-    }
-
     /// What stands at `place`, if anything.
     pub fn at(&self, place: usize) -> Option<Slot> {
         if place >= self.total() {
@@ -180,13 +175,13 @@ mod tests {
     #[test]
     fn the_rate_is_the_share_of_catch_queries_among_all_shown() {
         let schedule = Schedule::new(7, 27, 0.1, 5);
-        assert_eq!(schedule.catch_count(), 3);
+        assert_eq!(schedule.catches.len(), 3);
         assert_eq!(schedule.total(), 30);
-        assert_eq!(Schedule::new(7, 30, 0.0, 5).catch_count(), 0);
-        assert_eq!(Schedule::new(7, 30, 0.5, 0).catch_count(), 0, "no pool");
-        assert_eq!(Schedule::new(7, 1, 0.5, 3).catch_count(), 0, "one query");
+        assert_eq!(Schedule::new(7, 30, 0.0, 5).catches.len(), 0);
+        assert_eq!(Schedule::new(7, 30, 0.5, 0).catches.len(), 0, "no pool");
+        assert_eq!(Schedule::new(7, 1, 0.5, 3).catches.len(), 0, "one query");
         assert_eq!(
-            Schedule::new(7, 3, 0.9, 3).catch_count(),
+            Schedule::new(7, 3, 0.9, 3).catches.len(),
             2,
             "at most one fewer"
         );

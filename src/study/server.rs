@@ -28,7 +28,7 @@ use super::pool;
 use super::status;
 use crate::error::bad_input;
 use crate::serve::answers::{AnswerLog, AnswerStore, Entry};
-use crate::serve::api::{self, error, foreign, html, lock, refused, with_type, Page};
+use crate::serve::api::{self, error, foreign, html, lock, with_type, Page};
 use crate::serve::clock::{parse_rfc3339, rfc3339};
 use crate::serve::hosts::{AllowedHost, Hosts};
 use crate::serve::learner::SessionLearner;
@@ -1306,7 +1306,7 @@ async fn consent(
             "application/json",
             Json(json!({ "ok": true, "agree": choice == Consent::Agree })),
         ),
-        Ok(Ok(Err(why))) => refused(Refusal::Closed(why)),
+        Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
         Ok(Err(e)) => error(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")),
         Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
     }

@@ -9,8 +9,19 @@ use std::net::SocketAddr;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 
-/// `gem study create task9 … --json` into `dir`.
+/// `gem study create task9 … --json` into `dir`, with no catch queries.
 pub fn create(dir: &Path, methods: &str, queries: usize, participants: usize) -> Value {
+    create_with(dir, methods, queries, participants, &["--catch-rate", "0"])
+}
+
+/// `gem study create task9 … --json` into `dir`, with `extra` options.
+pub fn create_with(
+    dir: &Path,
+    methods: &str,
+    queries: usize,
+    participants: usize,
+    extra: &[&str],
+) -> Value {
     let (dir, queries, participants) = (
         dir.to_string_lossy().into_owned(),
         queries.to_string(),
@@ -32,6 +43,7 @@ pub fn create(dir: &Path, methods: &str, queries: usize, participants: usize) ->
     ];
     // A test session's budgets, but the study's own budget of queries.
     args.extend(&QUICK[2..]);
+    args.extend(extra);
     json_of(&gem(&args))
 }
 
@@ -79,6 +91,12 @@ impl StudyServer {
         (status, serde_json::from_str(&text).expect("JSON"))
     }
 
+    /// `POST {link}api/consent` with `{"agree": agree}`: the status code.
+    pub fn consent(&self, link: &str, agree: bool) -> u16 {
+        self.post(link, "consent", &format!(r#"{{"agree": {agree}}}"#))
+            .0
+    }
+
     pub fn answer(&self, link: &str, query_id: u64, answer: &str) -> u16 {
         let body = format!(r#"{{"query_id": {query_id}, "answer": "{answer}"}}"#);
         self.post(link, "answer", &body).0
@@ -94,6 +112,10 @@ impl StudyServer {
         let state = self.wait_until(link, "a query or the end", |s| {
             s["status"] == "waiting" || s["status"] == "finished"
         });
+        assert!(
+            state.get("method").is_none() && state["session"].get("method").is_none(),
+            "a participant's page is blind: {state}"
+        );
         if state["status"] == "finished" {
             return false;
         }

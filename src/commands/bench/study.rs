@@ -178,7 +178,7 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
         "study_first_query_max_s",
         percentile(&mut first, 1.0),
         None,
-        "from `begin` (everyone at once) to the first query, the longest wait",
+        "from consenting (everyone at once) to the first query, the longest wait",
     );
     report.add(
         "study_server_cpu_s",
@@ -252,7 +252,8 @@ fn create_study(exe: &Path, dir: &Path, load: &Load) -> Result<Vec<Link>> {
         .args(["--participants", &load.participants.to_string()])
         .arg("--out")
         .arg(dir)
-        .args(["--eval-layouts", "0", "--json"])
+        // The learners' load alone: catch queries would take answers off it.
+        .args(["--eval-layouts", "0", "--catch-rate", "0", "--json"])
         .output()
         .with_context(|| format!("cannot start {}", exe.display()))?;
     if !output.status.success() {
@@ -451,7 +452,7 @@ struct Participant {
     switches: Vec<f64>,
     /// The latencies of the other answers, to the session's next query.
     in_session: Vec<f64>,
-    /// Seconds from `begin` to the first query.
+    /// Seconds from consenting to the first query.
     first_query_s: f64,
 }
 
@@ -468,7 +469,10 @@ fn participate(addr: SocketAddr, link: &str, index: usize, goal: &Goal) -> Resul
     let answer_path = format!("{link}api/answer");
 
     let began = Instant::now();
-    expect_ok(&client.post(&format!("{link}api/begin"), "{}")?, "begin")?;
+    expect_ok(
+        &client.post(&format!("{link}api/consent"), r#"{"agree": true}"#)?,
+        "consent",
+    )?;
     let mut run = Participant {
         answers_ok: 0,
         latencies: Vec::new(),
@@ -544,7 +548,7 @@ fn participate(addr: SocketAddr, link: &str, index: usize, goal: &Goal) -> Resul
                     continue;
                 }
             }
-            "intro" | "thinking" | "done" => {}
+            "consent" | "thinking" | "done" => {}
             other => bail!("api/state: unknown status {other:?}"),
         }
         if last_change.elapsed() > STALL_LIMIT {

@@ -1,11 +1,22 @@
 // The page of `gem serve` and of a study's links: polls api/state, shows the waiting query,
 // posts the answer. Every URL is relative, so the same page works at `/` and under a study
 // participant's `/p/<token>/`. No framework and no build step: the binary serves it as it is.
+//
+// In a study the page also shows the intro and the consent form, a page between sessions,
+// and the end with the participant's completion code (and the redirect to their platform).
 "use strict";
 
 const POLL_MS = 400;
+const RETRY_MS = 1000;
+const REDIRECT_MS = 5000;
 const KEYS = { y: "accept", n: "reject", s: "skip" };
 const UNDO_KEY = "u";
+const ENDINGS = {
+  finished: "Thank you",
+  declined: "You did not agree to take part",
+  timed_out: "The time limit has passed",
+  failed: "Something went wrong on our side",
+};
 
 const $ = (id) => document.getElementById(id);
 const buttons = ["accept", "reject", "skip"].map($);
@@ -22,9 +33,11 @@ let disconnected = false;
 // The last answered query, while its answer may be taken back (null otherwise).
 let undoable = null;
 // In a study: the session this page was loaded for (its number from 1), and whether the
-// participant began. A new session reloads the page (another demonstration, another method).
+// participant answered the consent form. A new session shows the page between sessions,
+// then reloads (another demonstration, another learner).
 let loadedSession = null;
-let began = false;
+let consenting = false;
+let study = false;
 
 function setAnswerable(on) {
   answerable = on;
@@ -32,7 +45,46 @@ function setAnswerable(on) {
 }
 
 function notice(text) {
-  $("notice").textContent = text || "";
+  for (const id of ["notice", "intro-notice"]) $(id).textContent = text || "";
+}
+
+// Loads a picture, and again after a failure (the server may still be preparing it), until it
+// shows: a participant never sees a broken image for good.
+function loadPicture(img, src) {
+  let tries = 0;
+  img.onerror = () => {
+    tries += 1;
+    setTimeout(() => {
+      img.src = `${src}?try=${tries}`;
+    }, RETRY_MS);
+  };
+  img.onload = () => {
+    img.dataset.loaded = "true";
+  };
+  img.src = src;
+}
+
+function loadDemo() {
+  for (const id of ["demo-first", "demo-animation", "demo-last"]) {
+    const img = $(id);
+    loadPicture(img, img.dataset.src);
+    img.addEventListener("click", () => enlarge(img));
+  }
+}
+
+function enlarge(img) {
+  if (!img.dataset.loaded) return;
+  $("viewer-image").src = img.src;
+  $("viewer-image").alt = img.alt;
+  $("viewer").showModal();
+}
+
+let replays = 0;
+function replay() {
+  replays += 1;
+  const img = $("demo-animation");
+  // Another URL restarts the animation from its first frame.
+  img.src = `${img.dataset.src}?play=${replays}`;
 }
 
 function showPace(s) {
@@ -51,27 +103,42 @@ function showProgress(s) {
   const answered = s.iteration;
   const current = s.status === "waiting" ? s.query_id + 1 : Math.min(answered + 1, s.queries_total);
   $("progress-fill").style.width = `${(100 * answered) / s.queries_total}%`;
+  const session = s.session ? `session ${s.session.number} of ${s.session.of} · ` : "";
   $("progress-text").textContent =
     s.status === "done"
       ? `all ${s.queries_total} queries answered · ${s.accepted} accepted`
-      : `query ${current} of ${s.queries_total} · ${s.accepted} accepted so far`;
+      : `${session}query ${current} of ${s.queries_total} · ${s.accepted} accepted so far`;
+}
+
+function showTimeLeft(s) {
+  const left = s.time_left_s;
+  $("time-left").hidden = left == null;
+  if (left == null) return;
+  const minutes = Math.floor(left / 60);
+  const seconds = String(Math.floor(left % 60)).padStart(2, "0");
+  $("time-left").textContent = `time left ${minutes}:${seconds}`;
+}
+
+function only(section) {
+  for (const id of ["intro", "between", "end", "ask"]) $(id).hidden = id !== section;
 }
 
 function render(s) {
-  if (s.session && loadedSession !== null && s.session.number !== loadedSession) {
-    location.reload();
+  showTimeLeft(s);
+  if (ENDINGS[s.status]) {
+    showEnd(s);
     return;
   }
-  if (s.status === "intro") {
+  if (s.session && loadedSession !== null && s.session.number !== loadedSession) {
+    showBetween(s);
+    return;
+  }
+  if (s.status === "consent") {
     showIntro();
     return;
   }
-  if (s.status === "finished") {
-    showThanks();
-    return;
-  }
-  $("intro").hidden = true;
-  $("ask").hidden = false;
+  only("ask");
+  $("progress").hidden = false;
   showProgress(s);
   showPace(s);
   $("stage").dataset.status = s.status;
@@ -86,6 +153,10 @@ function render(s) {
           shownSince = performance.now();
           setAnswerable(true);
         }
+      };
+      img.onerror = () => {
+        // Asked again by the next poll.
+        if (shownId === s.query_id) shownId = null;
       };
       img.src = `api/query/${s.query_id}.svg`;
     }
@@ -103,6 +174,7 @@ function render(s) {
 function showResult(result) {
   $("stage").hidden = true;
   $("question-block").hidden = true;
+  $("query-legend").hidden = true;
   $("result").hidden = false;
   const graph = $("graph");
   for (let i = 0; i < result.tests; i++) {
@@ -121,35 +193,60 @@ function showResult(result) {
 }
 
 function showIntro() {
-  $("ask").hidden = true;
-  $("intro").hidden = false;
-  $("begin").disabled = began;
-}
-
-function showThanks() {
-  finished = true;
-  $("intro").hidden = true;
-  $("ask").hidden = true;
+  only("intro");
   $("progress").hidden = true;
-  $("thanks").hidden = false;
+  $("agree").disabled = consenting;
+  $("decline").disabled = consenting;
 }
 
-async function begin() {
-  began = true;
-  $("begin").disabled = true;
+function showBetween(s) {
+  only("between");
+  const done = loadedSession;
+  $("between-title").textContent = `Session ${done} of ${s.session.of} is done`;
+  $("continue").textContent = `Continue to session ${s.session.number} of ${s.session.of}`;
+  $("progress-fill").style.width = "100%";
+  $("progress-text").textContent = `session ${done} of ${s.session.of} done`;
+}
+
+function showEnd(s) {
+  finished = true;
+  only("end");
+  $("progress").hidden = true;
+  $("end-title").textContent = ENDINGS[s.status];
+  $("end-text").textContent = s.message || "";
+  $("code-line").hidden = !s.completion_code;
+  $("completion-code").textContent = s.completion_code || "";
+  if (s.redirect) {
+    $("redirect-line").hidden = false;
+    $("redirect-link").href = s.redirect;
+    $("redirect-note").textContent = `(you will be taken there in ${REDIRECT_MS / 1000} s)`;
+    setTimeout(() => location.assign(s.redirect), REDIRECT_MS);
+  }
+}
+
+async function consent(agree) {
+  consenting = true;
+  $("agree").disabled = true;
+  $("decline").disabled = true;
   try {
-    const response = await fetch("api/begin", { method: "POST" });
+    const response = await fetch("api/consent", {
+      method: "POST",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ agree }),
+    });
     if (!response.ok) {
       const body = await response.json().catch(() => ({}));
       notice(body.error || `the server answered ${response.status}`);
-      began = false;
-      $("begin").disabled = false;
     }
   } catch (err) {
     notice(`cannot reach the server (${err.message}); try again`);
-    began = false;
-    $("begin").disabled = false;
   }
+  consenting = false;
+}
+
+function offline(on, detail) {
+  $("offline").hidden = !on;
+  $("offline-detail").textContent = detail ? `(${detail})` : "";
 }
 
 async function poll() {
@@ -159,11 +256,12 @@ async function poll() {
     render(await response.json());
     if (disconnected) {
       disconnected = false;
-      notice("");
+      offline(false);
     }
     if (finished) return;
   } catch (err) {
-    notice(`cannot reach the server (${err.message}); retrying…`);
+    if (study) offline(true, err.message);
+    else notice(`cannot reach the server (${err.message}); retrying…`);
     disconnected = true;
     setAnswerable(false);
     shownId = null;
@@ -227,9 +325,16 @@ async function undo() {
 
 buttons.forEach((b) => b.addEventListener("click", () => answer(b.id)));
 $("undo").addEventListener("click", undo);
-$("begin").addEventListener("click", begin);
+$("agree").addEventListener("click", () => consent(true));
+$("decline").addEventListener("click", () => consent(false));
+$("continue").addEventListener("click", () => location.reload());
+$("replay").addEventListener("click", replay);
+$("viewer-close").addEventListener("click", () => $("viewer").close());
+$("viewer").addEventListener("click", (e) => {
+  if (e.target === $("viewer")) $("viewer").close();
+});
 document.addEventListener("keydown", (e) => {
-  if (e.ctrlKey || e.metaKey || e.altKey) return;
+  if (e.ctrlKey || e.metaKey || e.altKey || $("viewer").open) return;
   const key = e.key.toLowerCase();
   if (key === UNDO_KEY) {
     e.preventDefault();
@@ -243,14 +348,28 @@ document.addEventListener("keydown", (e) => {
   }
 });
 
+function describeDuration(info) {
+  const parts = [];
+  if (info.duration_min) parts.push(`This study takes about ${Math.round(info.duration_min)} minutes`);
+  if (info.time_limit_min) {
+    parts.push(`you have ${Math.round(info.time_limit_min)} minutes from agreeing to your last answer`);
+  }
+  return parts.length ? `${parts.join("; ")}.` : "";
+}
+
 async function loadInfo() {
   try {
-    const info = await (await fetch("api/info")).json();
+    const response = await fetch("api/info");
+    if (!response.ok) throw new Error(`the server answered ${response.status}`);
+    const info = await response.json();
+    study = Boolean(info.study);
     if (info.session) {
-      // A study: which session this is, but not its method (it must not lead the person).
+      // A study: which session this is, never its method (it must not lead the person).
       loadedSession = info.session.number;
       $("session").textContent = `session ${info.session.number} of ${info.session.of}`;
       $("intro-text").innerHTML = info.intro_html || "";
+      $("consent-text").innerHTML = info.consent_html || "";
+      $("duration").textContent = describeDuration(info);
     } else {
       $("session").textContent =
         `${info.task} · method ${info.method} · seed ${info.seed} · annotator ${info.annotator}`;
@@ -268,9 +387,13 @@ async function loadInfo() {
       legend.append(item);
     }
   } catch (err) {
-    notice(`cannot reach the server (${err.message})`);
+    // Asked again: without it the page cannot say which session this is.
+    setTimeout(loadInfo, RETRY_MS);
+    if (study) offline(true, err.message);
+    else notice(`cannot reach the server (${err.message})`);
   }
 }
 
+loadDemo();
 loadInfo();
 poll();
