@@ -636,3 +636,35 @@ fn a_study_that_makes_no_sense_is_refused_and_leaves_nothing() {
         assert!(!out.join("study.db").exists(), "{option} {value}");
     }
 }
+
+#[test]
+fn behind_a_reverse_proxy_the_public_urls_host_and_page_are_this_servers() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let study = dir.path().join("study");
+    let created = create(&study, "gem", 2, 2);
+    let links = links(&created);
+    let server = StudyServer::start_with(&study, &["--public-url", "https://study.example.org"]);
+    let public = "study.example.org";
+    let consent = |link: &str, origin: &str| {
+        request_to(
+            server.addr,
+            public,
+            "POST",
+            &format!("{link}api/consent"),
+            Some(r#"{"agree": true}"#),
+            &[("Origin", origin)],
+        )
+        .0
+    };
+    assert_eq!(consent(&links[0], "https://evil.example"), 403);
+    assert_eq!(consent(&links[0], "https://study.example.org"), 200);
+    let (status, _, _) = request_to(
+        server.addr,
+        "elsewhere.example.org",
+        "GET",
+        &format!("{}api/state", links[1]),
+        None,
+        &[],
+    );
+    assert_eq!(status, 421);
+}

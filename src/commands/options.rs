@@ -2,7 +2,7 @@
 //! experiment`), declared once so that their names, defaults and help agree.
 
 use crate::error::bad_input;
-use crate::serve::hosts::AllowedHost;
+use crate::serve::hosts::{AllowedHost, PublicUrl};
 use anyhow::Result;
 use gem_driver::{parse_edge_input, MethodName};
 use gem_driver::{RunSpec, Tuning};
@@ -45,6 +45,11 @@ pub struct ListenOptions {
     /// address they reached or these are refused (421).
     #[arg(long = "allow-host", value_name = "NAME", value_parser = AllowedHost::parse)]
     pub allow_host: Vec<AllowedHost>,
+    /// The address people open when a reverse proxy (often HTTPS) stands in front of this
+    /// server, e.g. https://study.example.org: requests naming its host are served, answers
+    /// from its pages taken, and the links printed under it.
+    #[arg(long, value_name = "URL", value_parser = PublicUrl::parse)]
+    pub public_url: Option<PublicUrl>,
 }
 
 impl ListenOptions {

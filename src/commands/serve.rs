@@ -41,5 +41,6 @@ pub fn run(args: Args) -> Result<()> {
         run: resolve(&spec)?.for_annotator(&args.annotator)?,
         addr: args.listen.addr(),
         allowed_hosts: args.listen.allow_host,
+        public_url: args.listen.public_url,
     })
 }

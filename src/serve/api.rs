@@ -17,18 +17,18 @@
 //!
 //! Every route first checks the request's `Host` (see [`super::hosts`]): none is 400, one that
 //! is not this server's is 421 Misdirected Request, so that a DNS-rebinding page reads nothing.
-//! `POST /api/answer` and `POST /api/undo` then refuse a request whose `Origin` is not this
-//! server's page under that host (403): another page open in the annotator's browser must not
-//! be able to answer. A request without an `Origin` (a script, `curl`) is taken. No `GET`
-//! changes anything.
+//! Every `POST` (an answer, an undo, a study's consent) then is refused when its `Origin` is
+//! not this server's page under that host (403): another page open in the annotator's browser
+//! must not be able to answer. A request without an `Origin` (a script, `curl`) is taken. No
+//! `GET` changes anything but a study's join URL, which hands out a link.
 
-use super::hosts::{own_origin, Hosts};
+use super::hosts::Hosts;
 use super::pictures::{self, DemoPictures};
 use super::session::{Refusal, Session};
 use axum::body::Bytes;
 use axum::extract::connect_info::{ConnectInfo, Connected};
 use axum::extract::{Path, Request, State};
-use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
@@ -219,7 +219,23 @@ async fn this_servers_host(
             ),
         );
     }
+    let changes = !matches!(*request.method(), Method::GET | Method::HEAD);
+    if changes && !from_own_page(request.headers(), host, &ours_by_name) {
+        return error(
+            StatusCode::FORBIDDEN,
+            "answers are taken only from this server's own page".into(),
+        );
+    }
     next.run(request).await
+}
+
+/// Whether a request comes from this server's own page (or from no page at all): its `Origin`,
+/// if it has one, is the page's under `host`.
+fn from_own_page(headers: &HeaderMap, host: &str, hosts: &Hosts) -> bool {
+    match headers.get(header::ORIGIN) {
+        None => true,
+        Some(origin) => origin.to_str().is_ok_and(|o| hosts.own_origin(o, host)),
+    }
 }
 
 /// An HTML page.
@@ -350,22 +366,6 @@ fn parse_answer(body: &[u8]) -> Result<Submission, String> {
     })
 }
 
-/// The refusal of a request from another page than this server's, if it is one: its `Origin`
-/// must be exactly `http://` and the request's `Host` (which [`this_servers_host`] checked).
-pub fn foreign(headers: &HeaderMap) -> Option<Response> {
-    let origin = headers.get(header::ORIGIN)?;
-    let host = headers.get(header::HOST).and_then(|h| h.to_str().ok());
-    let own = origin
-        .to_str()
-        .is_ok_and(|o| host.is_some_and(|h| own_origin(o, h)));
-    (!own).then(|| {
-        error(
-            StatusCode::FORBIDDEN,
-            "answers are taken only from this server's own page".into(),
-        )
-    })
-}
-
 /// The HTTP response to a session's refusal.
 pub fn refused(refusal: Refusal) -> Response {
     match refusal {
@@ -374,14 +374,7 @@ pub fn refused(refusal: Refusal) -> Response {
     }
 }
 
-async fn answer<P: Page>(
-    Extension(page): Extension<Arc<P>>,
-    headers: HeaderMap,
-    body: Bytes,
-) -> Response {
-    if let Some(refusal) = foreign(&headers) {
-        return refusal;
-    }
+async fn answer<P: Page>(Extension(page): Extension<Arc<P>>, body: Bytes) -> Response {
     let Submission {
         query_id,
         answer,
@@ -420,14 +413,7 @@ fn parse_undo(body: &[u8]) -> Result<usize, String> {
         .ok_or_else(|| "`query_id` must be a non-negative integer".into())
 }
 
-async fn undo<P: Page>(
-    Extension(page): Extension<Arc<P>>,
-    headers: HeaderMap,
-    body: Bytes,
-) -> Response {
-    if let Some(refusal) = foreign(&headers) {
-        return refusal;
-    }
+async fn undo<P: Page>(Extension(page): Extension<Arc<P>>, body: Bytes) -> Response {
     let query_id = match parse_undo(&body) {
         Ok(id) => id,
         Err(message) => return error(StatusCode::BAD_REQUEST, message),

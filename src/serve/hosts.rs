@@ -9,10 +9,13 @@
 //!   but names `evil.example:8080`, so only a host that is this server's own is served: a
 //!   loopback name or address (`localhost`, `127.0.0.0/8`, `[::1]`), the address the connection
 //!   came in on (an IP address of this machine: a page under an IP address can only be this
-//!   server's), or a name given with `--allow-host`, each with this server's port.
+//!   server's), or a name given with `--allow-host`, each with this server's port; or the
+//!   host of `--public-url`, with that URL's port (a reverse proxy in front, often HTTPS,
+//!   passes the host people opened).
 //! - **Origin.** A browser posting from a page puts that page's origin in `Origin`. This
 //!   server's page posts to the host it was loaded from, so an answer is this page's only when
-//!   its `Origin` is exactly `http://` and the request's own (checked) `Host`.
+//!   its `Origin` is exactly `http://` and the request's own (checked) `Host`, or exactly the
+//!   origin of `--public-url`.
 
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr};
 
@@ -71,12 +74,91 @@ impl std::fmt::Display for AllowedHost {
     }
 }
 
+/// The address people open when a reverse proxy stands in front of this server
+/// (`--public-url https://study.example.org`): its scheme, host and port.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PublicUrl {
+    https: bool,
+    /// Lower-cased.
+    host: String,
+    port: u16,
+}
+
+impl PublicUrl {
+    /// `--public-url`'s value: `http://` or `https://`, a host name or address, an optional
+    /// port, an optional `/` and nothing else (the study's paths are its own).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let (https, rest) = if let Some(rest) = text.strip_prefix("https://") {
+            (true, rest)
+        } else if let Some(rest) = text.strip_prefix("http://") {
+            (false, rest)
+        } else {
+            return Err(format!("{text:?} is not an http:// or https:// URL"));
+        };
+        let authority = rest.strip_suffix('/').unwrap_or(rest);
+        let Some((host, port)) = split_authority(authority) else {
+            return Err(format!(
+                "{text:?}: give the scheme, the host and an optional port only \
+                 (https://study.example.org)"
+            ));
+        };
+        let port = match port {
+            None => {
+                if https {
+                    443
+                } else {
+                    80
+                }
+            }
+            Some(digits) => digits
+                .parse::<u16>()
+                .ok()
+                .filter(|p| *p > 0 && !digits.starts_with('0'))
+                .ok_or_else(|| format!("{text:?}: {digits:?} is not a port"))?,
+        };
+        let host = match host {
+            HostPart::Name(name) => name.to_ascii_lowercase(),
+            HostPart::Ip(IpAddr::V6(ip)) => format!("[{ip}]"),
+            HostPart::Ip(ip) => ip.to_string(),
+        };
+        Ok(PublicUrl { https, host, port })
+    }
+
+    fn default_port(&self) -> u16 {
+        if self.https {
+            443
+        } else {
+            80
+        }
+    }
+
+    /// The URL, without a trailing `/`.
+    pub fn base(&self) -> String {
+        let scheme = if self.https { "https" } else { "http" };
+        if self.port == self.default_port() {
+            format!("{scheme}://{}", self.host)
+        } else {
+            format!("{scheme}://{}:{}", self.host, self.port)
+        }
+    }
+
+    /// Whether `authority` (a `Host`) names this URL's host and port.
+    fn names(&self, authority: &str) -> bool {
+        let (host, port) = match authority.rsplit_once(':') {
+            Some((host, port)) if !port.contains(']') => (host, port.parse::<u16>().ok()),
+            _ => (authority, Some(self.default_port())),
+        };
+        host.eq_ignore_ascii_case(&self.host) && port == Some(self.port)
+    }
+}
+
 /// The hosts that name this server: the loopback ones, the address a connection came in on,
-/// and the `--allow-host` ones, all with the port it listens on.
+/// and the `--allow-host` ones, all with the port it listens on; and `--public-url`'s.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Hosts {
     port: u16,
     extra: Vec<AllowedHost>,
+    public: Option<PublicUrl>,
 }
 
 /// The host part of a `Host` header (or of an origin's authority).
@@ -89,7 +171,32 @@ enum HostPart<'a> {
 impl Hosts {
     /// The hosts of a server listening on `port`, also reached by the names in `extra`.
     pub fn new(port: u16, extra: Vec<AllowedHost>) -> Self {
-        Hosts { port, extra }
+        Hosts {
+            port,
+            extra,
+            public: None,
+        }
+    }
+
+    /// The same, also reached through a reverse proxy at `public`.
+    pub fn behind(mut self, public: Option<PublicUrl>) -> Self {
+        self.public = public;
+        self
+    }
+
+    /// The address people open, when a reverse proxy stands in front.
+    pub fn public(&self) -> Option<&PublicUrl> {
+        self.public.as_ref()
+    }
+
+    /// Whether `origin` (an `Origin` header's value) is this server's page under `host` (the
+    /// request's `Host`, already checked with [`Hosts::allows`]).
+    pub fn own_origin(&self, origin: &str, host: &str) -> bool {
+        own_origin(origin, host)
+            || self
+                .public
+                .as_ref()
+                .is_some_and(|p| origin.eq_ignore_ascii_case(&p.base()) && p.names(host))
     }
 
     /// The `--allow-host` hosts.
@@ -100,6 +207,9 @@ impl Hosts {
     /// Whether `authority` (a `Host` header's value: `host:port`, or `host` alone for port 80)
     /// names this server, reached on its address `local` (the connection's own end).
     pub fn allows(&self, authority: &str, local: IpAddr) -> bool {
+        if self.public.as_ref().is_some_and(|p| p.names(authority)) {
+            return true;
+        }
         let Some((host, port)) = split_authority(authority) else {
             return false;
         };
@@ -284,6 +394,35 @@ mod tests {
             ("", "127.0.0.1:8080"),
         ] {
             assert!(!own_origin(origin, host), "{origin} for {host}");
+        }
+    }
+
+    #[test]
+    fn a_public_url_behind_a_proxy_names_this_server_and_its_page() {
+        let public = PublicUrl::parse("https://Study.Example.org/").expect("a URL");
+        assert_eq!(public.base(), "https://study.example.org");
+        let hosts = Hosts::new(8080, Vec::new()).behind(Some(public));
+        for host in ["study.example.org", "STUDY.example.org:443"] {
+            assert!(hosts.allows(host, LOOPBACK), "{host}");
+            assert!(
+                hosts.own_origin("https://study.example.org", host),
+                "{host}"
+            );
+        }
+        assert!(!hosts.allows("study.example.org:8443", LOOPBACK));
+        assert!(!hosts.own_origin("http://study.example.org", "study.example.org"));
+        assert!(!hosts.own_origin("https://evil.example", "study.example.org"));
+        assert!(hosts.own_origin("http://127.0.0.1:8080", "127.0.0.1:8080"));
+        let port = PublicUrl::parse("http://10.1.2.3:8000").expect("a URL");
+        assert_eq!(port.base(), "http://10.1.2.3:8000");
+        for bad in [
+            "ftp://x",
+            "https://",
+            "https://a.example/path",
+            "https://a.example:0",
+            "study.example.org",
+        ] {
+            assert!(PublicUrl::parse(bad).is_err(), "{bad}");
         }
     }
 }

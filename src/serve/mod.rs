@@ -24,7 +24,7 @@ use answers::AnswerLog;
 use anyhow::{anyhow, Context, Result};
 use api::{Page, Shared};
 use gem_driver::{Driver, ResolvedRun};
-use hosts::{AllowedHost, Hosts};
+use hosts::{AllowedHost, Hosts, PublicUrl};
 use learner::SessionLearner;
 use serde_json::json;
 use session::{Message, Session};
@@ -43,6 +43,8 @@ pub struct Options {
     /// Names (or addresses) besides the loopback ones and the address a request comes in on
     /// under which the page may be reached (`--allow-host`).
     pub allowed_hosts: Vec<AllowedHost>,
+    /// The address people open, when a reverse proxy stands in front.
+    pub public_url: Option<PublicUrl>,
 }
 
 /// Runs the server until Ctrl-C (or until the learner fails).
@@ -51,6 +53,7 @@ pub fn run(options: Options) -> Result<()> {
         run,
         addr,
         allowed_hosts,
+        public_url,
     } = options;
     if !run.method.asks_queries() {
         return Err(bad_input(format!(
@@ -88,7 +91,7 @@ pub fn run(options: Options) -> Result<()> {
         info: session_info(driver, &annotator),
         scenario,
     });
-    let hosts = Hosts::new(local.port(), allowed_hosts);
+    let hosts = Hosts::new(local.port(), allowed_hosts).behind(public_url);
     println!(
         "gem serve: {} with {}, {budget} queries, annotator {annotator}",
         config.task, config.method
@@ -172,6 +175,12 @@ pub fn print_where_to_open(local: SocketAddr, hosts: &Hosts, path: &str) {
         IpAddr::V6(ip) if ip.is_unspecified() => SocketAddr::new(Ipv6Addr::LOCALHOST.into(), port),
         _ => local,
     };
+    if let Some(public) = hosts.public() {
+        println!(
+            "people open {}/{path} (through the reverse proxy)",
+            public.base()
+        );
+    }
     println!("open http://{here}/{path}");
 }
 

@@ -28,9 +28,9 @@ use super::pool;
 use super::status;
 use crate::error::bad_input;
 use crate::serve::answers::{AnswerLog, AnswerStore, Entry};
-use crate::serve::api::{self, error, foreign, html, lock, with_type, Page};
+use crate::serve::api::{self, error, html, lock, with_type, Page};
 use crate::serve::clock::{parse_rfc3339, rfc3339};
-use crate::serve::hosts::{AllowedHost, Hosts};
+use crate::serve::hosts::{AllowedHost, Hosts, PublicUrl};
 use crate::serve::learner::SessionLearner;
 use crate::serve::pictures::{self, DemoPictures};
 use crate::serve::session::{Message, Refusal, Session, ShownQuery};
@@ -38,7 +38,7 @@ use crate::serve::{print_where_to_open, serve_until_stopped};
 use anyhow::{Context, Result};
 use axum::body::Bytes;
 use axum::extract::{Path as UrlPath, Query, Request, State};
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::routing::{get, post};
@@ -63,6 +63,8 @@ pub struct Options {
     pub addr: SocketAddr,
     /// Host names besides the loopback ones the pages may be reached under.
     pub allowed_hosts: Vec<AllowedHost>,
+    /// The address people open, when a reverse proxy stands in front.
+    pub public_url: Option<PublicUrl>,
     /// Worker threads for the learners (default: one per core).
     pub workers: Option<usize>,
 }
@@ -837,6 +839,7 @@ pub fn run(options: Options) -> Result<()> {
         dir,
         addr,
         allowed_hosts,
+        public_url,
         workers,
     } = options;
     let db = Db::open(&dir)?;
@@ -984,7 +987,7 @@ pub fn run(options: Options) -> Result<()> {
         }
     }
 
-    let hosts = Hosts::new(local.port(), allowed_hosts);
+    let hosts = Hosts::new(local.port(), allowed_hosts).behind(public_url);
     let study = Arc::new(Study {
         // The participants were built from `rows`, in order.
         by_token: rows
@@ -1012,7 +1015,11 @@ pub fn run(options: Options) -> Result<()> {
         dir.display()
     );
     if let Some(join) = join_path(&settings) {
-        println!("join URL: {join}?PROLIFIC_PID=…&STUDY_ID=…&SESSION_ID=… (or ?participant=ID)");
+        let base = hosts.public().map(|p| p.base()).unwrap_or_default();
+        println!(
+            "join URL: {base}{join}?PROLIFIC_PID={{{{%PROLIFIC_PID%}}}}&STUDY_ID={{{{%STUDY_ID%}}}}\
+             &SESSION_ID={{{{%SESSION_ID%}}}} (or ?participant=ID)"
+        );
     }
     let (_keep_open, never) = tokio::sync::oneshot::channel();
     print_where_to_open(local, &hosts, &format!("admin/{}/", settings.admin_token));
@@ -1288,14 +1295,7 @@ fn parse_consent(body: &[u8]) -> Result<Consent, String> {
     }
 }
 
-async fn consent(
-    Extension(participant): Extension<Arc<Participant>>,
-    headers: HeaderMap,
-    body: Bytes,
-) -> Response {
-    if let Some(refusal) = foreign(&headers) {
-        return refusal;
-    }
+async fn consent(Extension(participant): Extension<Arc<Participant>>, body: Bytes) -> Response {
     let choice = match parse_consent(&body) {
         Ok(choice) => choice,
         Err(message) => return error(StatusCode::BAD_REQUEST, message),

@@ -58,8 +58,14 @@ pub struct StudyServer {
 
 impl StudyServer {
     pub fn start(dir: &Path) -> StudyServer {
+        StudyServer::start_with(dir, &[])
+    }
+
+    /// `gem study serve DIR --port 0` with `extra` options.
+    pub fn start_with(dir: &Path, extra: &[&str]) -> StudyServer {
         let mut child = Command::new(env!("CARGO_BIN_EXE_gem"))
             .args(["study", "serve", &dir.to_string_lossy(), "--port", "0"])
+            .args(extra)
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
