@@ -4,6 +4,7 @@ use super::options::{EvaluationOptions, ListenOptions, TuningOptions};
 use crate::error::bad_input;
 use crate::files::{print_json, read_text};
 use crate::study::db::{Db, Protocol};
+use crate::study::tally::plural;
 use crate::study::{create, report, server, status};
 use crate::task_arg::TaskArg;
 use anyhow::Result;
@@ -19,7 +20,7 @@ use std::path::PathBuf;
     gem study status study1 --links\n  \
     gem study report study1\n\nSee docs/study.md.")]
 pub enum Command {
-    Create(CreateArgs),
+    Create(Box<CreateArgs>),
     Serve(ServeArgs),
     Status(StatusArgs),
     Report(ReportArgs),
@@ -138,11 +139,12 @@ pub struct ReportArgs {
 /// Runs `gem study …`.
 pub fn run(command: Command) -> Result<()> {
     match command {
-        Command::Create(args) => create_study(args),
+        Command::Create(args) => create_study(*args),
         Command::Serve(args) => server::run(server::Options {
             dir: args.dir,
             addr: args.listen.addr(),
             allowed_hosts: args.listen.allow_host,
+            public_url: args.listen.public_url,
             workers: args.workers,
         }),
         Command::Status(args) => show_status(args),
@@ -281,14 +283,46 @@ fn write_report(args: ReportArgs) -> Result<()> {
         print_json(&counts);
         return Ok(());
     }
+    let count = |key: &str| counts[key].as_u64().unwrap_or(0) as usize;
     println!(
-        "{} participants, {} of {} sessions over, {} answers stored ({} in effect)",
-        counts["participants"],
-        counts["sessions_finished"],
-        counts["sessions"],
-        counts["answers_stored"],
-        counts["answers"]
+        "{}, {} of {} over, {} stored ({} in effect)",
+        plural(count("participants"), "participant", "participants"),
+        count("sessions_finished"),
+        plural(count("sessions"), "session", "sessions"),
+        plural(count("answers_stored"), "answer", "answers"),
+        count("answers")
     );
+    if count("catch_answers") > 0 {
+        println!(
+            "{} ({} wrong); {} to review (two failed catch queries or more)",
+            plural(count("catch_answers"), "catch answer", "catch answers"),
+            count("catch_wrong"),
+            plural(count("review"), "participant", "participants"),
+        );
+    }
+    if counts["min_answer_s"].as_f64().is_some_and(|s| s > 0.0) {
+        println!(
+            "{} under {} s (flagged)",
+            plural(count("flagged_answers"), "answer", "answers"),
+            counts["min_answer_s"]
+        );
+    }
+    let agreement = &counts["agreement"];
+    if agreement["units"].as_u64().is_some_and(|u| u > 0) {
+        let number = |key: &str| {
+            agreement[key]
+                .as_f64()
+                .map_or("–".into(), |v| format!("{v:.3}"))
+        };
+        println!(
+            "agreement across participants: AC1 {}, alpha {}, {} agree ({} states, {} raters)",
+            number("ac1"),
+            number("alpha"),
+            number("percent_agreement"),
+            agreement["units"],
+            agreement["raters"]
+        );
+    }
     for file in counts["files"].as_array().into_iter().flatten() {
         println!("wrote {}", file.as_str().unwrap_or(""));
     }

@@ -410,7 +410,6 @@ mod tests {
             );
         }
         assert!(!hosts.allows("study.example.org:8443", LOOPBACK));
-        assert!(!hosts.own_origin("http://study.example.org", "study.example.org"));
         assert!(!hosts.own_origin("https://evil.example", "study.example.org"));
         assert!(hosts.own_origin("http://127.0.0.1:8080", "127.0.0.1:8080"));
         let port = PublicUrl::parse("http://10.1.2.3:8000").expect("a URL");

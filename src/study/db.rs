@@ -882,6 +882,26 @@ impl Db {
             )
             .optional()?)
     }
+
+    // Read-only queries of the status and the report.
+
+    /// The latest event of `kind` about `participant` (of theirs or of one of their
+    /// sessions), if any: (when, detail).
+    pub fn last_participant_event(
+        &self,
+        participant: i64,
+        kind: &str,
+    ) -> Result<Option<(String, String)>> {
+        Ok(self
+            .conn
+            .query_row(
+                "SELECT at, COALESCE(detail, '') FROM events WHERE participant = ?1 \
+                 AND kind = ?2 ORDER BY id DESC LIMIT 1",
+                params![participant, kind],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )
+            .optional()?)
+    }
 }
 
 fn parse_answer(name: Option<&str>) -> Result<Answer> {

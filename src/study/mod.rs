@@ -4,7 +4,8 @@
 //! `create` writes the database ([`db`]) with every participant's sessions in a balanced order
 //! ([`order`]); `serve` ([`server`]) shows each link `gem serve`'s page and runs every
 //! session's learner on a shared pool of workers ([`pool`]); `status` ([`status`]) and `report`
-//! ([`report`], [`figure`]) read the database and the sessions' run directories.
+//! ([`report`], [`figure`]) read the database and the sessions' run directories; [`quality`]
+//! measures agreement across participants and each one's error rate on the catch queries.
 
 pub mod catch;
 pub mod create;
@@ -12,6 +13,7 @@ pub mod db;
 pub mod figure;
 pub mod order;
 pub mod pool;
+pub mod quality;
 pub mod report;
 pub mod server;
 pub mod status;

@@ -157,13 +157,20 @@ impl Ending {
 
     fn message(self) -> &'static str {
         match self {
-            Ending::Completed => "every session is done: thank you",
-            Ending::Declined => "you did not agree to take part; nothing was recorded",
-            Ending::Failed => {
-                "the study cannot go on for you because of a technical problem on our side \
-                 (your answers are saved)"
+            Ending::Completed => {
+                "Every session is done and your answers are saved. Thank you for taking part."
             }
-            Ending::TimedOut => "the time limit has passed: no more answers are taken",
+            Ending::Declined => {
+                "You chose not to take part. Nothing of yours is recorded beyond that choice."
+            }
+            Ending::Failed => {
+                "The study cannot go on for you because of a technical problem on our side. \
+                 Your answers are saved; please give the researcher the code below."
+            }
+            Ending::TimedOut => {
+                "The study's time limit has passed, so no more answers are taken. Your answers \
+                 so far are saved."
+            }
         }
     }
 }
@@ -656,9 +663,15 @@ impl Page for Participant {
         state["time_left_s"] = json!(time_left.map(|t| t.max(0.0).round()));
         if let Some(ending) = ending {
             self.ending_json(ending, &mut state);
+            state["time_left_s"] = Value::Null;
         } else if consent.is_none() {
             state["status"] = json!("consent");
             state["message"] = json!("read the introduction and the consent form");
+            if let Ok(prepared) = self.prepared(number) {
+                let total = prepared.schedule.total();
+                state["queries_total"] = json!(total);
+                state["answers_left"] = json!(total);
+            }
         } else if let Err(err) = self.session_state(number, &mut state) {
             eprintln!("participant {}: {err:#}", self.label);
             state["status"] = json!("thinking");

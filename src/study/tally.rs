@@ -79,6 +79,12 @@ pub fn answer_seconds(shown_at: &str, answered_at: &str) -> Option<f64> {
     Some(parse_rfc3339(answered_at)? - parse_rfc3339(shown_at)?)
 }
 
+/// A count and its noun, singular for one: `plural(1, "participant", "participants")` is
+/// `1 participant`.
+pub fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
 /// The median of `values` (sorted in place); `None` for none.
 pub fn median(values: &mut [f64]) -> Option<f64> {
     if values.is_empty() {
@@ -110,6 +116,13 @@ mod tests {
             answer,
             annotator: "p1".into(),
         })
+    }
+
+    #[test]
+    fn one_is_singular_and_every_other_count_plural() {
+        assert_eq!(plural(1, "participant", "participants"), "1 participant");
+        assert_eq!(plural(0, "participant", "participants"), "0 participants");
+        assert_eq!(plural(2, "query", "queries"), "2 queries");
     }
 
     #[test]
