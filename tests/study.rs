@@ -571,6 +571,26 @@ fn a_recruiting_platforms_people_join_consent_and_leave_with_their_codes() {
         2,
         "{csv}"
     );
+    // The catch queries never reached the learner: its run replays from its own six answers.
+    let session = created["participants"][1]["sessions"][0]["run_dir"]
+        .as_str()
+        .expect("run dir");
+    let replay = gem(&[
+        "replay",
+        session,
+        "--out",
+        &dir.path().join("replay").to_string_lossy(),
+        "--json",
+    ]);
+    assert!(
+        replay.status.success(),
+        "{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+    let replayed = json_of(&replay);
+    assert_eq!(replayed["queries"], 6, "{replayed}");
+    assert_eq!(replayed["replay"]["answers"], 6, "{replayed}");
+    assert_eq!(replayed["replay"]["queries_checked"], true, "{replayed}");
 }
 
 #[test]
