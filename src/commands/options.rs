@@ -46,7 +46,7 @@ pub struct ListenOptions {
     #[arg(long = "allow-host", value_name = "NAME", value_parser = AllowedHost::parse)]
     pub allow_host: Vec<AllowedHost>,
     /// The address people open when a reverse proxy (often HTTPS) stands in front of this
-    /// server, e.g. https://study.example.org: requests naming its host are served, answers
+    /// server, e.g. `https://study.example.org`: requests naming its host are served, answers
     /// from its pages taken, and the links printed under it.
     #[arg(long, value_name = "URL", value_parser = PublicUrl::parse)]
     pub public_url: Option<PublicUrl>,

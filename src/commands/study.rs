@@ -58,7 +58,7 @@ pub struct CreateArgs {
     consent_version: String,
     /// Where a participant is sent when their study ends (done, declined, timed out or
     /// failed): `{code}` in it is replaced by their completion code; without `{code}`,
-    /// `cc=CODE` is added (Prolific's https://app.prolific.com/submissions/complete).
+    /// `cc=CODE` is added (Prolific's `https://app.prolific.com/submissions/complete`).
     #[arg(long, value_name = "URL")]
     completion_url: Option<String>,
     /// A completion code of your own, as KIND=CODE (KIND: completed, declined, failed,

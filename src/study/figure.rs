@@ -24,7 +24,7 @@ pub struct MethodCurve {
     /// `(answers, mean, s.e., sessions)`.
     pub points: Vec<(usize, f64, f64, usize)>,
     /// The oracle line, measured in the method's finished sessions (their mean): the task's,
-    /// so the figure draws one line for all methods (see [`write`]).
+    /// so the figure draws one line for all methods (see [`write()`]).
     pub oracle: Option<f64>,
 }
 
