@@ -511,14 +511,39 @@ fn a_recruiting_platforms_people_join_consent_and_leave_with_their_codes() {
     assert_eq!(server.consent(alice, true), 409, "a decline stands");
     assert_eq!(server.answer(alice, 0, "accept"), 409);
 
-    // Bob agrees and answers every query, catch queries among them.
+    // Bob agrees and answers every query, catch queries among them, which the page cannot
+    // tell apart: each answer but the last can be taken back once, its query comes back, and
+    // the query after it is not there before it is shown.
     assert_eq!(server.answer(bob, 0, "accept"), 409, "not before consent");
     assert_eq!(server.consent(bob, true), 200);
     let mut shown = Vec::new();
+    let mut undone = Vec::new();
     loop {
         let state = server.wait_until(bob, "a query or the end", |s| {
             s["status"] == "waiting" || s["status"] == "finished"
         });
+        if let Some(previous) = shown.last().copied().filter(|p| !undone.contains(p)) {
+            if state["status"] == "waiting" {
+                assert_eq!(state["can_undo"], true, "{state}");
+                assert_eq!(state["last_answered"], previous, "{state}");
+                assert_eq!(
+                    server
+                        .post(bob, "undo", &format!(r#"{{"query_id": {previous}}}"#))
+                        .0,
+                    200
+                );
+                assert_eq!(
+                    server
+                        .post(bob, "undo", &format!(r#"{{"query_id": {previous}}}"#))
+                        .0,
+                    409,
+                    "one undo before the next answer"
+                );
+                undone.push(previous);
+                shown.pop();
+                continue;
+            }
+        }
         if state["status"] == "finished" {
             assert_eq!(state["completion_code"], "DONE1234");
             assert_eq!(
@@ -536,10 +561,22 @@ fn a_recruiting_platforms_people_join_consent_and_leave_with_their_codes() {
             None,
         );
         assert_eq!(status, 200);
+        let (status, _) = request(
+            server.addr,
+            "GET",
+            &format!("{bob}api/query/{}.svg", id + 1),
+            None,
+        );
+        assert_eq!(status, 404, "query {} is not shown yet", id + 1);
         assert_eq!(server.answer(bob, id, oracle_answer(&state)), 200);
         assert_eq!(server.answer(bob, id, "reject"), 409, "answered once");
         shown.push(id);
     }
+    assert_eq!(
+        undone,
+        (0..7).collect::<Vec<u64>>(),
+        "every answer but the last"
+    );
     assert_eq!(
         shown,
         (0..8).collect::<Vec<u64>>(),
@@ -556,11 +593,13 @@ fn a_recruiting_platforms_people_join_consent_and_leave_with_their_codes() {
         &out.to_string_lossy(),
         "--json",
     ]));
-    assert_eq!(report["answers"], 6, "the learner's answers");
-    assert_eq!(report["catch_answers"], 2);
+    assert_eq!(report["answers"], 6, "the learner's answers in effect");
+    assert_eq!(report["catch_answers"], 2, "in effect");
+    assert_eq!(report["undos"], 5, "the learner's 5 answers taken back");
     assert_eq!(
-        report["flagged_answers"], 8,
-        "every answer came sooner than 1000 s"
+        report["flagged_answers"], 13,
+        "every stored answer came sooner than 1000 s: the learner's 11, the 2 catch answers in \
+         effect"
     );
     let csv = std::fs::read_to_string(out.join("answers.csv")).expect("answers.csv");
     let header = csv.lines().next().expect("a header");
@@ -571,6 +610,23 @@ fn a_recruiting_platforms_people_join_consent_and_leave_with_their_codes() {
         2,
         "{csv}"
     );
+    // Every place the page showed, once: the learner's answers in effect and the catch answers.
+    let column = |name: &str| {
+        header
+            .split(',')
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name}"))
+    };
+    let (kind, place, in_effect) = (column("kind"), column("place"), column("in_effect"));
+    let mut places: Vec<u64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[kind] == "catch" || (f[kind] == "answer" && f[in_effect] == "true"))
+        .map(|f| f[place].parse().expect("a place"))
+        .collect();
+    places.sort_unstable();
+    assert_eq!(places, (0..8).collect::<Vec<u64>>(), "{csv}");
     // The catch queries never reached the learner: its run replays from its own six answers.
     let session = created["participants"][1]["sessions"][0]["run_dir"]
         .as_str()
@@ -677,6 +733,11 @@ fn behind_a_reverse_proxy_the_public_urls_host_and_page_are_this_servers() {
         .0
     };
     assert_eq!(consent(&links[0], "https://evil.example"), 403);
+    assert_eq!(
+        consent(&links[0], "http://study.example.org"),
+        403,
+        "not the proxy's scheme"
+    );
     assert_eq!(consent(&links[0], "https://study.example.org"), 200);
     let (status, _, _) = request_to(
         server.addr,
@@ -687,4 +748,33 @@ fn behind_a_reverse_proxy_the_public_urls_host_and_page_are_this_servers() {
         &[],
     );
     assert_eq!(status, 421);
+}
+
+#[test]
+fn a_link_opened_once_is_never_handed_out_by_the_join_url() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let study = dir.path().join("study");
+    let created = create(&study, "gem", 2, 2);
+    let links = links(&created);
+    let join = created["join"].as_str().expect("a join path").to_string();
+    let server = StudyServer::start(&study);
+    // The researcher opens the first link (to try it, or to hand it to someone).
+    assert_eq!(request(server.addr, "GET", &links[0], None).0, 200);
+    let join_as = |pid: &str| {
+        let (status, headers, _) = request_sending(
+            server.addr,
+            "GET",
+            &format!("{join}?PROLIFIC_PID={pid}"),
+            None,
+            &[],
+        );
+        (status, location(&headers))
+    };
+    assert_eq!(join_as("first"), (303, Some(links[1].clone())));
+    assert_eq!(join_as("second").0, 409, "the opened link is not free");
+    assert_eq!(
+        join_as("first"),
+        (303, Some(links[1].clone())),
+        "a returning ID"
+    );
 }

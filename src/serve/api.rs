@@ -296,7 +296,13 @@ async fn query_picture<P: Page>(
         return not_found("such picture (ask for /api/query/<id>.svg)");
     };
     // Serving the picture records nothing: a GET from anywhere must not change the session.
-    let found = page.query_state(query_id);
+    let found = {
+        let page = Arc::clone(&page);
+        tokio::task::spawn_blocking(move || page.query_state(query_id))
+            .await
+            .ok()
+            .flatten()
+    };
     let Some((query_state, answer)) = found else {
         return not_found(&format!("query {query_id} (not asked yet)"));
     };

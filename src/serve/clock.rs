@@ -18,6 +18,13 @@ pub fn rfc3339(time: SystemTime) -> String {
     )
 }
 
+/// Now, in seconds since the epoch (as [`parse_rfc3339`] reads a timestamp).
+pub fn now_seconds() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
 /// Seconds since the epoch of a timestamp [`rfc3339`] wrote (`2026-11-01T09:30:12.345Z`), or
 /// `None` for any other text.
 pub fn parse_rfc3339(text: &str) -> Option<f64> {

@@ -192,11 +192,11 @@ impl Hosts {
     /// Whether `origin` (an `Origin` header's value) is this server's page under `host` (the
     /// request's `Host`, already checked with [`Hosts::allows`]).
     pub fn own_origin(&self, origin: &str, host: &str) -> bool {
-        own_origin(origin, host)
-            || self
-                .public
-                .as_ref()
-                .is_some_and(|p| origin.eq_ignore_ascii_case(&p.base()) && p.names(host))
+        match &self.public {
+            // Under the public URL's host, only its own origin (its scheme) is the page's.
+            Some(public) if public.names(host) => origin.eq_ignore_ascii_case(&public.base()),
+            _ => own_origin(origin, host),
+        }
     }
 
     /// The `--allow-host` hosts.
@@ -410,6 +410,7 @@ mod tests {
             );
         }
         assert!(!hosts.allows("study.example.org:8443", LOOPBACK));
+        assert!(!hosts.own_origin("http://study.example.org", "study.example.org"));
         assert!(!hosts.own_origin("https://evil.example", "study.example.org"));
         assert!(hosts.own_origin("http://127.0.0.1:8080", "127.0.0.1:8080"));
         let port = PublicUrl::parse("http://10.1.2.3:8000").expect("a URL");

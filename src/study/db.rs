@@ -9,11 +9,12 @@
 //! | `queries` | query shown: its session, id, state, what it tested, when it was ready |
 //! | `answers` | entry of a session's answer log, in order: an answer, or an undo of the last one |
 //! | `events` | thing that happened: a server start, a participant joining, consenting or declining, a session starting or ending, a learner failing |
-//! | `catches` | catch query answered: its place in the session, the state, the answer the task's goal gives, the participant's |
+//! | `catches` | catch query answered: its place in the session, the state, the answer the task's goal gives, the participant's, when it was taken back if it was |
 //!
 //! A participant row also holds what a recruiting platform said of them (`external_id`, unique:
-//! a returning person gets the same row) and their consent (agree or decline, the text's
-//! version, when).
+//! a returning person gets the same row), when their link was first opened (a link opened is
+//! never handed out by the join URL), and their consent (agree or decline, the text's version,
+//! when).
 //!
 //! Every write is its own transaction, in WAL mode with `synchronous = FULL`: once a write
 //! returns, it survives a killed process and a power cut. `UNIQUE (session, entry)` makes a
@@ -101,6 +102,7 @@ ALTER TABLE participants ADD COLUMN joined_at TEXT;
 ALTER TABLE participants ADD COLUMN consent TEXT CHECK (consent IN ('agree', 'decline'));
 ALTER TABLE participants ADD COLUMN consent_version TEXT;
 ALTER TABLE participants ADD COLUMN consent_at TEXT;
+ALTER TABLE participants ADD COLUMN opened_at TEXT;
 CREATE UNIQUE INDEX participants_external_id ON participants (external_id);
 CREATE TABLE catches (
     id INTEGER PRIMARY KEY,
@@ -112,8 +114,9 @@ CREATE TABLE catches (
     answer TEXT NOT NULL CHECK (answer IN ('accept', 'reject', 'skip')),
     shown_at TEXT NOT NULL,
     at TEXT NOT NULL,
-    UNIQUE (session, slot)
+    undone_at TEXT
 );
+CREATE UNIQUE INDEX catches_in_effect ON catches (session, slot) WHERE undone_at IS NULL;
 ";
 
 /// What a study was created with; stored once, read by every command after.
@@ -306,6 +309,8 @@ pub struct Participant {
     pub platform_session: Option<String>,
     /// When they joined through the join URL.
     pub joined_at: Option<String>,
+    /// When their link was first opened.
+    pub opened_at: Option<String>,
     /// Their answer to the consent form, the form's version and when.
     pub consent: Option<(Consent, String, String)>,
 }
@@ -446,6 +451,14 @@ impl Db {
             );
         }
         if version < SCHEMA_VERSION {
+            if flags.contains(OpenFlags::SQLITE_OPEN_READ_ONLY) {
+                bail!(
+                    "{}: a study database of layout {version}, older than this gem's \
+                     ({SCHEMA_VERSION}): `gem study serve` updates it (or read it with the gem \
+                     that created it)",
+                    path.display()
+                );
+            }
             drop(db);
             Db::connect(&path, OpenFlags::SQLITE_OPEN_READ_WRITE)?.migrate(version)?;
             return Db::connect(&path, flags | OpenFlags::SQLITE_OPEN_NO_MUTEX);
@@ -512,7 +525,7 @@ impl Db {
     pub fn participants(&self) -> Result<Vec<Participant>> {
         let mut statement = self.conn.prepare(
             "SELECT id, label, token, began_at, external_id, platform, platform_study, \
-             platform_session, joined_at, consent, consent_version, consent_at \
+             platform_session, joined_at, consent, consent_version, consent_at, opened_at \
              FROM participants ORDER BY id",
         )?;
         let rows = statement.query_map([], |r| {
@@ -527,6 +540,7 @@ impl Db {
                 platform_study: r.get(6)?,
                 platform_session: r.get(7)?,
                 joined_at: r.get(8)?,
+                opened_at: r.get(12)?,
                 consent: consent.as_deref().and_then(Consent::parse).map(|c| {
                     (
                         c,
@@ -721,8 +735,32 @@ impl Db {
         Ok(changed == 1)
     }
 
+    /// Records that `participant`'s link was opened (the first time only): the join URL never
+    /// hands it to anyone after that.
+    pub fn open_link(&self, participant: i64, at: &str) -> Result<()> {
+        self.conn.execute(
+            "UPDATE participants SET opened_at = ?2 WHERE id = ?1 AND opened_at IS NULL",
+            params![participant, at],
+        )?;
+        Ok(())
+    }
+
+    /// Takes back the catch answer at `slot` of `session` (it stays stored, marked taken back
+    /// at `at`), committed when this returns.
+    pub fn undo_catch(&self, session: i64, slot: usize, at: &str) -> Result<()> {
+        let changed = self.conn.execute(
+            "UPDATE catches SET undone_at = ?3 WHERE session = ?1 AND slot = ?2 \
+             AND undone_at IS NULL",
+            params![session, slot as i64, at],
+        )?;
+        if changed != 1 {
+            bail!("session {session} has no catch answer {slot} in effect to take back");
+        }
+        Ok(())
+    }
+
     /// A person arriving through the join URL: their own link if their ID has one, else the
-    /// first link nobody holds or used yet, now theirs; in one transaction, so that two people
+    /// first link nobody holds, opened or used yet, now theirs; in one transaction, so that two people
     /// never get the same link and one person never gets two.
     pub fn join(&mut self, person: &ExternalId, at: &str) -> Result<Joined> {
         let tx = self.conn.transaction()?;
@@ -739,7 +777,8 @@ impl Db {
         let free: Option<(i64, String)> = tx
             .query_row(
                 "SELECT id, token FROM participants WHERE external_id IS NULL \
-                 AND began_at IS NULL AND consent IS NULL ORDER BY id LIMIT 1",
+                 AND opened_at IS NULL AND began_at IS NULL AND consent IS NULL \
+                 ORDER BY id LIMIT 1",
                 [],
                 |r| Ok((r.get(0)?, r.get(1)?)),
             )
@@ -767,8 +806,8 @@ impl Db {
         Ok(Joined::New(token))
     }
 
-    /// Stores a catch query's answer, committed when this returns (once per slot: a second is
-    /// refused by the database).
+    /// Stores a catch query's answer, committed when this returns (once per slot while it is
+    /// in effect: a second is refused by the database).
     pub fn store_catch(&self, answer: &CatchAnswer) -> Result<()> {
         self.conn
             .execute(
@@ -794,11 +833,12 @@ impl Db {
         Ok(())
     }
 
-    /// Every catch answer (or one session's), session by session, each in order.
+    /// Every catch answer in effect (not taken back), or one session's, session by session,
+    /// each in order.
     pub fn catches(&self, session: Option<i64>) -> Result<Vec<CatchAnswer>> {
         let mut statement = self.conn.prepare(
             "SELECT session, slot, item, state, expected, answer, shown_at, at FROM catches \
-             WHERE ?1 IS NULL OR session = ?1 ORDER BY session, slot",
+             WHERE (?1 IS NULL OR session = ?1) AND undone_at IS NULL ORDER BY session, slot",
         )?;
         let rows = statement.query_map([session], |r| {
             Ok((

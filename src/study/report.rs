@@ -17,7 +17,8 @@
 //! | `session`, `method`, `seed` | the session's number in their order (from 1), its method and seed |
 //! | `entry` | the line's number in the session's answer log (empty for a catch answer) |
 //! | `kind` | `answer`, `undo` or `catch` (a catch query: never handed to the learner) |
-//! | `query_id` | the query's id (for a catch, its place among what the session showed) |
+//! | `query_id` | the learner's query: its iteration, from 0 (empty for a catch) |
+//! | `place` | its place among everything the session showed, from 0: the page's id (a catch's too) |
 //! | `answer` | `accept`, `reject` or `skip` |
 //! | `in_effect` | whether the answer is still the learner's (`false` once undone; empty for undos and catches) |
 //! | `ready_at`, `shown_at`, `at`, `seconds` | when the query was ready, shown and answered; seconds from shown to answered |
@@ -196,9 +197,10 @@ pub fn read(dir: &Path) -> Result<(Report, Vec<CsvLine>)> {
         let run_dir = RunDir::new(dir.join(&session.run_dir));
         let curve = curve_of(&run_dir)?;
         let oracle_r_eval = oracle_of(&run_dir)?;
-        csv.extend(csv_lines(&who, session, &own, &goal, min_s));
         let own_catches: Vec<&CatchAnswer> =
             catches.iter().filter(|c| c.session == session.id).collect();
+        let place = |iteration: usize| place_of_query(&own_catches, iteration);
+        csv.extend(csv_lines(&who, session, &own, &goal, min_s, place));
         csv.extend(catch_lines(&who, session, &own_catches, &goal, min_s));
         rows.push(SessionRow {
             participant: who.label.to_string(),
@@ -369,7 +371,7 @@ pub struct CsvLine {
 
 /// The columns of `answers.csv`.
 pub const CSV_HEADER: &str = "participant,external_id,session,method,seed,entry,kind,query_id,\
-answer,in_effect,ready_at,shown_at,at,seconds,fast,exact_goal_holds,expected,agrees,catch_item";
+place,answer,in_effect,ready_at,shown_at,at,seconds,fast,exact_goal_holds,expected,agrees,catch_item";
 
 /// The columns of `approvals.csv`.
 pub const APPROVALS_HEADER: &str = "label,external_id,platform,status,completion_code,\
@@ -394,12 +396,27 @@ fn seconds_field(shown_at: &str, answered_at: &str) -> String {
     answer_seconds(shown_at, answered_at).map_or(String::new(), |s| format!("{s:.3}"))
 }
 
+/// The place among everything a session showed of its learner's query `iteration`, from the
+/// session's catch answers in effect: every catch query before an answered query was answered.
+fn place_of_query(catches: &[&CatchAnswer], iteration: usize) -> usize {
+    let mut slots: Vec<usize> = catches.iter().map(|c| c.slot).collect();
+    slots.sort_unstable();
+    // The k-th catch (from 0) at place p comes before the learner's query p - k.
+    iteration
+        + slots
+            .iter()
+            .enumerate()
+            .filter(|(k, p)| **p - k <= iteration)
+            .count()
+}
+
 fn csv_lines(
     who: &Who,
     session: &db::Session,
     entries: &[&StoredEntry],
     goal: &Goal,
     min_s: f64,
+    place: impl Fn(usize) -> usize,
 ) -> Vec<CsvLine> {
     let values: Vec<&Entry> = entries.iter().map(|e| &e.value).collect();
     let kept = kept(&values);
@@ -421,6 +438,7 @@ fn csv_lines(
                     vec![
                         "answer".into(),
                         a.query_id.to_string(),
+                        place(a.query_id).to_string(),
                         a.answer.name().to_string(),
                         kept.to_string(),
                         a.ready_at.clone().unwrap_or_default(),
@@ -435,10 +453,11 @@ fn csv_lines(
                     ]
                 }
                 Entry::Undo(u) => {
-                    let mut rest = vec![String::new(); 13];
+                    let mut rest = vec![String::new(); 14];
                     rest[0] = "undo".into();
                     rest[1] = u.undo.to_string();
-                    rest[6] = u.undone_at.clone();
+                    rest[2] = place(u.undo).to_string();
+                    rest[7] = u.undone_at.clone();
                     rest
                 }
             };
@@ -470,6 +489,7 @@ fn catch_lines(
                 session.seed.to_string(),
                 String::new(),
                 "catch".into(),
+                String::new(),
                 c.slot.to_string(),
                 c.answer.name().to_string(),
                 String::new(),
@@ -1096,7 +1116,8 @@ mod tests {
         assert_eq!(field(lines[3], "fast"), "false");
         let catch_line = lines[4];
         assert_eq!(field(catch_line, "kind"), "catch");
-        assert_eq!(field(catch_line, "query_id"), "1");
+        assert_eq!(field(catch_line, "query_id"), "");
+        assert_eq!(field(catch_line, "place"), "1");
         assert_eq!(field(catch_line, "expected"), e0.name());
         assert_eq!(field(catch_line, "agrees"), "false");
         assert_eq!(field(catch_line, "catch_item"), "test layout 0");

@@ -29,7 +29,7 @@ use super::status;
 use crate::error::bad_input;
 use crate::serve::answers::{AnswerLog, AnswerStore, Entry};
 use crate::serve::api::{self, error, html, lock, with_type, Page};
-use crate::serve::clock::{parse_rfc3339, rfc3339};
+use crate::serve::clock::{now_seconds, parse_rfc3339, rfc3339};
 use crate::serve::hosts::{AllowedHost, Hosts, PublicUrl};
 use crate::serve::learner::SessionLearner;
 use crate::serve::pictures::{self, DemoPictures};
@@ -52,7 +52,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime};
 use watchmove::{Goal, Scenario, Task};
 
 /// Everything `gem study serve` was asked for.
@@ -75,13 +75,6 @@ type SharedDb = Arc<Mutex<Db>>;
 /// Now, as the database records times.
 fn now() -> String {
     rfc3339(SystemTime::now())
-}
-
-/// Now, in seconds since 1970 (as [`parse_rfc3339`] reads the database's times).
-fn now_s() -> f64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
 }
 
 /// A session's answer log in the database.
@@ -188,6 +181,9 @@ struct View {
     ready: bool,
     /// Their time-out is recorded as an event.
     timed_out_noted: bool,
+    /// That they were shown the `failed` code is recorded as an event: their study ended there,
+    /// and a restart does not reopen it.
+    failed_noted: bool,
 }
 
 /// The learner side of a participant: the current session's learner (opened by the first job
@@ -197,13 +193,34 @@ struct Slot {
     inbox: Receiver<Message>,
 }
 
-/// A participant's catch answers, per session and place; and the catch on screen now, since
-/// when.
+/// A participant's catch answers in effect, per session and place, and what the page's last
+/// moves were: a catch query is shown only after about as long as the learner takes for a
+/// query, and can be taken back like the learner's, so that the page cannot tell them apart.
 #[derive(Default)]
 struct Catches {
     answered: HashMap<i64, BTreeMap<usize, CatchAnswer>>,
+    /// The catch query on screen: its session and place, and since when.
     shown: Option<(i64, usize, SystemTime)>,
+    /// When the last answer was taken.
+    last_answer_at: Option<SystemTime>,
+    /// The session whose last change was an undo: no second one before the next answer.
+    undone_last: Option<i64>,
 }
+
+/// The last answer in effect of a session, in the learner's or the schedule's terms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LastAnswer {
+    /// To the catch query at this place.
+    Catch(usize),
+    /// To the learner's query of this iteration.
+    Query(usize),
+}
+
+/// How long a catch query waits, at the most, to look like the learner's next query.
+const MAX_CATCH_DELAY_S: f64 = 5.0;
+
+/// The wait before a catch query while the learner's pace is not known yet.
+const FIRST_CATCH_DELAY_S: f64 = 0.3;
 
 /// A participant: their link's page and their learner.
 pub struct Participant {
@@ -216,8 +233,11 @@ pub struct Participant {
     session: Mutex<Session>,
     view: Mutex<View>,
     slot: Mutex<Slot>,
-    /// A learner failed: this participant's jobs do nothing until the server restarts.
+    /// A learner failed: this participant's jobs do nothing until the server restarts (or for
+    /// good, once the page showed them the `failed` code).
     failed: AtomicBool,
+    /// Their link was opened (and that is recorded).
+    opened: AtomicBool,
     /// The current session's [`Prepared`], by its number.
     prepared: Mutex<Option<(usize, Arc<Prepared>)>>,
     /// Held while an answer or an undo is taken: the catch on screen cannot change under it.
@@ -283,18 +303,25 @@ impl Participant {
             Some(Ending::Completed)
         } else if self.failed.load(Ordering::SeqCst) {
             Some(Ending::Failed)
-        } else if self.time_left(view).is_some_and(|left| left <= 0.0) {
+        } else if self.time_left(view).is_some_and(|left| left <= 0.0) && !self.all_answered(view) {
             Some(Ending::TimedOut)
         } else {
             None
         }
     }
 
+    /// Whether the last session's last answer is in (the learner may still be saving it): the
+    /// time limit is about answers, not about the server's pace.
+    fn all_answered(&self, view: &View) -> bool {
+        view.number + 1 >= self.sessions.len()
+            && self.session().logged().len() >= self.rules.queries
+    }
+
     /// Seconds left before the time limit, if the study has one and they agreed.
     fn time_left(&self, view: &View) -> Option<f64> {
         let limit = self.rules.protocol.time_limit_min?;
         let since = view.consented_at?;
-        Some(since + limit * 60.0 - now_s())
+        Some(since + limit * 60.0 - now_seconds())
     }
 
     /// Why no answer is taken now, if none is.
@@ -332,15 +359,22 @@ impl Participant {
         )
     }
 
-    /// Whether the last answer of the session was to a catch query (it cannot be taken back,
-    /// and neither can the learner's answer before it).
-    fn last_was_catch(&self, prepared: &Prepared, session_id: i64, catches: &Catches) -> bool {
+    /// The session's last answer in effect, if any.
+    fn last_answer(
+        &self,
+        prepared: &Prepared,
+        session_id: i64,
+        catches: &Catches,
+    ) -> Option<LastAnswer> {
         let answered = self.session().logged().len();
         let done = catches.answered.get(&session_id);
         prepared
             .schedule
             .catches_before(answered)
-            .any(|(place, _)| done.is_some_and(|d| d.contains_key(&place)))
+            .filter(|(place, _)| done.is_some_and(|d| d.contains_key(place)))
+            .map(|(place, _)| LastAnswer::Catch(place))
+            .last()
+            .or_else(|| answered.checked_sub(1).map(LastAnswer::Query))
     }
 
     /// A refusal of the session's, in the page's ids.
@@ -532,8 +566,9 @@ impl Participant {
         }
     }
 
-    /// The session's state in the page's ids, with the catch query on screen if one is.
-    fn session_state(&self, number: usize, state: &mut Value) -> Result<()> {
+    /// The session's state in the page's ids (places among everything it shows), and with
+    /// `on_screen`, the catch query on screen if one is.
+    fn session_state(&self, number: usize, state: &mut Value, on_screen: bool) -> Result<()> {
         let prepared = self.prepared(number)?;
         let session_id = self.sessions[number].id;
         let mut catches = lock(&self.catches);
@@ -544,26 +579,53 @@ impl Participant {
         let catch_accepts = answered_catches.map_or(0, |d| {
             d.values().filter(|c| c.answer == Answer::Accept).count()
         });
-        let last_was_catch = self.last_was_catch(&prepared, session_id, &catches);
         let answered = real_answered + catch_answers;
         let total = schedule.total();
         state["queries_total"] = json!(total);
         state["iteration"] = json!(answered);
         state["answers_left"] = json!(total.saturating_sub(answered));
         state["accepted"] = json!(state["accepted"].as_u64().unwrap_or(0) as usize + catch_accepts);
-        if last_was_catch {
-            state["can_undo"] = json!(false);
+        let last = self.last_answer(&prepared, session_id, &catches);
+        let can_undo = on_screen
+            && catches.undone_last != Some(session_id)
+            && match last {
+                Some(LastAnswer::Catch(_)) => true,
+                Some(LastAnswer::Query(_)) => state["can_undo"] == true,
+                None => false,
+            };
+        state["can_undo"] = json!(can_undo);
+        state["last_answered"] = json!(last.map(|l| match l {
+            LastAnswer::Catch(place) => place,
+            LastAnswer::Query(iteration) => schedule.place_of_query(iteration),
+        }));
+        if !on_screen {
+            state["query_id"] = Value::Null;
+            state["state"] = Value::Null;
+            return Ok(());
         }
-        state["last_answered"] = json!(state["last_answered"]
-            .as_u64()
-            .map(|i| schedule.place_of_query(i as usize)));
         match self.waiting(&prepared, session_id, &catches) {
             Waiting::Catch(place, item) => {
-                let shown_since = match catches.shown {
-                    Some((s, p, since)) if s == session_id && p == place => since,
-                    _ => SystemTime::now(),
+                let now = SystemTime::now();
+                let shown = match catches.shown {
+                    Some((s, p, since)) if s == session_id && p == place => Some(since),
+                    _ => None,
                 };
-                catches.shown = Some((session_id, place, shown_since));
+                // As long after the last answer as the learner takes for a query.
+                let pace = state["next_query_s"]
+                    .as_f64()
+                    .unwrap_or(FIRST_CATCH_DELAY_S)
+                    .clamp(0.0, MAX_CATCH_DELAY_S);
+                let due = catches
+                    .last_answer_at
+                    .map_or(now, |at| at + Duration::from_secs_f64(pace));
+                if shown.is_none() && now < due {
+                    state["status"] = json!("thinking");
+                    state["query_id"] = Value::Null;
+                    state["state"] = Value::Null;
+                    state["message"] = json!("computing the next query");
+                    return Ok(());
+                }
+                catches.shown = Some((session_id, place, shown.unwrap_or(now)));
                 state["status"] = json!("waiting");
                 state["query_id"] = json!(place);
                 state["state"] = state_json(&prepared.pool[item].state);
@@ -651,9 +713,13 @@ impl Page for Participant {
         let time_left = self.time_left(&view);
         let note_time_out = ending == Some(Ending::TimedOut) && !view.timed_out_noted;
         view.timed_out_noted |= note_time_out;
+        let note_failed = ending == Some(Ending::Failed) && !view.failed_noted;
+        view.failed_noted |= note_failed;
         drop(view);
-        if note_time_out {
-            let _ = lock(&self.db).event(&now(), Some(self.id), None, "timed out", "");
+        for (noted, kind) in [(note_time_out, "timed out"), (note_failed, "failed shown")] {
+            if noted {
+                let _ = lock(&self.db).event(&now(), Some(self.id), None, kind, "");
+            }
         }
         let mut state = self.session().status();
         state.as_object_mut().map(|o| o.remove("annotator"));
@@ -661,21 +727,20 @@ impl Page for Participant {
         state["sessions_done"] = json!(number.min(self.sessions.len()));
         state["ready"] = json!(ready);
         state["time_left_s"] = json!(time_left.map(|t| t.max(0.0).round()));
+        let on_screen = ending.is_none() && consent.is_some();
+        if let Err(err) =
+            self.session_state(number.min(self.sessions.len() - 1), &mut state, on_screen)
+        {
+            eprintln!("participant {}: {err:#}", self.label);
+            state["status"] = json!("thinking");
+            state["message"] = json!("preparing the session");
+        }
         if let Some(ending) = ending {
             self.ending_json(ending, &mut state);
             state["time_left_s"] = Value::Null;
         } else if consent.is_none() {
             state["status"] = json!("consent");
             state["message"] = json!("read the introduction and the consent form");
-            if let Ok(prepared) = self.prepared(number) {
-                let total = prepared.schedule.total();
-                state["queries_total"] = json!(total);
-                state["answers_left"] = json!(total);
-            }
-        } else if let Err(err) = self.session_state(number, &mut state) {
-            eprintln!("participant {}: {err:#}", self.label);
-            state["status"] = json!("thinking");
-            state["message"] = json!("preparing the session");
         }
         state
     }
@@ -683,20 +748,34 @@ impl Page for Participant {
     fn query_state(&self, id: usize) -> Option<(watchmove::State, Option<Answer>)> {
         let number = lock(&self.view).number.min(self.sessions.len() - 1);
         let prepared = self.prepared(number).ok()?;
+        let session_id = self.sessions[number].id;
+        let catches = lock(&self.catches);
         match prepared.schedule.at(id)? {
-            Place::Query(iteration) => self.session().query_state(iteration),
+            Place::Query(iteration) => {
+                // Only what the page was shown: the learner's next query stays hidden behind a
+                // catch query on screen.
+                let answered = iteration < self.session().logged().len();
+                let on_screen = matches!(
+                    self.waiting(&prepared, session_id, &catches),
+                    Waiting::Learner(Some(place)) if place == id
+                );
+                if answered || on_screen {
+                    self.session().query_state(iteration)
+                } else {
+                    None
+                }
+            }
             Place::Catch { item, .. } => {
-                let session_id = self.sessions[number].id;
-                let catches = lock(&self.catches);
                 let answer = catches
                     .answered
                     .get(&session_id)
                     .and_then(|d| d.get(&id))
                     .map(|c| c.answer);
-                let on_screen = matches!(
-                    self.waiting(&prepared, session_id, &catches),
-                    Waiting::Catch(place, _) if place == id
-                );
+                let on_screen = matches!(catches.shown, Some((s, p, _)) if s == session_id && p == id)
+                    && matches!(
+                        self.waiting(&prepared, session_id, &catches),
+                        Waiting::Catch(place, _) if place == id
+                    );
                 (answer.is_some() || on_screen).then(|| (prepared.pool[item].state.clone(), answer))
             }
         }
@@ -719,11 +798,14 @@ impl Page for Participant {
         let mut catches = lock(&self.catches);
         let waiting = self.waiting(&prepared, session_id, &catches);
         match (prepared.schedule.at(id), &waiting) {
-            (Some(Place::Catch { item, .. }), Waiting::Catch(place, _)) if *place == id => {
+            (Some(Place::Catch { item, .. }), Waiting::Catch(place, _))
+                if *place == id
+                    && matches!(catches.shown, Some((s, p, _)) if s == session_id && p == id) =>
+            {
                 let answered_at = SystemTime::now();
                 let since = match catches.shown {
-                    Some((s, p, since)) if s == session_id && p == id => since,
-                    _ => answered_at,
+                    Some((_, _, since)) => since,
+                    None => answered_at,
                 };
                 let shown_at = shown_for
                     .and_then(|d| answered_at.checked_sub(d))
@@ -748,6 +830,8 @@ impl Page for Participant {
                     .or_default()
                     .insert(id, record);
                 catches.shown = None;
+                catches.last_answer_at = Some(answered_at);
+                catches.undone_last = None;
                 Ok(false)
             }
             (Some(Place::Catch { .. }), _) => {
@@ -764,11 +848,14 @@ impl Page for Participant {
                     }
                 })
             }
-            (Some(Place::Query(iteration)), Waiting::Learner(_)) => self
-                .session()
-                .submit(iteration, answer, shown_for)
-                .map(|()| true)
-                .map_err(|r| self.renumber(r, id, &waiting)),
+            (Some(Place::Query(iteration)), Waiting::Learner(_)) => {
+                self.session()
+                    .submit(iteration, answer, shown_for)
+                    .map_err(|r| self.renumber(r, id, &waiting))?;
+                catches.last_answer_at = Some(SystemTime::now());
+                catches.undone_last = None;
+                Ok(true)
+            }
             (Some(Place::Query(iteration)), Waiting::Catch(..)) => {
                 let answered = self.session().logged().len();
                 Err(if iteration < answered {
@@ -796,16 +883,34 @@ impl Page for Participant {
             .prepared(number)
             .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
         let session_id = self.sessions[number].id;
-        let catches = lock(&self.catches);
-        if self.last_was_catch(&prepared, session_id, &catches) {
+        let mut catches = lock(&self.catches);
+        if catches.undone_last == Some(session_id) {
             return Err(Refusal::NothingToUndo(id));
         }
-        let waiting = self.waiting(&prepared, session_id, &catches);
-        match prepared.schedule.at(id) {
-            Some(Place::Query(iteration)) => self
-                .session()
-                .undo(iteration)
-                .map_err(|r| self.renumber(r, id, &waiting)),
+        match self.last_answer(&prepared, session_id, &catches) {
+            Some(LastAnswer::Catch(place)) if place == id => {
+                let at = SystemTime::now();
+                lock(&self.db)
+                    .undo_catch(session_id, place, &rfc3339(at))
+                    .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
+                if let Some(done) = catches.answered.get_mut(&session_id) {
+                    done.remove(&place);
+                }
+                // The same catch query comes back at once, as the learner's would.
+                catches.shown = Some((session_id, place, at));
+                catches.undone_last = Some(session_id);
+                Ok(())
+            }
+            Some(LastAnswer::Query(iteration))
+                if prepared.schedule.place_of_query(iteration) == id =>
+            {
+                let waiting = self.waiting(&prepared, session_id, &catches);
+                self.session()
+                    .undo(iteration)
+                    .map_err(|r| self.renumber(r, id, &waiting))?;
+                catches.undone_last = Some(session_id);
+                Ok(())
+            }
             _ => Err(Refusal::NothingToUndo(id)),
         }
     }
@@ -855,9 +960,14 @@ pub fn run(options: Options) -> Result<()> {
         public_url,
         workers,
     } = options;
-    let db = Db::open(&dir)?;
-    // One server per study: a second one is refused (exit 2) while this one runs.
+    if !dir.join(db::FILE).is_file() {
+        // What `Db::open` says, before a lock file is made in a directory that is no study.
+        Db::open(&dir)?;
+    }
+    // One server per study: a second one is refused (exit 2) while this one runs; it is taken
+    // before the database is opened, which may update its layout.
     let _lock = RunDir::new(&dir).lock()?;
+    let db = Db::open(&dir)?;
     let settings = db.settings()?;
     let workers = workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
@@ -901,6 +1011,13 @@ pub fn run(options: Options) -> Result<()> {
             .or_default()
             .insert(answer.slot, answer);
     }
+    let db_rows_failed: Vec<i64> = rows
+        .iter()
+        .map(|row| Ok((row.id, db.last_participant_event(row.id, "failed shown")?)))
+        .collect::<Result<Vec<_>>>()?
+        .into_iter()
+        .filter_map(|(id, event)| event.map(|_| id))
+        .collect();
     let db: SharedDb = Arc::new(Mutex::new(db));
     lock(&db).event(
         &now(),
@@ -957,6 +1074,8 @@ pub fn run(options: Options) -> Result<()> {
             .iter()
             .filter_map(|s| catches.remove_entry(&s.id))
             .collect();
+        // Shown the `failed` code once, their study ended there: it is not reopened.
+        let failed_noted = db_rows_failed.contains(&row.id);
         participants.push(Arc::new(Participant {
             id: row.id,
             label: row.label.clone(),
@@ -971,16 +1090,18 @@ pub fn run(options: Options) -> Result<()> {
                 finished: number >= planned.len(),
                 ready: false,
                 timed_out_noted: false,
+                failed_noted,
             }),
             slot: Mutex::new(Slot {
                 learner: None,
                 inbox,
             }),
-            failed: AtomicBool::new(false),
+            failed: AtomicBool::new(failed_noted),
+            opened: AtomicBool::new(row.opened_at.is_some() || row.external_id.is_some()),
             prepared: Mutex::new(None),
             catches: Mutex::new(Catches {
                 answered: mine,
-                shown: None,
+                ..Catches::default()
             }),
             sessions: planned,
             jobs: jobs_tx.clone(),
@@ -993,7 +1114,7 @@ pub fn run(options: Options) -> Result<()> {
     let mut resuming = 0;
     for p in participants.iter() {
         let view = lock(&p.view);
-        if view.consent == Some(Consent::Agree) && !view.finished {
+        if view.consent == Some(Consent::Agree) && !view.finished && !view.failed_noted {
             resuming += 1;
             drop(view);
             p.wake();
@@ -1170,6 +1291,14 @@ async fn participant_of_link(
             ],
         );
     };
+    if !participant.opened.swap(true, Ordering::SeqCst) {
+        // From now on the join URL never hands this link to anyone.
+        let (db, id) = (Arc::clone(&participant.db), participant.id);
+        let recorded = tokio::task::spawn_blocking(move || lock(&db).open_link(id, &now())).await;
+        if !matches!(recorded, Ok(Ok(()))) {
+            participant.opened.store(false, Ordering::SeqCst);
+        }
+    }
     request.extensions_mut().insert(Arc::clone(participant));
     next.run(request).await
 }

@@ -5,14 +5,16 @@
 //!
 //! Where a participant's study stands ([`Standing`]), in this order: `declined` (they declined
 //! the consent form), `completed` (every session done), `failed` (their learner stopped and
-//! the server has not opened the session again since), `timed_out` (the server told them the
-//! time limit had passed), `in_progress` (they joined through the join URL or agreed), else
+//! the server has not opened the session again since, or for good once the page showed them the
+//! `failed` code), `timed_out` (the server told them the time limit had passed, or it has
+//! passed now without every answer in), `in_progress` (they joined through the join URL or agreed), else
 //! `not_started`.
 
 use super::db::{CompletionCodes, Consent, Db, Participant};
 use super::quality::{is_fast, CatchScore};
 use super::tally::{plural, Tally};
 use crate::serve::answers::Entry;
+use crate::serve::clock::{now_seconds, parse_rfc3339};
 use anyhow::Result;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -166,6 +168,14 @@ impl ParticipantStatus {
     }
 }
 
+/// When `p` agreed to the consent form, in seconds since 1970.
+fn consented_at(p: &Participant) -> Option<f64> {
+    match &p.consent {
+        Some((Consent::Agree, _, at)) => parse_rfc3339(at),
+        _ => None,
+    }
+}
+
 /// The progress of the study in `dir`.
 pub fn of(dir: &Path, db: &Db) -> Result<Status> {
     let settings = db.settings()?;
@@ -218,8 +228,24 @@ pub fn of(dir: &Path, db: &Db) -> Result<Status> {
                 .iter()
                 .filter(|c| is_fast(&c.shown_at, &c.answered_at, min_s))
                 .count();
-        let timed_out = db.last_participant_event(p.id, "timed out")?.is_some();
-        let status = Standing::of(&p, done, own.len(), failure.is_some(), timed_out);
+        // Told so by the server, or past the limit now without every answer in.
+        let all_in = done + 1 >= own.len()
+            && under_way.is_some_and(|s| Tally::of(log(s.id)).answers >= settings.queries);
+        let past_limit = match (settings.protocol.time_limit_min, consented_at(&p)) {
+            (Some(limit), Some(at)) => at + limit * 60.0 < now_seconds(),
+            _ => false,
+        };
+        let timed_out =
+            db.last_participant_event(p.id, "timed out")?.is_some() || (past_limit && !all_in);
+        // Shown the `failed` code, their study ended there.
+        let failed_for_good = db.last_participant_event(p.id, "failed shown")?.is_some();
+        let status = Standing::of(
+            &p,
+            done,
+            own.len(),
+            failure.is_some() || failed_for_good,
+            timed_out,
+        );
         participants.push(ParticipantStatus {
             label: p.label,
             link: format!("/p/{}/", p.token),
@@ -447,6 +473,7 @@ mod tests {
             platform_study: None,
             platform_session: None,
             joined_at: None,
+            opened_at: None,
             consent: None,
         }
     }

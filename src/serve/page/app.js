@@ -272,6 +272,9 @@ async function poll() {
 async function answer(kind) {
   if (!answerable) return;
   setAnswerable(false);
+  // The answer being sent becomes the last one: the next poll says whether it may be undone.
+  undoable = null;
+  $("undo").disabled = true;
   notice("");
   $("stage").dataset.status = "thinking";
   $("thinking-message").textContent = "sending your answer";
@@ -316,10 +319,12 @@ async function undo() {
       const body = await response.json().catch(() => ({}));
       notice(body.error || `the server answered ${response.status}`);
     }
-    // The same query comes back: show it afresh when the server asks it again.
-    shownId = null;
   } catch (err) {
     notice(`the undo was not sent (${err.message}); try again`);
+  } finally {
+    // The same query comes back (or, after a failure, the one on screen stays): show it afresh
+    // at the next poll, with its buttons.
+    shownId = null;
   }
 }
 
