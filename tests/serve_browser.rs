@@ -418,6 +418,7 @@ fn a_prolific_participant_walks_a_study_in_a_real_browser() {
     let shots = std::env::var_os("GEM_STUDY_SCREENSHOTS").map(PathBuf::from);
     let shoot = |name: &str| {
         if let Some(dir) = &shots {
+            let _ = browser.eval("window.scrollTo(0, 0)");
             browser.screenshot(&dir.join(format!("study_{name}.png")));
         }
     };

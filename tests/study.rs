@@ -491,6 +491,10 @@ fn a_recruiting_platforms_people_join_consent_and_leave_with_their_codes() {
         ["aaaa1111", "bbbb2222"],
         "the refused joins changed nothing"
     );
+    assert_eq!(
+        status["agreement"]["units"], 0,
+        "no catch state judged twice yet"
+    );
 
     // The demonstration is there before consent.
     let (alice, bob) = (&links[0], &links[1]);

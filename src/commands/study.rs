@@ -271,7 +271,13 @@ fn show_status(args: StatusArgs) -> Result<()> {
     }
     print!("{}", status::text(&progress, args.links));
     if args.links {
-        println!("admin page: /admin/{}/", db.settings()?.admin_token);
+        let settings = db.settings()?;
+        println!("admin page: /admin/{}/", settings.admin_token);
+        if let Some(join) = create::join_path(&settings) {
+            println!(
+                "join URL: {join}?PROLIFIC_PID=…&STUDY_ID=…&SESSION_ID=… (or ?participant=ID)"
+            );
+        }
     }
     Ok(())
 }

@@ -11,7 +11,7 @@
 //! `not_started`.
 
 use super::db::{CompletionCodes, Consent, Db, Participant};
-use super::quality::{is_fast, CatchScore};
+use super::quality::{catch_agreement, is_fast, Agreement, CatchScore};
 use super::tally::{plural, Tally};
 use crate::serve::answers::Entry;
 use crate::serve::clock::{now_seconds, parse_rfc3339};
@@ -57,6 +57,8 @@ pub struct Status {
     pub flagged_answers: usize,
     /// The study's threshold for a fast answer, seconds (0: none).
     pub min_answer_s: f64,
+    /// Agreement across participants on the catch states several of them judged.
+    pub agreement: Agreement,
 }
 
 /// Where a participant's study stands.
@@ -269,7 +271,13 @@ pub fn of(dir: &Path, db: &Db) -> Result<Status> {
             fast_answers,
         });
     }
+    let rater: BTreeMap<i64, i64> = sessions.iter().map(|s| (s.id, s.participant)).collect();
+    let agreement = catch_agreement(catches.iter().flat_map(|(session, answers)| {
+        let who = rater.get(session).copied();
+        answers.iter().filter_map(move |c| who.map(|p| (p, c)))
+    }));
     Ok(Status {
+        agreement,
         study: dir.to_path_buf(),
         methods: settings.methods,
         queries: settings.queries,
@@ -354,6 +362,18 @@ fn summary(status: &Status) -> String {
             "; {} under {} s",
             plural(status.flagged_answers, "answer", "answers"),
             status.min_answer_s
+        );
+    }
+    let a = &status.agreement;
+    if a.units > 0 {
+        let number = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.2}"));
+        let _ = write!(
+            line,
+            "; agreement on {} judged by {}: AC1 {}, α {}",
+            plural(a.units, "catch state", "catch states"),
+            plural(a.raters, "participant", "participants"),
+            number(a.ac1),
+            number(a.alpha)
         );
     }
     line
@@ -572,6 +592,7 @@ mod tests {
             catch_wrong: 1,
             flagged_answers: 2,
             min_answer_s: 1.0,
+            agreement: Agreement::default(),
             participants,
         }
     }
