@@ -3,7 +3,8 @@
 use super::options::{EvaluationOptions, ListenOptions, TuningOptions};
 use crate::error::bad_input;
 use crate::files::{print_json, read_text};
-use crate::study::db::{Db, Protocol};
+use crate::study::db::{self, Db, Protocol};
+use crate::study::store::Location;
 use crate::study::tally::plural;
 use crate::study::{create, report, server, status};
 use crate::task_arg::TaskArg;
@@ -84,12 +85,32 @@ pub struct CreateArgs {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     #[command(flatten)]
+    store: StoreOptions,
+    /// The study's name in the --database (default: DIR's name); DIR remembers it.
+    #[arg(long, requires = "database")]
+    name: Option<String>,
+    #[command(flatten)]
     tuning: TuningOptions,
     #[command(flatten)]
     evaluation: EvaluationOptions,
     /// Print the participants and their links as one JSON object.
     #[arg(long)]
     json: bool,
+}
+
+/// Where a study is kept.
+#[derive(clap::Args, Debug)]
+pub struct StoreOptions {
+    /// A PostgreSQL database that keeps the study (`postgres://user:password@host/db`), which
+    /// several servers may share; without it, the study is `study.db` in its directory.
+    #[arg(long, value_name = "URL")]
+    database: Option<String>,
+}
+
+impl StoreOptions {
+    fn location(&self, dir: &std::path::Path) -> Result<Location> {
+        db::location(dir, self.database.as_deref())
+    }
 }
 
 /// Serve the whole study from one server: every participant's link, and the admin page.
@@ -101,6 +122,8 @@ pub struct CreateArgs {
 pub struct ServeArgs {
     /// The study's directory.
     dir: PathBuf,
+    #[command(flatten)]
+    store: StoreOptions,
     #[command(flatten)]
     listen: ListenOptions,
     /// Worker threads running the learners (default: one per core): never more learners
@@ -114,6 +137,8 @@ pub struct ServeArgs {
 pub struct StatusArgs {
     /// The study's directory.
     dir: PathBuf,
+    #[command(flatten)]
+    store: StoreOptions,
     /// Show each participant's link (and the admin page's).
     #[arg(long)]
     links: bool,
@@ -128,6 +153,8 @@ pub struct StatusArgs {
 pub struct ReportArgs {
     /// The study's directory.
     dir: PathBuf,
+    #[command(flatten)]
+    store: StoreOptions,
     /// Where the report goes (default: DIR/report).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -141,6 +168,7 @@ pub fn run(command: Command) -> Result<()> {
     match command {
         Command::Create(args) => create_study(*args),
         Command::Serve(args) => server::run(server::Options {
+            database: args.store.database,
             dir: args.dir,
             addr: args.listen.addr(),
             allowed_hosts: args.listen.allow_host,
@@ -205,6 +233,8 @@ fn create_study(args: CreateArgs) -> Result<()> {
         protocol,
         codes: args.completion_codes.clone(),
         out: args.out.clone(),
+        database: args.store.database.clone(),
+        name: args.name.clone(),
     })?;
     if args.json {
         print_json(&listing);
@@ -250,7 +280,14 @@ fn create_study(args: CreateArgs) -> Result<()> {
         codes["failed"].as_str().unwrap_or(""),
         codes["timed_out"].as_str().unwrap_or("")
     );
-    println!("serve it with: gem study serve {}", args.out.display());
+    match &args.store.database {
+        None => println!("serve it with: gem study serve {}", args.out.display()),
+        Some(url) => println!(
+            "serve it with: gem study serve {} --database {} (on as many servers as you like)",
+            args.out.display(),
+            crate::study::store::without_password(url)
+        ),
+    }
     Ok(())
 }
 
@@ -263,7 +300,7 @@ fn parse_code(text: &str) -> Result<(String, String), String> {
 }
 
 fn show_status(args: StatusArgs) -> Result<()> {
-    let db = Db::open_read_only(&args.dir)?;
+    let db = Db::open_read_only(&args.store.location(&args.dir)?)?;
     let progress = status::of(&args.dir, &db)?;
     if args.json {
         print_json(&serde_json::to_value(&progress)?);
@@ -284,7 +321,7 @@ fn show_status(args: StatusArgs) -> Result<()> {
 
 fn write_report(args: ReportArgs) -> Result<()> {
     let out = args.out.unwrap_or_else(|| args.dir.join("report"));
-    let counts = report::write(&args.dir, &out)?;
+    let counts = report::write(&args.dir, &args.store.location(&args.dir)?, &out)?;
     if args.json {
         print_json(&counts);
         return Ok(());

@@ -1,11 +1,12 @@
 //! `gem study create`: a study's database, with a personal link per participant, every
 //! participant's sessions in a balanced order, and each session's seed.
 
-use super::db::{CompletionCodes, Db, NewParticipant, Protocol, Settings};
+use super::db::{self, CompletionCodes, Db, NewParticipant, Protocol, Settings};
 use super::order;
+use super::store::{self, Location};
 use crate::error::bad_input;
 use crate::serve::clock::rfc3339;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use gem_driver::{resolve, MethodName, RunSpec};
 use rand::rngs::OsRng;
 use rand::RngCore;
@@ -55,6 +56,11 @@ pub struct Plan {
     pub codes: Vec<(String, String)>,
     /// The study's directory.
     pub out: PathBuf,
+    /// A PostgreSQL database to keep the study in (`postgres://…`), rather than `study.db` in
+    /// its directory.
+    pub database: Option<String>,
+    /// The study's name in that database (default: its directory's name).
+    pub name: Option<String>,
 }
 
 /// An unguessable token: 128 bits from the operating system, as 32 hexadecimal digits.
@@ -227,6 +233,8 @@ pub fn create(plan: Plan) -> Result<Value> {
         protocol,
         codes,
         out,
+        database,
+        name,
     } = plan;
     if methods.is_empty() {
         return Err(bad_input("--methods names no method"));
@@ -302,7 +310,40 @@ pub fn create(plan: Plan) -> Result<Value> {
         admin_token: token(),
         protocol,
     };
-    let db = Db::create(&out, &settings, &rows)?;
+    let location = match (&database, name) {
+        (None, None) => db::location(&out, None)?,
+        (None, Some(_)) => return Err(bad_input("--name names a study in a --database")),
+        (Some(url), name) => {
+            for file in [db::FILE, db::NAME_FILE] {
+                if out.join(file).exists() {
+                    return Err(bad_input(format!(
+                        "{} holds a study already: choose another --out",
+                        out.display()
+                    )));
+                }
+            }
+            let name = match name {
+                Some(name) => name,
+                None => out
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+            };
+            Location::Postgres {
+                url: url.clone(),
+                name: store::study_name(&name)?,
+            }
+        }
+    };
+    let db = Db::create(&location, &settings, &rows)?;
+    if let Location::Postgres { name, .. } = &location {
+        // Its directory names the study: `serve`, `status` and `report` find it from there.
+        let file = out.join(db::NAME_FILE);
+        std::fs::create_dir_all(&out)
+            .with_context(|| format!("cannot create {}", out.display()))?;
+        std::fs::write(&file, format!("{name}\n"))
+            .with_context(|| format!("cannot write {}", file.display()))?;
+    }
     listing(&out, &db)
 }
 
@@ -343,7 +384,7 @@ pub fn listing(dir: &Path, db: &Db) -> Result<Value> {
         .collect();
     Ok(json!({
         "study": dir,
-        "database": db.path(),
+        "database": db.location().to_string(),
         "task": settings.run.task.clone().or_else(|| settings.run.task_file.as_ref().map(|f| f.display().to_string())),
         "methods": settings.methods,
         "queries": settings.queries,

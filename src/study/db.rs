@@ -20,16 +20,56 @@
 //! returns, it survives a killed process and a power cut. `UNIQUE (session, entry)` makes a
 //! second copy of an answer impossible, not merely unlikely.
 
+use super::store::{params, study_name, without_password, Access, Conn, Location, Value};
 use crate::serve::answers::{AnswerRecord, Entry, UndoRecord};
 use anyhow::{bail, Context, Result};
 use gem_driver::RunSpec;
 use gem_learn::oracle::Answer;
-use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The database's file in a study's directory.
 pub const FILE: &str = "study.db";
+
+/// The file in a study's directory that names its study in a PostgreSQL database (the study
+/// kept there, not in [`FILE`]).
+pub const NAME_FILE: &str = "postgres-study.txt";
+
+/// Where the study in `dir` is kept: `study.db` in it, or with `database` (a `postgres://` URL)
+/// the study of that database named in `dir`'s [`NAME_FILE`], or else after `dir` itself.
+pub fn location(dir: &Path, database: Option<&str>) -> Result<Location> {
+    let named = dir.join(NAME_FILE);
+    let Some(url) = database else {
+        if named.is_file() {
+            return Err(crate::error::bad_input(format!(
+                "{} is a study kept in PostgreSQL: pass --database postgres://…",
+                dir.display()
+            )));
+        }
+        return Ok(Location::Sqlite(dir.join(FILE)));
+    };
+    if !(url.starts_with("postgres://") || url.starts_with("postgresql://")) {
+        return Err(crate::error::bad_input(format!(
+            "--database {}: not a postgres:// URL (a study without --database is kept in its \
+             directory's {FILE})",
+            without_password(url)
+        )));
+    }
+    let name = if named.is_file() {
+        std::fs::read_to_string(&named)
+            .with_context(|| format!("cannot read {}", named.display()))?
+            .trim()
+            .to_string()
+    } else {
+        dir.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    };
+    Ok(Location::Postgres {
+        url: url.to_string(),
+        name: study_name(&name)?,
+    })
+}
 
 /// The layout this program reads and writes (`PRAGMA user_version`): the number of
 /// [`MIGRATIONS`].
@@ -267,6 +307,49 @@ impl Consent {
     }
 }
 
+/// What an `events` row records; its `kind` column holds [`EventKind::name`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    /// A server started on the study (detail: its workers).
+    ServerStarted,
+    /// A server took a participant over (detail: which server, by process id and port).
+    Claimed,
+    /// A person joined through the join URL (detail: platform and ID).
+    Joined,
+    /// A participant agreed to the consent form (detail: its version).
+    Consented,
+    /// A participant declined it (detail: its version).
+    Declined,
+    /// A session's learner was opened (detail: how many answers it resumed after).
+    SessionOpened,
+    /// A session's last answer took effect and its goal was saved.
+    SessionFinished,
+    /// A session's learner failed (detail: the error).
+    Failure,
+    /// A participant was shown the `failed` completion code: their study ended there.
+    FailedShown,
+    /// A participant's time ran out and they were shown the `timed_out` code.
+    TimedOut,
+}
+
+impl EventKind {
+    /// The name stored in `events.kind`.
+    pub fn name(self) -> &'static str {
+        match self {
+            EventKind::ServerStarted => "server started",
+            EventKind::Claimed => "claimed",
+            EventKind::Joined => "joined",
+            EventKind::Consented => "consented",
+            EventKind::Declined => "declined",
+            EventKind::SessionOpened => "session opened",
+            EventKind::SessionFinished => "session finished",
+            EventKind::Failure => "failure",
+            EventKind::FailedShown => "failed shown",
+            EventKind::TimedOut => "timed out",
+        }
+    }
+}
+
 /// A catch query's answer, as stored.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CatchAnswer {
@@ -359,28 +442,50 @@ pub struct StoredEntry {
 
 /// An open study database.
 pub struct Db {
-    conn: Connection,
-    path: PathBuf,
+    conn: Conn,
 }
 
 impl Db {
-    /// Creates `study.db` in `dir` with `settings` and `participants`, all in one transaction:
-    /// the study exists whole or not at all. Refused if `dir` holds one already.
-    pub fn create(dir: &Path, settings: &Settings, participants: &[NewParticipant]) -> Result<Db> {
-        let path = dir.join(FILE);
-        if path.exists() {
-            return Err(crate::error::bad_input(format!(
-                "{} holds a study already: choose another --out",
-                dir.display()
-            )));
+    /// Creates the study at `location` (`study.db` in its directory, or a PostgreSQL schema)
+    /// with `settings` and `participants`, all in one transaction: the study exists whole or
+    /// not at all. Refused if one is there already.
+    pub fn create(
+        location: &Location,
+        settings: &Settings,
+        participants: &[NewParticipant],
+    ) -> Result<Db> {
+        if let Location::Sqlite(path) = location {
+            if path.exists() {
+                return Err(crate::error::bad_input(format!(
+                    "{} holds a study already: choose another --out",
+                    path.parent().unwrap_or(path).display()
+                )));
+            }
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("cannot create {}", dir.display()))?;
+            }
         }
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        let created = Db::connect(&path, OpenFlags::default())
-            .and_then(|mut db| db.fill(settings, participants).map(|()| db));
+        let created = Conn::open(location, Access::Create).and_then(|conn| {
+            let db = Db { conn };
+            db.fill(settings, participants).map(|()| db)
+        });
         if created.is_err() {
             // Nothing half-made stays behind to refuse the next attempt.
-            for suffix in ["", "-wal", "-shm"] {
-                let _ = std::fs::remove_file(dir.join(format!("{FILE}{suffix}")));
+            match location {
+                Location::Sqlite(path) => {
+                    for suffix in ["", "-wal", "-shm"] {
+                        let mut name = path.clone().into_os_string();
+                        name.push(suffix);
+                        let _ = std::fs::remove_file(name);
+                    }
+                }
+                Location::Postgres { .. } => {
+                    // The schema was made in its own statement: take it back if it is empty.
+                    if let Ok(conn) = Conn::open(location, Access::ReadWrite) {
+                        let _ = conn.drop_if_empty();
+                    }
+                }
             }
         }
         created
@@ -388,196 +493,208 @@ impl Db {
 
     /// Writes the schema, `settings` and `participants` into a new database, in one
     /// transaction.
-    fn fill(&mut self, settings: &Settings, participants: &[NewParticipant]) -> Result<()> {
-        let tx = self.conn.transaction()?;
-        for step in MIGRATIONS {
-            tx.execute_batch(step)?;
-        }
-        tx.pragma_update(None, "user_version", SCHEMA_VERSION)?;
-        tx.execute(
-            "INSERT INTO settings (key, value) VALUES ('study', ?1)",
-            [serde_json::to_string(settings)?],
-        )?;
-        for p in participants {
+    fn fill(&self, settings: &Settings, participants: &[NewParticipant]) -> Result<()> {
+        self.conn.transaction(|tx| {
+            for step in MIGRATIONS {
+                tx.batch(step)?;
+            }
+            tx.set_layout(SCHEMA_VERSION)?;
             tx.execute(
-                "INSERT INTO participants (label, token) VALUES (?1, ?2)",
-                params![p.label, p.token],
+                "INSERT INTO settings (key, value) VALUES ('study', ?1)",
+                params![serde_json::to_string(settings)?],
             )?;
-            let id = tx.last_insert_rowid();
-            for (position, (method, seed, run_dir)) in p.sessions.iter().enumerate() {
-                tx.execute(
-                    "INSERT INTO sessions (participant, position, method, seed, run_dir) \
-                     VALUES (?1, ?2, ?3, ?4, ?5)",
-                    params![
-                        id,
-                        position as i64,
-                        method,
-                        *seed as i64,
-                        run_dir.to_string_lossy()
-                    ],
-                )?;
+            for p in participants {
+                let id = tx
+                    .query_first(
+                        "INSERT INTO participants (label, token) VALUES (?1, ?2) RETURNING id",
+                        params![&p.label, &p.token],
+                    )?
+                    .context("no id for a new participant")?
+                    .int(0)?;
+                for (position, (method, seed, run_dir)) in p.sessions.iter().enumerate() {
+                    tx.execute(
+                        "INSERT INTO sessions (participant, position, method, seed, run_dir) \
+                         VALUES (?1, ?2, ?3, ?4, ?5)",
+                        params![
+                            id,
+                            position,
+                            method,
+                            *seed as i64,
+                            run_dir.to_string_lossy().into_owned()
+                        ],
+                    )?;
+                }
+            }
+            Ok(())
+        })
+    }
+
+    /// Opens the study at `location` to read and write, bringing an older layout up to date.
+    pub fn open(location: &Location) -> Result<Db> {
+        Db::open_with(location, Access::ReadWrite)
+    }
+
+    /// Opens the study at `location` to read only (`status`, `report`): a running server may
+    /// go on writing meanwhile.
+    pub fn open_read_only(location: &Location) -> Result<Db> {
+        Db::open_with(location, Access::ReadOnly)
+    }
+
+    fn open_with(location: &Location, access: Access) -> Result<Db> {
+        if let Location::Sqlite(path) = location {
+            if !path.is_file() {
+                let dir = path.parent().unwrap_or(path);
+                return Err(crate::error::bad_input(format!(
+                    "{} is not a study: it has no {FILE} (make one with `gem study create`, or \
+                     pass --database for a study kept in PostgreSQL)",
+                    dir.display()
+                )));
             }
         }
-        tx.commit()?;
-        Ok(())
-    }
-
-    /// Opens the study in `dir` to read and write.
-    pub fn open(dir: &Path) -> Result<Db> {
-        Db::open_with(dir, OpenFlags::SQLITE_OPEN_READ_WRITE)
-    }
-
-    /// Opens the study in `dir` to read only (`status`, `report`): a running server may go on
-    /// writing meanwhile.
-    pub fn open_read_only(dir: &Path) -> Result<Db> {
-        Db::open_with(dir, OpenFlags::SQLITE_OPEN_READ_ONLY)
-    }
-
-    fn open_with(dir: &Path, flags: OpenFlags) -> Result<Db> {
-        let path = dir.join(FILE);
-        if !path.is_file() {
+        let db = Db {
+            conn: Conn::open(location, access)?,
+        };
+        let version = db.conn.layout()?;
+        if version > SCHEMA_VERSION {
             return Err(crate::error::bad_input(format!(
-                "{} is not a study: it has no {FILE} (make one with `gem study create`)",
-                dir.display()
+                "{location}: a study database of layout {version}, newer than this gem's \
+                 ({SCHEMA_VERSION}): use the gem that created it, or a newer one"
             )));
         }
-        let db = Db::connect(&path, flags | OpenFlags::SQLITE_OPEN_NO_MUTEX)?;
-        let version = db.layout()?;
-        if version > SCHEMA_VERSION {
-            bail!(
-                "{}: a study database of layout {version}, newer than this gem's \
-                 ({SCHEMA_VERSION}): use the gem that created it, or a newer one",
-                path.display()
-            );
-        }
         if version < SCHEMA_VERSION {
-            if flags.contains(OpenFlags::SQLITE_OPEN_READ_ONLY) {
+            if access == Access::ReadOnly {
                 bail!(
-                    "{}: a study database of layout {version}, older than this gem's \
+                    "{location}: a study database of layout {version}, older than this gem's \
                      ({SCHEMA_VERSION}): `gem study serve` updates it (or read it with the gem \
-                     that created it)",
-                    path.display()
+                     that created it)"
                 );
             }
-            drop(db);
-            Db::connect(&path, OpenFlags::SQLITE_OPEN_READ_WRITE)?.migrate(version)?;
-            return Db::connect(&path, flags | OpenFlags::SQLITE_OPEN_NO_MUTEX);
+            db.migrate()?;
         }
         Ok(db)
     }
 
-    fn layout(&self) -> Result<i64> {
-        Ok(self
-            .conn
-            .pragma_query_value(None, "user_version", |row| row.get(0))?)
-    }
-
-    /// Brings a study of layout `from` up to this program's, in one transaction.
-    fn migrate(&mut self, from: i64) -> Result<()> {
-        let tx = self.conn.transaction()?;
-        for step in MIGRATIONS.iter().skip(from.max(0) as usize) {
-            tx.execute_batch(step).with_context(|| {
-                format!(
-                    "cannot update {} to layout {SCHEMA_VERSION}",
-                    self.path.display()
-                )
-            })?;
-        }
-        tx.pragma_update(None, "user_version", SCHEMA_VERSION)?;
-        tx.commit()?;
-        Ok(())
-    }
-
-    fn connect(path: &Path, flags: OpenFlags) -> Result<Db> {
-        let conn = Connection::open_with_flags(path, flags)
-            .with_context(|| format!("cannot open {}", path.display()))?;
-        // A writer waits for another (a `status` reading, the other server refused by its lock)
-        // rather than failing at once.
-        conn.busy_timeout(std::time::Duration::from_secs(10))?;
-        if !flags.contains(OpenFlags::SQLITE_OPEN_READ_ONLY) {
-            conn.pragma_update(None, "journal_mode", "WAL")?;
-            conn.pragma_update(None, "synchronous", "FULL")?;
-        }
-        conn.pragma_update(None, "foreign_keys", true)?;
-        Ok(Db {
-            conn,
-            path: path.to_path_buf(),
+    /// Brings the study up to this program's layout, in one transaction (another server
+    /// opening it at the same moment waits, then finds it done).
+    fn migrate(&self) -> Result<()> {
+        self.conn.transaction(|tx| {
+            tx.lock_for_migration()?;
+            let from = tx.layout()?;
+            for step in MIGRATIONS.iter().skip(from.max(0) as usize) {
+                tx.batch(step).with_context(|| {
+                    format!("cannot update {} to layout {SCHEMA_VERSION}", tx.location())
+                })?;
+            }
+            tx.set_layout(SCHEMA_VERSION)
         })
     }
 
-    /// The database's file.
-    pub fn path(&self) -> &Path {
-        &self.path
+    /// Where the study is kept.
+    pub fn location(&self) -> &Location {
+        self.conn.location()
+    }
+
+    /// Whether several servers may share the study (it is kept in PostgreSQL).
+    pub fn is_shared(&self) -> bool {
+        self.conn.is_shared()
+    }
+
+    /// Takes `participant` for this server, if no other server has them: whether it did
+    /// (see [`Conn::claim`]).
+    pub fn claim(&self, participant: i64) -> Result<bool> {
+        self.conn.claim(participant)
     }
 
     /// The study's settings.
     pub fn settings(&self) -> Result<Settings> {
-        let text: String = self
+        let text = self
             .conn
-            .query_row("SELECT value FROM settings WHERE key = 'study'", [], |r| {
-                r.get(0)
-            })
-            .context("the study has no settings")?;
+            .query_first("SELECT value FROM settings WHERE key = 'study'", &[])?
+            .context("the study has no settings")?
+            .text(0)?;
         serde_json::from_str(&text).context("the study's settings are damaged")
     }
 
     /// Every participant, in order.
     pub fn participants(&self) -> Result<Vec<Participant>> {
-        let mut statement = self.conn.prepare(
-            "SELECT id, label, token, began_at, external_id, platform, platform_study, \
-             platform_session, joined_at, consent, consent_version, consent_at, opened_at \
-             FROM participants ORDER BY id",
+        self.participants_where("", &[])
+    }
+
+    /// One participant, as the database has them now.
+    pub fn participant(&self, id: i64) -> Result<Participant> {
+        self.participants_where("WHERE id = ?1", params![id])?
+            .pop()
+            .with_context(|| format!("no participant {id}"))
+    }
+
+    fn participants_where(&self, filter: &str, params: &[Value]) -> Result<Vec<Participant>> {
+        let rows = self.conn.query(
+            &format!(
+                "SELECT id, label, token, began_at, external_id, platform, platform_study, \
+                 platform_session, joined_at, consent, consent_version, consent_at, opened_at \
+                 FROM participants {filter} ORDER BY id"
+            ),
+            params,
         )?;
-        let rows = statement.query_map([], |r| {
-            let consent: Option<String> = r.get(9)?;
-            Ok(Participant {
-                id: r.get(0)?,
-                label: r.get(1)?,
-                token: r.get(2)?,
-                began_at: r.get(3)?,
-                external_id: r.get(4)?,
-                platform: r.get(5)?,
-                platform_study: r.get(6)?,
-                platform_session: r.get(7)?,
-                joined_at: r.get(8)?,
-                opened_at: r.get(12)?,
-                consent: consent.as_deref().and_then(Consent::parse).map(|c| {
-                    (
-                        c,
-                        r.get::<_, Option<String>>(10)
-                            .ok()
-                            .flatten()
-                            .unwrap_or_default(),
-                        r.get::<_, Option<String>>(11)
-                            .ok()
-                            .flatten()
-                            .unwrap_or_default(),
-                    )
-                }),
+        rows.iter()
+            .map(|r| {
+                let consent = r.text_or_null(9)?;
+                Ok(Participant {
+                    id: r.int(0)?,
+                    label: r.text(1)?,
+                    token: r.text(2)?,
+                    began_at: r.text_or_null(3)?,
+                    external_id: r.text_or_null(4)?,
+                    platform: r.text_or_null(5)?,
+                    platform_study: r.text_or_null(6)?,
+                    platform_session: r.text_or_null(7)?,
+                    joined_at: r.text_or_null(8)?,
+                    opened_at: r.text_or_null(12)?,
+                    consent: match consent.as_deref().and_then(Consent::parse) {
+                        Some(c) => Some((
+                            c,
+                            r.text_or_null(10)?.unwrap_or_default(),
+                            r.text_or_null(11)?.unwrap_or_default(),
+                        )),
+                        None => None,
+                    },
+                })
             })
-        })?;
-        Ok(rows.collect::<Result<_, _>>()?)
+            .collect()
     }
 
     /// Every session, participant by participant, each in their order.
     pub fn sessions(&self) -> Result<Vec<Session>> {
-        let mut statement = self.conn.prepare(
-            "SELECT id, participant, position, method, seed, run_dir, started_at, finished_at \
-             FROM sessions ORDER BY participant, position",
+        self.sessions_where("", &[])
+    }
+
+    /// One participant's sessions, in their order, as the database has them now.
+    pub fn sessions_of(&self, participant: i64) -> Result<Vec<Session>> {
+        self.sessions_where("WHERE participant = ?1", params![participant])
+    }
+
+    fn sessions_where(&self, filter: &str, params: &[Value]) -> Result<Vec<Session>> {
+        let rows = self.conn.query(
+            &format!(
+                "SELECT id, participant, position, method, seed, run_dir, started_at, \
+                 finished_at FROM sessions {filter} ORDER BY participant, position"
+            ),
+            params,
         )?;
-        let rows = statement.query_map([], |r| {
-            Ok(Session {
-                id: r.get(0)?,
-                participant: r.get(1)?,
-                position: r.get::<_, i64>(2)? as usize,
-                method: r.get(3)?,
-                seed: r.get::<_, i64>(4)? as u64,
-                run_dir: PathBuf::from(r.get::<_, String>(5)?),
-                started_at: r.get(6)?,
-                finished_at: r.get(7)?,
+        rows.iter()
+            .map(|r| {
+                Ok(Session {
+                    id: r.int(0)?,
+                    participant: r.int(1)?,
+                    position: r.int(2)? as usize,
+                    method: r.text(3)?,
+                    seed: r.int(4)? as u64,
+                    run_dir: PathBuf::from(r.text(5)?),
+                    started_at: r.text_or_null(6)?,
+                    finished_at: r.text_or_null(7)?,
+                })
             })
-        })?;
-        Ok(rows.collect::<Result<_, _>>()?)
+            .collect()
     }
 
     /// The answer log of session `session`, in order.
@@ -591,56 +708,50 @@ impl Db {
 
     /// Every session's answer log (or one session's), session by session, each in order.
     pub fn all_entries(&self, session: Option<i64>) -> Result<Vec<StoredEntry>> {
-        let mut statement = self.conn.prepare(
-            "SELECT session, entry, kind, query_id, answer, state, proposal, ready_at, shown_at, \
-             at, annotator FROM answers WHERE ?1 IS NULL OR session = ?1 ORDER BY session, entry",
+        let (filter, params) = match session {
+            Some(s) => ("WHERE session = ?1", vec![Value::Int(s)]),
+            None => ("", vec![]),
+        };
+        let rows = self.conn.query(
+            &format!(
+                "SELECT session, entry, kind, query_id, answer, state, proposal, ready_at, \
+                 shown_at, at, annotator FROM answers {filter} ORDER BY session, entry"
+            ),
+            &params,
         )?;
-        let rows = statement.query_map([session], |r| {
-            Ok((
-                r.get::<_, i64>(0)?,
-                r.get::<_, i64>(1)?,
-                r.get::<_, String>(2)?,
-                r.get::<_, i64>(3)?,
-                r.get::<_, Option<String>>(4)?,
-                r.get::<_, Option<String>>(5)?,
-                r.get::<_, Option<String>>(6)?,
-                r.get::<_, Option<String>>(7)?,
-                r.get::<_, Option<String>>(8)?,
-                r.get::<_, String>(9)?,
-                r.get::<_, String>(10)?,
-            ))
-        })?;
-        let mut out = Vec::new();
-        for row in rows {
-            let (session, entry, kind, query_id, answer, state, proposal, ready, shown, at, who) =
-                row?;
+        let mut out = Vec::with_capacity(rows.len());
+        for r in &rows {
+            let (session, entry) = (r.int(0)?, r.int(1)?);
             let damaged = || {
                 format!(
                     "{}: answer entry {entry} of session {session} is damaged",
-                    self.path.display()
+                    self.location()
                 )
             };
-            let query_id = query_id as usize;
-            let value = if kind == "undo" {
+            let query_id = r.int(3).with_context(damaged)? as usize;
+            let at = r.text(9).with_context(damaged)?;
+            let annotator = r.text(10).with_context(damaged)?;
+            let value = if r.text(2).with_context(damaged)? == "undo" {
                 Entry::Undo(UndoRecord {
                     undo: query_id,
                     undone_at: at,
-                    annotator: who,
+                    annotator,
                 })
             } else {
-                let json = |text: Option<String>| -> Result<serde_json::Value> {
+                let json = |i: usize| -> Result<serde_json::Value> {
+                    let text = r.text_or_null(i)?;
                     serde_json::from_str(text.as_deref().unwrap_or("null")).with_context(damaged)
                 };
                 Entry::Answer(AnswerRecord {
                     query_id,
                     iteration: query_id,
-                    state: json(state)?,
-                    proposal: json(proposal)?,
-                    ready_at: ready,
-                    shown_at: shown.with_context(damaged)?,
+                    state: json(5)?,
+                    proposal: json(6)?,
+                    ready_at: r.text_or_null(7)?,
+                    shown_at: r.text_or_null(8)?.with_context(damaged)?,
                     answered_at: at,
-                    answer: parse_answer(answer.as_deref()).with_context(damaged)?,
-                    annotator: who,
+                    answer: parse_answer(r.text_or_null(4)?.as_deref()).with_context(damaged)?,
+                    annotator,
                 })
             };
             out.push(StoredEntry {
@@ -653,10 +764,12 @@ impl Db {
     }
 
     /// Stores `entry` as number `number` of session `session`'s log, committed when this
-    /// returns. A second entry of the same number is refused by the database itself.
+    /// returns. A second entry of the same number is refused by the database itself
+    /// (`UNIQUE (session, entry)`), unless it is the very entry stored already: storing an
+    /// answer twice (a retried request, a server taking over another's participant) leaves
+    /// one copy and is no error.
     pub fn append_entry(&self, session: i64, number: usize, entry: &Entry) -> Result<()> {
-        let number = number as i64;
-        match entry {
+        let stored = match entry {
             Entry::Answer(a) => self.conn.execute(
                 "INSERT INTO answers (session, entry, kind, query_id, answer, state, proposal, \
                  ready_at, shown_at, at, annotator) \
@@ -664,24 +777,41 @@ impl Db {
                 params![
                     session,
                     number,
-                    a.query_id as i64,
+                    a.query_id,
                     a.answer.name(),
                     a.state.to_string(),
                     a.proposal.to_string(),
-                    a.ready_at,
-                    a.shown_at,
-                    a.answered_at,
-                    a.annotator
+                    a.ready_at.clone(),
+                    &a.shown_at,
+                    &a.answered_at,
+                    &a.annotator
                 ],
             ),
             Entry::Undo(u) => self.conn.execute(
                 "INSERT INTO answers (session, entry, kind, query_id, at, annotator) \
                  VALUES (?1, ?2, 'undo', ?3, ?4, ?5)",
-                params![session, number, u.undo as i64, u.undone_at, u.annotator],
+                params![session, number, u.undo, &u.undone_at, &u.annotator],
             ),
+        };
+        match stored {
+            Ok(_) => Ok(()),
+            Err(e) if Conn::is_unique_violation(&e) => {
+                let same = self
+                    .entries(session)?
+                    .get(number)
+                    .is_some_and(|there| there == entry);
+                if same {
+                    Ok(())
+                } else {
+                    Err(e.context(format!(
+                        "session {session} has another answer entry {number} already"
+                    )))
+                }
+            }
+            Err(e) => Err(e.context(format!(
+                "cannot store answer entry {number} of session {session}"
+            ))),
         }
-        .with_context(|| format!("cannot store answer entry {number} of session {session}"))?;
-        Ok(())
     }
 
     /// Records that query `query_id` of `session` was shown.
@@ -698,7 +828,7 @@ impl Db {
              VALUES (?1, ?2, ?3, ?4, ?5)",
             params![
                 session,
-                query_id as i64,
+                query_id,
                 state.to_string(),
                 proposal.to_string(),
                 ready_at
@@ -709,11 +839,14 @@ impl Db {
 
     /// Queries shown per session (a query asked again after an undo or a restart counts again).
     pub fn queries_shown(&self) -> Result<Vec<(i64, usize)>> {
-        let mut statement = self
-            .conn
-            .prepare("SELECT session, COUNT(*) FROM queries GROUP BY session ORDER BY session")?;
-        let rows = statement.query_map([], |r| Ok((r.get(0)?, r.get::<_, i64>(1)? as usize)))?;
-        Ok(rows.collect::<Result<_, _>>()?)
+        self.conn
+            .query(
+                "SELECT session, COUNT(*) FROM queries GROUP BY session ORDER BY session",
+                &[],
+            )?
+            .iter()
+            .map(|r| Ok((r.int(0)?, r.int(1)? as usize)))
+            .collect()
     }
 
     /// Records `participant`'s answer to version `version` of the consent form, the first
@@ -751,7 +884,7 @@ impl Db {
         let changed = self.conn.execute(
             "UPDATE catches SET undone_at = ?3 WHERE session = ?1 AND slot = ?2 \
              AND undone_at IS NULL",
-            params![session, slot as i64, at],
+            params![session, slot, at],
         )?;
         if changed != 1 {
             bail!("session {session} has no catch answer {slot} in effect to take back");
@@ -760,116 +893,137 @@ impl Db {
     }
 
     /// A person arriving through the join URL: their own link if their ID has one, else the
-    /// first link nobody holds, opened or used yet, now theirs; in one transaction, so that two people
-    /// never get the same link and one person never gets two.
-    pub fn join(&mut self, person: &ExternalId, at: &str) -> Result<Joined> {
-        let tx = self.conn.transaction()?;
-        let held: Option<String> = tx
-            .query_row(
-                "SELECT token FROM participants WHERE external_id = ?1",
-                [&person.id],
-                |r| r.get(0),
-            )
-            .optional()?;
-        if let Some(token) = held {
-            return Ok(Joined::Returning(token));
+    /// first link nobody holds, opened or used yet, now theirs; in one transaction, so that
+    /// two people never get the same link and one person never gets two, with any number of
+    /// servers joining people at once.
+    pub fn join(&self, person: &ExternalId, at: &str) -> Result<Joined> {
+        match self.join_once(person, at) {
+            // The same person joined through another server at the same moment: the database
+            // kept theirs, which is now there to find.
+            Err(e) if Conn::is_unique_violation(&e) => self.join_once(person, at),
+            other => other,
         }
-        let free: Option<(i64, String)> = tx
-            .query_row(
-                "SELECT id, token FROM participants WHERE external_id IS NULL \
-                 AND opened_at IS NULL AND began_at IS NULL AND consent IS NULL \
-                 ORDER BY id LIMIT 1",
-                [],
-                |r| Ok((r.get(0)?, r.get(1)?)),
-            )
-            .optional()?;
-        let Some((id, token)) = free else {
-            return Ok(Joined::Full);
-        };
-        tx.execute(
-            "UPDATE participants SET external_id = ?2, platform = ?3, platform_study = ?4, \
-             platform_session = ?5, joined_at = ?6 WHERE id = ?1",
-            params![
-                id,
-                person.id,
-                person.platform,
-                person.study,
-                person.session,
-                at
-            ],
-        )?;
-        tx.execute(
-            "INSERT INTO events (at, participant, kind, detail) VALUES (?1, ?2, 'joined', ?3)",
-            params![at, id, format!("{} {}", person.platform, person.id)],
-        )?;
-        tx.commit()?;
-        Ok(Joined::New(token))
+    }
+
+    fn join_once(&self, person: &ExternalId, at: &str) -> Result<Joined> {
+        self.conn.transaction(|tx| {
+            let held = tx.query_first(
+                "SELECT token FROM participants WHERE external_id = ?1",
+                params![&person.id],
+            )?;
+            if let Some(row) = held {
+                return Ok(Joined::Returning(row.text(0)?));
+            }
+            let free = tx.query_first(
+                &format!(
+                    "SELECT id, token FROM participants WHERE external_id IS NULL \
+                     AND opened_at IS NULL AND began_at IS NULL AND consent IS NULL \
+                     ORDER BY id LIMIT 1{}",
+                    tx.for_update()
+                ),
+                &[],
+            )?;
+            let Some(row) = free else {
+                return Ok(Joined::Full);
+            };
+            let (id, token) = (row.int(0)?, row.text(1)?);
+            tx.execute(
+                "UPDATE participants SET external_id = ?2, platform = ?3, platform_study = ?4, \
+                 platform_session = ?5, joined_at = ?6 WHERE id = ?1",
+                params![
+                    id,
+                    &person.id,
+                    person.platform,
+                    person.study.clone(),
+                    person.session.clone(),
+                    at
+                ],
+            )?;
+            tx.execute(
+                "INSERT INTO events (at, participant, kind, detail) VALUES (?1, ?2, ?3, ?4)",
+                params![
+                    at,
+                    id,
+                    EventKind::Joined.name(),
+                    format!("{} {}", person.platform, person.id)
+                ],
+            )?;
+            Ok(Joined::New(token))
+        })
     }
 
     /// Stores a catch query's answer, committed when this returns (once per slot while it is
-    /// in effect: a second is refused by the database).
+    /// in effect: a second is refused by the database, unless it is the same answer again).
     pub fn store_catch(&self, answer: &CatchAnswer) -> Result<()> {
-        self.conn
-            .execute(
-                "INSERT INTO catches (session, slot, item, state, expected, answer, shown_at, at) \
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
-                params![
-                    answer.session,
-                    answer.slot as i64,
-                    answer.item,
-                    answer.state.to_string(),
-                    answer.expected.name(),
-                    answer.answer.name(),
-                    answer.shown_at,
-                    answer.answered_at
-                ],
-            )
-            .with_context(|| {
-                format!(
-                    "cannot store the catch answer {} of session {}",
-                    answer.slot, answer.session
-                )
-            })?;
-        Ok(())
+        let stored = self.conn.execute(
+            "INSERT INTO catches (session, slot, item, state, expected, answer, shown_at, at) \
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+            params![
+                answer.session,
+                answer.slot,
+                &answer.item,
+                answer.state.to_string(),
+                answer.expected.name(),
+                answer.answer.name(),
+                &answer.shown_at,
+                &answer.answered_at
+            ],
+        );
+        match stored {
+            Ok(_) => Ok(()),
+            Err(e) if Conn::is_unique_violation(&e) => {
+                let same = self
+                    .catches(Some(answer.session))?
+                    .iter()
+                    .any(|there| there == answer);
+                if same {
+                    Ok(())
+                } else {
+                    Err(e.context(format!(
+                        "session {} has another catch answer {} in effect",
+                        answer.session, answer.slot
+                    )))
+                }
+            }
+            Err(e) => Err(e.context(format!(
+                "cannot store the catch answer {} of session {}",
+                answer.slot, answer.session
+            ))),
+        }
     }
 
     /// Every catch answer in effect (not taken back), or one session's, session by session,
     /// each in order.
     pub fn catches(&self, session: Option<i64>) -> Result<Vec<CatchAnswer>> {
-        let mut statement = self.conn.prepare(
-            "SELECT session, slot, item, state, expected, answer, shown_at, at FROM catches \
-             WHERE (?1 IS NULL OR session = ?1) AND undone_at IS NULL ORDER BY session, slot",
+        let (filter, params) = match session {
+            Some(s) => ("AND session = ?1", vec![Value::Int(s)]),
+            None => ("", vec![]),
+        };
+        let rows = self.conn.query(
+            &format!(
+                "SELECT session, slot, item, state, expected, answer, shown_at, at FROM catches \
+                 WHERE undone_at IS NULL {filter} ORDER BY session, slot"
+            ),
+            &params,
         )?;
-        let rows = statement.query_map([session], |r| {
-            Ok((
-                r.get::<_, i64>(0)?,
-                r.get::<_, i64>(1)?,
-                r.get::<_, String>(2)?,
-                r.get::<_, String>(3)?,
-                r.get::<_, String>(4)?,
-                r.get::<_, String>(5)?,
-                r.get::<_, String>(6)?,
-                r.get::<_, String>(7)?,
-            ))
-        })?;
-        let mut out = Vec::new();
-        for row in rows {
-            let (session, slot, item, state, expected, answer, shown_at, answered_at) = row?;
+        let mut out = Vec::with_capacity(rows.len());
+        for r in &rows {
+            let (session, slot) = (r.int(0)?, r.int(1)?);
             let damaged = || {
                 format!(
                     "{}: catch answer {slot} of session {session} is damaged",
-                    self.path.display()
+                    self.location()
                 )
             };
             out.push(CatchAnswer {
                 session,
                 slot: slot as usize,
-                item,
-                state: serde_json::from_str(&state).with_context(damaged)?,
-                expected: parse_answer(Some(&expected)).with_context(damaged)?,
-                answer: parse_answer(Some(&answer)).with_context(damaged)?,
-                shown_at,
-                answered_at,
+                item: r.text(2).with_context(damaged)?,
+                state: serde_json::from_str(&r.text(3)?).with_context(damaged)?,
+                expected: parse_answer(r.text_or_null(4)?.as_deref()).with_context(damaged)?,
+                answer: parse_answer(r.text_or_null(5)?.as_deref()).with_context(damaged)?,
+                shown_at: r.text(6).with_context(damaged)?,
+                answered_at: r.text(7).with_context(damaged)?,
             });
         }
         Ok(out)
@@ -899,48 +1053,44 @@ impl Db {
         at: &str,
         participant: Option<i64>,
         session: Option<i64>,
-        kind: &str,
+        kind: EventKind,
         detail: &str,
     ) -> Result<()> {
         self.conn.execute(
             "INSERT INTO events (at, participant, session, kind, detail) \
              VALUES (?1, ?2, ?3, ?4, ?5)",
-            params![at, participant, session, kind, detail],
+            params![at, participant, session, kind.name(), detail],
         )?;
         Ok(())
     }
 
     /// The latest event of `kind` for `session`, if any: (when, detail).
-    pub fn last_event(&self, session: i64, kind: &str) -> Result<Option<(String, String)>> {
-        Ok(self
-            .conn
-            .query_row(
+    pub fn last_event(&self, session: i64, kind: EventKind) -> Result<Option<(String, String)>> {
+        self.conn
+            .query_first(
                 "SELECT at, COALESCE(detail, '') FROM events WHERE session = ?1 AND kind = ?2 \
                  ORDER BY id DESC LIMIT 1",
-                params![session, kind],
-                |r| Ok((r.get(0)?, r.get(1)?)),
-            )
-            .optional()?)
+                params![session, kind.name()],
+            )?
+            .map(|r| Ok((r.text(0)?, r.text(1)?)))
+            .transpose()
     }
-
-    // Read-only queries of the status and the report.
 
     /// The latest event of `kind` about `participant` (of theirs or of one of their
     /// sessions), if any: (when, detail).
     pub fn last_participant_event(
         &self,
         participant: i64,
-        kind: &str,
+        kind: EventKind,
     ) -> Result<Option<(String, String)>> {
-        Ok(self
-            .conn
-            .query_row(
+        self.conn
+            .query_first(
                 "SELECT at, COALESCE(detail, '') FROM events WHERE participant = ?1 \
                  AND kind = ?2 ORDER BY id DESC LIMIT 1",
-                params![participant, kind],
-                |r| Ok((r.get(0)?, r.get(1)?)),
-            )
-            .optional()?)
+                params![participant, kind.name()],
+            )?
+            .map(|r| Ok((r.text(0)?, r.text(1)?)))
+            .transpose()
     }
 }
 

@@ -17,4 +17,5 @@ pub mod quality;
 pub mod report;
 pub mod server;
 pub mod status;
+pub mod store;
 pub mod tally;

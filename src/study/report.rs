@@ -53,6 +53,7 @@ use super::db::{self, CatchAnswer, Db, StoredEntry};
 use super::figure::{self, MethodCurve};
 use super::quality::{catch_agreement, is_fast, Agreement, CatchScore, Decision, Proportion};
 use super::status::{self, Standing};
+use super::store::Location;
 use super::tally::{answer_seconds, kept, plural, Tally};
 use crate::error::bad_input;
 use crate::experiment::results::mean_se;
@@ -162,9 +163,9 @@ pub struct Report {
     pub quality: Vec<ParticipantQuality>,
 }
 
-/// Reads the study in `dir`.
-pub fn read(dir: &Path) -> Result<(Report, Vec<CsvLine>)> {
-    let db = Db::open_read_only(dir)?;
+/// Reads the study in `dir`, kept at `location`.
+pub fn read(dir: &Path, location: &Location) -> Result<(Report, Vec<CsvLine>)> {
+    let db = Db::open_read_only(location)?;
     let settings = db.settings()?;
     let min_s = settings.protocol.min_answer_s;
     let sessions = db.sessions()?;
@@ -793,8 +794,8 @@ fn curve_marks(report: &Report) -> Vec<usize> {
 
 /// Writes `report.md`, `answers.csv`, `approvals.csv`, `report.json` and the figure
 /// (`r_eval.svg`, `.png`) into `out`; returns the report's counts as `--json` prints them.
-pub fn write(dir: &Path, out: &Path) -> Result<Value> {
-    let (report, csv) = read(dir)?;
+pub fn write(dir: &Path, location: &Location, out: &Path) -> Result<Value> {
+    let (report, csv) = read(dir, location)?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let files: Vec<PathBuf> = {
         let md = out.join("report.md");
@@ -846,8 +847,12 @@ mod tests {
     use super::*;
     use crate::serve::answers::UndoRecord;
     use crate::study::create::{self, Plan};
-    use crate::study::db::{Consent, ExternalId, Protocol};
+    use crate::study::db::{Consent, EventKind, ExternalId, Protocol};
     use gem_driver::{state_json, RunSpec};
+
+    fn sqlite(dir: &Path) -> Location {
+        db::location(dir, None).expect("a location")
+    }
 
     fn answer(query_id: usize, answer: Answer, state: &Value, shown: &str, at: &str) -> Entry {
         Entry::Answer(AnswerRecord {
@@ -901,11 +906,17 @@ mod tests {
                 ("timed_out".into(), "LATE1".into()),
             ],
             out: dir.to_path_buf(),
+            database: None,
+            name: None,
         })
         .expect("a study");
         let resolved = resolve(&session_spec(&run, dir, run.method, 0, 2)).expect("the task");
         let layouts = resolved.scenario.tests.iter().map(state_json).collect();
-        (Db::open(dir).expect("the database"), resolved.goal, layouts)
+        (
+            Db::open(&sqlite(dir)).expect("the database"),
+            resolved.goal,
+            layouts,
+        )
     }
 
     const T0: &str = "2026-01-01T00:00:00.000Z";
@@ -918,7 +929,7 @@ mod tests {
         let dir = tempfile::tempdir().expect("a directory");
         let study = dir.path().join("study");
         drop(study_db(&study));
-        let (report, csv) = read(&study).expect("a report");
+        let (report, csv) = read(&study, &sqlite(&study)).expect("a report");
         assert_eq!(
             (report.answers, report.answers_stored, report.catch_answers),
             (0, 0, 0)
@@ -939,7 +950,7 @@ mod tests {
             "{approvals}"
         );
         let out = dir.path().join("report");
-        let counts = write(&study, &out).expect("the report");
+        let counts = write(&study, &sqlite(&study), &out).expect("the report");
         assert_eq!(counts["catch_answers"], 0);
         assert_eq!(counts["flagged_answers"], 0);
         assert!(counts["agreement"]["ac1"].is_null());
@@ -964,7 +975,7 @@ mod tests {
     fn catch_answers_give_quality_agreement_and_approvals() {
         let dir = tempfile::tempdir().expect("a directory");
         let study_dir = dir.path().join("study");
-        let (mut db, goal, layouts) = study(&study_dir);
+        let (db, goal, layouts) = study(&study_dir);
         assert!(layouts.len() >= 2, "task5 has two test layouts or more");
         let people = db.participants().expect("participants");
         let sessions = db.sessions().expect("sessions");
@@ -991,7 +1002,7 @@ mod tests {
         assert!(db.consent(p1, Consent::Agree, "1", T0).expect("consent"));
         assert!(db.consent(p2, Consent::Agree, "1", T0).expect("consent"));
         assert!(db.consent(p3, Consent::Decline, "1", T0).expect("consent"));
-        db.event(T5, Some(p2), None, "timed out", "")
+        db.event(T5, Some(p2), None, EventKind::TimedOut, "")
             .expect("an event");
         // p01: a fast reject, taken back, then an accept.
         let s1 = session_of(p1, 0);
@@ -1053,7 +1064,7 @@ mod tests {
         }
         drop(db);
 
-        let (report, csv) = read(&study_dir).expect("a report");
+        let (report, csv) = read(&study_dir, &sqlite(&study_dir)).expect("a report");
         assert_eq!(
             (report.answers, report.answers_stored, report.undos),
             (1, 2, 1)
@@ -1155,7 +1166,8 @@ mod tests {
             "{md}"
         );
         assert!(md.contains("5 catch answers (1 skipped, 2 wrong)"), "{md}");
-        let counts = write(&study_dir, &dir.path().join("report")).expect("the report");
+        let counts =
+            write(&study_dir, &sqlite(&study_dir), &dir.path().join("report")).expect("the report");
         assert_eq!(counts["catch_answers"], 5);
         assert_eq!(counts["flagged_answers"], 1);
         assert_eq!(counts["review"], 1);

@@ -23,9 +23,10 @@
 
 use super::catch::{self, CatchItem, Schedule, Slot as Place};
 use super::create::{completion_redirect, join_path, session_spec};
-use super::db::{self, CatchAnswer, Consent, Db, ExternalId, Joined, Protocol};
+use super::db::{self, CatchAnswer, Consent, Db, EventKind, ExternalId, Joined, Protocol};
 use super::pool;
 use super::status;
+use super::store::Location;
 use crate::error::bad_input;
 use crate::serve::answers::{AnswerLog, AnswerStore, Entry};
 use crate::serve::api::{self, error, html, lock, with_type, Page};
@@ -59,6 +60,8 @@ use watchmove::{Goal, Scenario, Task};
 pub struct Options {
     /// The study's directory.
     pub dir: PathBuf,
+    /// The PostgreSQL database the study is kept in, if it is not `study.db` in `dir`.
+    pub database: Option<String>,
     /// Where to listen.
     pub addr: SocketAddr,
     /// Host names besides the loopback ones the pages may be reached under.
@@ -107,6 +110,8 @@ struct Rules {
     scenario: Scenario,
     /// The task's goal: the catch queries' judge (the experimenter's side; no learner sees it).
     goal: Goal,
+    /// This server, as the study's events name it (`pid … port …`).
+    server: String,
 }
 
 /// What a session shows besides its learner's queries, made before its learner is open
@@ -238,6 +243,9 @@ pub struct Participant {
     failed: AtomicBool,
     /// Their link was opened (and that is recorded).
     opened: AtomicBool,
+    /// This server serves them: always on a study of its own; on a shared one, once it took
+    /// them (their state then read afresh from the database), no other server holding them.
+    claimed: Mutex<bool>,
     /// The current session's [`Prepared`], by its number.
     prepared: Mutex<Option<(usize, Arc<Prepared>)>>,
     /// Held while an answer or an undo is taken: the catch on screen cannot change under it.
@@ -254,6 +262,61 @@ enum Waiting {
 }
 
 impl Participant {
+    /// Whether they began and are not done: their learner has work.
+    fn in_progress(&self) -> bool {
+        let view = lock(&self.view);
+        view.consent == Some(Consent::Agree) && !view.finished && !view.failed_noted
+    }
+
+    /// Takes them for this server if no other server has them (a shared study): their state
+    /// is read afresh from the database, and their learner restored from their answers.
+    /// Whether this server serves them now.
+    fn claim(&self) -> Result<bool> {
+        let mut claimed = lock(&self.claimed);
+        if *claimed {
+            return Ok(true);
+        }
+        if !lock(&self.db).claim(self.id)? {
+            return Ok(false);
+        }
+        self.reload()?;
+        lock(&self.db).event(
+            &now(),
+            Some(self.id),
+            None,
+            EventKind::Claimed,
+            &self.rules.server,
+        )?;
+        *claimed = true;
+        drop(claimed);
+        if self.in_progress() {
+            self.wake();
+        }
+        Ok(true)
+    }
+
+    /// Replaces what this server knew of them by what the database has (another server may
+    /// have served them since this one started).
+    fn reload(&self) -> Result<()> {
+        let row = lock(&self.db).participant(self.id)?;
+        let loaded = Loaded::read(&self.db, &row, &self.sessions, self.rules.queries)?;
+        // The locks in the order the worker takes them: slot, catches, session, view.
+        let mut slot = lock(&self.slot);
+        let mut catches = lock(&self.catches);
+        *self.session() = loaded.session;
+        *lock(&self.view) = loaded.view;
+        slot.learner = None;
+        slot.inbox = loaded.inbox;
+        *catches = Catches {
+            answered: loaded.catches,
+            ..Catches::default()
+        };
+        self.failed.store(loaded.failed_noted, Ordering::SeqCst);
+        self.opened.store(loaded.opened, Ordering::SeqCst);
+        *lock(&self.prepared) = None;
+        Ok(())
+    }
+
     /// The page's session for planned session `number`: its log from the database.
     fn session_of(&self, number: usize) -> Result<(Session, Receiver<Message>)> {
         session_of(
@@ -394,6 +457,10 @@ impl Participant {
     /// on to the next session when one is over. A failure stops this participant's learner
     /// (the others go on) and is recorded; a restart of the server retries.
     fn advance(&self) {
+        if !*lock(&self.claimed) {
+            // Another server's (a shared study): this one keeps its hands off.
+            return;
+        }
         let mut slot = lock(&self.slot);
         if self.failed.load(Ordering::SeqCst) {
             return;
@@ -404,7 +471,13 @@ impl Participant {
             eprintln!("participant {}: the learner stopped: {message}", self.label);
             let number = lock(&self.view).number.min(self.sessions.len() - 1);
             let session = self.sessions[number].id;
-            let _ = lock(&self.db).event(&now(), Some(self.id), Some(session), "failure", &message);
+            let _ = lock(&self.db).event(
+                &now(),
+                Some(self.id),
+                Some(session),
+                EventKind::Failure,
+                &message,
+            );
         }
     }
 
@@ -446,7 +519,7 @@ impl Participant {
                     &now(),
                     Some(self.id),
                     Some(planned.id),
-                    "session finished",
+                    EventKind::SessionFinished,
                     "",
                 )?;
             }
@@ -492,7 +565,7 @@ impl Participant {
             &now(),
             Some(self.id),
             Some(planned.id),
-            "session opened",
+            EventKind::SessionOpened,
             &what,
         )?;
         Ok(learner)
@@ -534,8 +607,8 @@ impl Participant {
             let db = lock(&self.db);
             db.consent(self.id, choice, &self.rules.protocol.consent_version, &at)?;
             let kind = match choice {
-                Consent::Agree => "consented",
-                Consent::Decline => "declined",
+                Consent::Agree => EventKind::Consented,
+                Consent::Decline => EventKind::Declined,
             };
             db.event(
                 &at,
@@ -716,7 +789,10 @@ impl Page for Participant {
         let note_failed = ending == Some(Ending::Failed) && !view.failed_noted;
         view.failed_noted |= note_failed;
         drop(view);
-        for (noted, kind) in [(note_time_out, "timed out"), (note_failed, "failed shown")] {
+        for (noted, kind) in [
+            (note_time_out, EventKind::TimedOut),
+            (note_failed, EventKind::FailedShown),
+        ] {
             if noted {
                 let _ = lock(&self.db).event(&now(), Some(self.id), None, kind, "");
             }
@@ -942,6 +1018,72 @@ fn session_of(
     Ok((Session::new(log, tx, label.to_string(), queries), rx))
 }
 
+/// A participant's state as the database has it.
+struct Loaded {
+    session: Session,
+    inbox: Receiver<Message>,
+    view: View,
+    catches: HashMap<i64, BTreeMap<usize, CatchAnswer>>,
+    failed_noted: bool,
+    opened: bool,
+}
+
+impl Loaded {
+    /// Participant `row`'s state, with `planned` their sessions.
+    fn read(
+        db: &SharedDb,
+        row: &db::Participant,
+        planned: &[Planned],
+        queries: usize,
+    ) -> Result<Loaded> {
+        let (own, catches, failed_noted) = {
+            let db = lock(db);
+            let own = db.sessions_of(row.id)?;
+            let mut catches = HashMap::new();
+            for s in &own {
+                let answers = db.catches(Some(s.id))?;
+                if !answers.is_empty() {
+                    catches.insert(s.id, answers.into_iter().map(|a| (a.slot, a)).collect());
+                }
+            }
+            // Shown the `failed` code once, their study ended there: it is not reopened.
+            let failed = db
+                .last_participant_event(row.id, EventKind::FailedShown)?
+                .is_some();
+            (own, catches, failed)
+        };
+        let number = own.iter().take_while(|s| s.finished_at.is_some()).count();
+        let shown = planned
+            .get(number.min(planned.len().saturating_sub(1)))
+            .with_context(|| format!("participant {} has no session", row.label))?;
+        let (session, inbox) = session_of(db, shown, &row.label, queries)?;
+        // A study of the first layout recorded no consent: beginning was agreeing.
+        let (consent, consented_at) = match &row.consent {
+            Some((choice, _, at)) => (Some(*choice), parse_rfc3339(at)),
+            None => (
+                row.began_at.as_ref().map(|_| Consent::Agree),
+                row.began_at.as_deref().and_then(parse_rfc3339),
+            ),
+        };
+        Ok(Loaded {
+            session,
+            inbox,
+            view: View {
+                number,
+                consent,
+                consented_at,
+                finished: number >= planned.len(),
+                ready: false,
+                timed_out_noted: false,
+                failed_noted,
+            },
+            catches,
+            failed_noted,
+            opened: row.opened_at.is_some() || row.external_id.is_some(),
+        })
+    }
+}
+
 /// The whole study as the handlers see it.
 struct Study {
     by_token: HashMap<String, Arc<Participant>>,
@@ -955,19 +1097,32 @@ struct Study {
 pub fn run(options: Options) -> Result<()> {
     let Options {
         dir,
+        database,
         addr,
         allowed_hosts,
         public_url,
         workers,
     } = options;
-    if !dir.join(db::FILE).is_file() {
-        // What `Db::open` says, before a lock file is made in a directory that is no study.
-        Db::open(&dir)?;
+    let location = db::location(&dir, database.as_deref())?;
+    if let Location::Sqlite(path) = &location {
+        if !path.is_file() {
+            // What `Db::open` says, before a lock file is made in a directory that is no study.
+            Db::open(&location)?;
+        }
     }
-    // One server per study: a second one is refused (exit 2) while this one runs; it is taken
-    // before the database is opened, which may update its layout.
-    let _lock = RunDir::new(&dir).lock()?;
-    let db = Db::open(&dir)?;
+    // On SQLite, one server per study: a second one is refused (exit 2) while this one runs;
+    // it is taken before the database is opened, which may update its layout. On PostgreSQL
+    // any number of servers share the study, each participant served by one at a time.
+    let _lock = match &location {
+        Location::Sqlite(_) => Some(RunDir::new(&dir).lock()?),
+        Location::Postgres { .. } => {
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            None
+        }
+    };
+    let db = Db::open(&location)?;
+    let shared = db.is_shared();
     let settings = db.settings()?;
     let workers = workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
@@ -996,6 +1151,7 @@ pub fn run(options: Options) -> Result<()> {
             dir.display()
         )));
     }
+    let server = format!("pid {} port {}", std::process::id(), local.port());
     let rules = Arc::new(Rules {
         intro_html: markdown_to_html(&settings.intro),
         consent_html: markdown_to_html(&settings.protocol.consent),
@@ -1003,28 +1159,15 @@ pub fn run(options: Options) -> Result<()> {
         queries: settings.queries,
         scenario: first_run.scenario,
         goal: first_run.goal,
+        server: server.clone(),
     });
-    let mut catches: HashMap<i64, BTreeMap<usize, CatchAnswer>> = HashMap::new();
-    for answer in db.catches(None)? {
-        catches
-            .entry(answer.session)
-            .or_default()
-            .insert(answer.slot, answer);
-    }
-    let db_rows_failed: Vec<i64> = rows
-        .iter()
-        .map(|row| Ok((row.id, db.last_participant_event(row.id, "failed shown")?)))
-        .collect::<Result<Vec<_>>>()?
-        .into_iter()
-        .filter_map(|(id, event)| event.map(|_| id))
-        .collect();
     let db: SharedDb = Arc::new(Mutex::new(db));
     lock(&db).event(
         &now(),
         None,
         None,
-        "server started",
-        &format!("{workers} workers"),
+        EventKind::ServerStarted,
+        &format!("{server}, {workers} workers"),
     )?;
 
     // The workers find a participant by index; the list exists only once they all do.
@@ -1039,12 +1182,9 @@ pub fn run(options: Options) -> Result<()> {
     };
     let mut participants = Vec::with_capacity(rows.len());
     for (index, row) in rows.iter().enumerate() {
-        let own: Vec<&db::Session> = sessions
+        let planned = sessions
             .iter()
             .filter(|s| s.participant == row.id)
-            .collect();
-        let planned = own
-            .iter()
             .map(|s| {
                 Ok(Planned {
                     id: s.id,
@@ -1058,49 +1198,27 @@ pub fn run(options: Options) -> Result<()> {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
-        let number = own.iter().take_while(|s| s.finished_at.is_some()).count();
-        let shown_number = number.min(planned.len() - 1);
-        let (session, inbox) =
-            session_of(&db, &planned[shown_number], &row.label, settings.queries)?;
-        // A study of the first layout recorded no consent: beginning was agreeing.
-        let (consent, consented_at) = match &row.consent {
-            Some((choice, _, at)) => (Some(*choice), parse_rfc3339(at)),
-            None => (
-                row.began_at.as_ref().map(|_| Consent::Agree),
-                row.began_at.as_deref().and_then(parse_rfc3339),
-            ),
-        };
-        let mine = own
-            .iter()
-            .filter_map(|s| catches.remove_entry(&s.id))
-            .collect();
-        // Shown the `failed` code once, their study ended there: it is not reopened.
-        let failed_noted = db_rows_failed.contains(&row.id);
+        let loaded = Loaded::read(&db, row, &planned, settings.queries)?;
         participants.push(Arc::new(Participant {
             id: row.id,
             label: row.label.clone(),
             index,
             rules: Arc::clone(&rules),
             db: Arc::clone(&db),
-            session: Mutex::new(session),
-            view: Mutex::new(View {
-                number,
-                consent,
-                consented_at,
-                finished: number >= planned.len(),
-                ready: false,
-                timed_out_noted: false,
-                failed_noted,
-            }),
+            session: Mutex::new(loaded.session),
+            view: Mutex::new(loaded.view),
             slot: Mutex::new(Slot {
                 learner: None,
-                inbox,
+                inbox: loaded.inbox,
             }),
-            failed: AtomicBool::new(failed_noted),
-            opened: AtomicBool::new(row.opened_at.is_some() || row.external_id.is_some()),
+            failed: AtomicBool::new(loaded.failed_noted),
+            opened: AtomicBool::new(loaded.opened),
+            // A study of its own is this server's alone; a shared one's participants are
+            // taken one by one as they come.
+            claimed: Mutex::new(!shared),
             prepared: Mutex::new(None),
             catches: Mutex::new(Catches {
-                answered: mine,
+                answered: loaded.catches,
                 ..Catches::default()
             }),
             sessions: planned,
@@ -1110,13 +1228,12 @@ pub fn run(options: Options) -> Result<()> {
     let participants: Arc<[Arc<Participant>]> = participants.into();
     let _ = all.set(Arc::clone(&participants));
     // Everyone who began and is not done continues: their learners are restored now, not when
-    // they come back, so that the page is ready for them.
+    // they come back, so that the page is ready for them (on a shared study, once this server
+    // takes them).
     let mut resuming = 0;
     for p in participants.iter() {
-        let view = lock(&p.view);
-        if view.consent == Some(Consent::Agree) && !view.finished && !view.failed_noted {
+        if !shared && p.in_progress() {
             resuming += 1;
-            drop(view);
             p.wake();
         }
     }
@@ -1291,6 +1408,40 @@ async fn participant_of_link(
             ],
         );
     };
+    let p = Arc::clone(participant);
+    match tokio::task::spawn_blocking(move || p.claim()).await {
+        Ok(Ok(true)) => {}
+        Ok(Ok(false)) => {
+            let busy = "another server of this study serves this link now";
+            if request.uri().path().contains("/api/") {
+                return error(StatusCode::SERVICE_UNAVAILABLE, busy.into());
+            }
+            return message_page(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "Please reload in a moment",
+                &[
+                    "Another server of this study serves your link now. Reload the page in a \
+                   moment; your answers so far are saved.",
+                ],
+            );
+        }
+        Ok(Err(e)) => {
+            eprintln!(
+                "participant {}: cannot take them over: {e:#}",
+                participant.label
+            );
+            return error(
+                StatusCode::INTERNAL_SERVER_ERROR,
+                "the server cannot serve this link now".into(),
+            );
+        }
+        Err(_) => {
+            return error(
+                StatusCode::INTERNAL_SERVER_ERROR,
+                "the server is stopping".into(),
+            )
+        }
+    }
     if !participant.opened.swap(true, Ordering::SeqCst) {
         // From now on the join URL never hands this link to anyone.
         let (db, id) = (Arc::clone(&participant.db), participant.id);

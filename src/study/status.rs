@@ -10,7 +10,7 @@
 //! passed now without every answer in), `in_progress` (they joined through the join URL or agreed), else
 //! `not_started`.
 
-use super::db::{CompletionCodes, Consent, Db, Participant};
+use super::db::{CompletionCodes, Consent, Db, EventKind, Participant};
 use super::quality::{catch_agreement, is_fast, Agreement, CatchScore};
 use super::tally::{plural, Tally};
 use crate::serve::answers::Entry;
@@ -204,8 +204,8 @@ pub fn of(dir: &Path, db: &Db) -> Result<Status> {
         });
         let mut failure = None;
         if let Some(s) = under_way {
-            let failed = db.last_event(s.id, "failure")?;
-            let opened = db.last_event(s.id, "session opened")?;
+            let failed = db.last_event(s.id, EventKind::Failure)?;
+            let opened = db.last_event(s.id, EventKind::SessionOpened)?;
             // A failure counts until the session is opened again after it.
             if let Some((at, detail)) = failed {
                 if opened.is_none_or(|(opened_at, _)| opened_at <= at) {
@@ -237,10 +237,14 @@ pub fn of(dir: &Path, db: &Db) -> Result<Status> {
             (Some(limit), Some(at)) => at + limit * 60.0 < now_seconds(),
             _ => false,
         };
-        let timed_out =
-            db.last_participant_event(p.id, "timed out")?.is_some() || (past_limit && !all_in);
+        let timed_out = db
+            .last_participant_event(p.id, EventKind::TimedOut)?
+            .is_some()
+            || (past_limit && !all_in);
         // Shown the `failed` code, their study ended there.
-        let failed_for_good = db.last_participant_event(p.id, "failed shown")?.is_some();
+        let failed_for_good = db
+            .last_participant_event(p.id, EventKind::FailedShown)?
+            .is_some();
         let status = Standing::of(
             &p,
             done,
