@@ -5,6 +5,7 @@
 mod serve_support;
 
 use serde_json::Value;
+use serve_support::bin_support::assert_bad_input;
 use serve_support::study::{create, create_with, gem, json_of, links, StudyServer};
 use serve_support::{oracle_answer, request, request_sending, request_to};
 use std::time::Duration;
@@ -781,4 +782,117 @@ fn a_link_opened_once_is_never_handed_out_by_the_join_url() {
         (303, Some(links[1].clone())),
         "a returning ID"
     );
+}
+
+/// The PostgreSQL server of the tests (`GEM_TEST_DATABASE`; `scripts/test` starts one with
+/// pg_virtualenv), or `None` outside CI when there is none.
+fn test_database() -> Option<String> {
+    match std::env::var("GEM_TEST_DATABASE") {
+        Ok(url) => Some(url),
+        Err(_) => {
+            assert!(
+                std::env::var("CI").as_deref() != Ok("true"),
+                "CI runs the PostgreSQL tests: set GEM_TEST_DATABASE"
+            );
+            eprintln!("no GEM_TEST_DATABASE: the two-server test is not run");
+            None
+        }
+    }
+}
+
+#[test]
+fn two_servers_share_a_study_and_one_takes_over_when_the_other_is_killed() {
+    let Some(url) = test_database() else { return };
+    let dir = tempfile::tempdir().expect("a directory");
+    let study = dir.path().join("study");
+    let name = format!("two_servers_{}", std::process::id());
+    let created = create_with(
+        &study,
+        "gem,request",
+        3,
+        2,
+        &["--catch-rate", "0", "--database", &url, "--name", &name],
+    );
+    assert!(study.join("postgres-study.txt").is_file());
+    assert!(
+        !study.join("study.db").exists(),
+        "the study is kept in PostgreSQL"
+    );
+    let [first, second] = <[String; 2]>::try_from(links(&created)).expect("two links");
+    let a = StudyServer::start_with(&study, &["--database", &url]);
+    let b = StudyServer::start_with(&study, &["--database", &url]);
+
+    // Each participant is served by one server: the other says so and changes nothing.
+    assert_eq!(a.consent(&first, true), 200);
+    let (status, refused) = b.post(&first, "consent", r#"{"agree": true}"#);
+    assert_eq!(status, 503, "{refused}");
+    assert_eq!(b.consent(&second, true), 200);
+    assert!(a.answer_next(&first));
+    assert!(b.answer_next(&second));
+
+    // Server A dies; B takes its participant over, from the answers in the database.
+    a.kill();
+    let state = b.wait_until(&first, "the first participant's next query on B", |s| {
+        s["status"] == "waiting"
+    });
+    assert_eq!(state["answers_left"], 2, "{state}");
+    while b.answer_next(&first) {}
+    while b.answer_next(&second) {}
+    drop(b);
+
+    let report = gem(&[
+        "study",
+        "report",
+        &study.to_string_lossy(),
+        "--database",
+        &url,
+        "--json",
+    ]);
+    let counts = json_of(&report);
+    // 2 participants × 2 sessions × 3 queries, each stored once.
+    assert_eq!(counts["answers_stored"], 12, "{counts}");
+    assert_eq!(counts["answers"], 12, "{counts}");
+    assert_eq!(counts["sessions_finished"], 4, "{counts}");
+    let status = json_of(&gem(&[
+        "study",
+        "status",
+        &study.to_string_lossy(),
+        "--database",
+        &url,
+        "--json",
+    ]));
+    assert_eq!(status["finished"], 2, "{status}");
+
+    // A second study of the same name in the same database is refused.
+    let other = dir.path().join("other");
+    let create_other = |database: &str| {
+        gem(&[
+            "study",
+            "create",
+            "task9",
+            "--participants",
+            "1",
+            "--out",
+            &other.to_string_lossy(),
+            "--database",
+            database,
+            "--name",
+            &name,
+        ])
+    };
+    assert_bad_input(&create_other(&url), "already");
+    // A database that cannot be reached: a clear error, its password not shown, nothing made.
+    let unreachable = create_other("postgres://gem:secret@127.0.0.1:1/none?connect_timeout=2");
+    assert_bad_input(&unreachable, "cannot reach the database");
+    assert!(!String::from_utf8_lossy(&unreachable.stderr).contains("secret"));
+    assert!(!other.exists(), "a refused create leaves nothing");
+    drop_study(&url, &name);
+}
+
+/// Drops a test's study from the test database.
+fn drop_study(url: &str, name: &str) {
+    let mut client = postgres::Client::connect(url, postgres::NoTls).expect("the test database");
+    client
+        .batch_execute(&format!("DROP SCHEMA IF EXISTS \"gem_{name}\" CASCADE"))
+        .expect("the study dropped");
 }

@@ -1102,3 +1102,387 @@ fn parse_answer(name: Option<&str>) -> Result<Answer> {
         other => bail!("not an answer: {other:?}"),
     }
 }
+
+/// One test suite, run on both stores: SQLite in a temporary directory, and PostgreSQL at
+/// `GEM_TEST_DATABASE` (a `postgres://` URL; `.ci/run` starts a throwaway server and sets it,
+/// and under `CI=true` its absence fails the tests rather than skipping them).
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gem_driver::RunSpec;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// A study location for one test, removed (its schema dropped) when dropped.
+    struct Store {
+        location: Location,
+        _dir: tempfile::TempDir,
+    }
+
+    impl Drop for Store {
+        fn drop(&mut self) {
+            if let Location::Postgres { url, name } = &self.location {
+                if let Ok(mut client) = postgres::Client::connect(url, postgres::NoTls) {
+                    let _ = client
+                        .batch_execute(&format!("DROP SCHEMA IF EXISTS \"gem_{name}\" CASCADE"));
+                }
+            }
+        }
+    }
+
+    /// The stores every test runs on.
+    fn stores() -> Vec<Store> {
+        let sqlite_dir = tempfile::tempdir().expect("a directory");
+        let mut out = vec![Store {
+            location: Location::Sqlite(sqlite_dir.path().join(FILE)),
+            _dir: sqlite_dir,
+        }];
+        match std::env::var("GEM_TEST_DATABASE") {
+            Ok(url) => {
+                static NEXT: AtomicUsize = AtomicUsize::new(0);
+                let name = format!(
+                    "t{}_{}_{}",
+                    std::process::id(),
+                    NEXT.fetch_add(1, Ordering::SeqCst),
+                    std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .map_or(0, |d| d.subsec_nanos())
+                );
+                out.push(Store {
+                    location: Location::Postgres { url, name },
+                    _dir: tempfile::tempdir().expect("a directory"),
+                });
+            }
+            Err(_) => assert!(
+                std::env::var("CI").as_deref() != Ok("true"),
+                "CI runs the store tests on PostgreSQL too: set GEM_TEST_DATABASE"
+            ),
+        }
+        out
+    }
+
+    fn settings() -> Settings {
+        Settings {
+            program_version: "test".into(),
+            created_at: "2026-01-01T00:00:00.000Z".into(),
+            run: RunSpec {
+                task: Some("task5".into()),
+                task_file: None,
+                method: "gem".parse().expect("a method"),
+                seed: 0,
+                queries: Some(2),
+                runs_dir: PathBuf::from("runs"),
+                mairl_steps: None,
+                finetune_steps: None,
+                edge_input: None,
+                oracle: Default::default(),
+                eval_layouts: None,
+            },
+            methods: vec!["gem".into(), "request".into()],
+            queries: 2,
+            seed: 7,
+            task_toml: "name = \"x\"".into(),
+            intro: "hello".into(),
+            admin_token: "admin".into(),
+            protocol: Protocol {
+                join_token: "join".into(),
+                catch_rate: 0.25,
+                ..Protocol::default()
+            },
+        }
+    }
+
+    fn people(n: usize) -> Vec<NewParticipant> {
+        (0..n)
+            .map(|i| NewParticipant {
+                label: format!("p{:02}", i + 1),
+                token: format!("token{i}"),
+                sessions: vec![
+                    (
+                        "gem".into(),
+                        2 * i as u64,
+                        PathBuf::from(format!("runs/a{i}")),
+                    ),
+                    (
+                        "request".into(),
+                        2 * i as u64 + 1,
+                        PathBuf::from(format!("runs/b{i}")),
+                    ),
+                ],
+            })
+            .collect()
+    }
+
+    fn answer(query_id: usize, answer: Answer, at: &str) -> Entry {
+        Entry::Answer(AnswerRecord {
+            query_id,
+            iteration: query_id,
+            state: serde_json::json!([[1.0, 2.0, 0.0]]),
+            proposal: serde_json::json!({"edge": 1}),
+            ready_at: Some("2026-01-01T00:00:00.000Z".into()),
+            shown_at: "2026-01-01T00:00:01.000Z".into(),
+            answered_at: at.into(),
+            answer,
+            annotator: "p01".into(),
+        })
+    }
+
+    fn person(id: &str) -> ExternalId {
+        ExternalId {
+            id: id.into(),
+            platform: "prolific",
+            study: Some("S".into()),
+            session: None,
+        }
+    }
+
+    #[test]
+    fn a_study_reads_back_as_it_was_written() {
+        for store in stores() {
+            let db = Db::create(&store.location, &settings(), &people(3)).expect("a study");
+            drop(db);
+            let db = Db::open_read_only(&store.location).expect("the study");
+            assert_eq!(db.settings().expect("settings"), settings());
+            let participants = db.participants().expect("participants");
+            assert_eq!(participants.len(), 3);
+            assert_eq!(participants[1].label, "p02");
+            assert_eq!(participants[1].token, "token1");
+            let sessions = db.sessions().expect("sessions");
+            assert_eq!(sessions.len(), 6);
+            assert_eq!(sessions[3].participant, participants[1].id);
+            assert_eq!(
+                (sessions[3].method.as_str(), sessions[3].seed),
+                ("request", 3)
+            );
+            assert_eq!(sessions[3].run_dir, PathBuf::from("runs/b1"));
+            assert_eq!(db.sessions_of(participants[2].id).expect("own").len(), 2);
+        }
+    }
+
+    #[test]
+    fn a_second_study_in_the_same_place_is_refused_and_changes_nothing() {
+        for store in stores() {
+            Db::create(&store.location, &settings(), &people(2)).expect("a study");
+            let again = Db::create(&store.location, &settings(), &people(5));
+            let message = format!("{:#}", again.err().expect("refused"));
+            assert!(message.contains("already"), "{message}");
+            let db = Db::open(&store.location).expect("the first study");
+            assert_eq!(db.participants().expect("participants").len(), 2);
+        }
+    }
+
+    #[test]
+    fn answers_are_stored_once_and_a_repeat_is_no_second_copy() {
+        for store in stores() {
+            let db = Db::create(&store.location, &settings(), &people(1)).expect("a study");
+            let session = db.sessions().expect("sessions")[0].id;
+            let first = answer(0, Answer::Accept, "2026-01-01T00:00:02.000Z");
+            db.append_entry(session, 0, &first).expect("stored");
+            // A retried request, or a server taking over, stores the same entry again.
+            db.append_entry(session, 0, &first).expect("the same again");
+            let other = answer(0, Answer::Reject, "2026-01-01T00:00:03.000Z");
+            let refused = db.append_entry(session, 0, &other);
+            assert!(refused.is_err(), "a different entry 0 must be refused");
+            let undo = Entry::Undo(UndoRecord {
+                undo: 0,
+                undone_at: "2026-01-01T00:00:04.000Z".into(),
+                annotator: "p01".into(),
+            });
+            db.append_entry(session, 1, &undo).expect("an undo");
+            assert_eq!(db.entries(session).expect("the log"), vec![first, undo]);
+            assert_eq!(db.all_entries(None).expect("all").len(), 2);
+        }
+    }
+
+    #[test]
+    fn joins_hand_out_each_link_once_and_the_same_id_its_own() {
+        for store in stores() {
+            let db = Db::create(&store.location, &settings(), &people(2)).expect("a study");
+            let at = "2026-01-01T00:00:00.000Z";
+            let Joined::New(a) = db.join(&person("A"), at).expect("a join") else {
+                panic!("A is new")
+            };
+            assert_eq!(
+                db.join(&person("A"), at).expect("again"),
+                Joined::Returning(a.clone())
+            );
+            let Joined::New(b) = db.join(&person("B"), at).expect("a join") else {
+                panic!("B is new")
+            };
+            assert_ne!(a, b);
+            assert_eq!(db.join(&person("C"), at).expect("a join"), Joined::Full);
+            let joined = db.participants().expect("participants");
+            assert_eq!(joined[0].external_id.as_deref(), Some("A"));
+            assert_eq!(joined[0].platform_study.as_deref(), Some("S"));
+        }
+    }
+
+    #[test]
+    fn joins_through_several_connections_at_once_never_share_a_link() {
+        for store in stores() {
+            let n = 12;
+            Db::create(&store.location, &settings(), &people(n)).expect("a study");
+            let location = &store.location;
+            let tokens: Vec<String> = std::thread::scope(|scope| {
+                let handles: Vec<_> = (0..4)
+                    .map(|server| {
+                        scope.spawn(move || {
+                            let db = Db::open(location).expect("a connection");
+                            let mut got = Vec::new();
+                            for k in 0..4 {
+                                // Every server sees person 0 as well: one link for them.
+                                for id in [format!("x{server}_{k}"), "same".to_string()] {
+                                    match db.join(&person(&id), "2026-01-01T00:00:00.000Z") {
+                                        Ok(Joined::New(t)) => got.push(t),
+                                        Ok(_) => {}
+                                        Err(e) => panic!("a join failed: {e:#}"),
+                                    }
+                                }
+                            }
+                            got
+                        })
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .flat_map(|h| h.join().expect("a thread"))
+                    .collect()
+            });
+            let mut unique = tokens.clone();
+            unique.sort();
+            unique.dedup();
+            assert_eq!(
+                unique.len(),
+                tokens.len(),
+                "a link handed out twice: {tokens:?}"
+            );
+            assert_eq!(tokens.len(), n, "every link handed out, once");
+            let db = Db::open(location).expect("the study");
+            let same: Vec<_> = db
+                .participants()
+                .expect("participants")
+                .into_iter()
+                .filter(|p| p.external_id.as_deref() == Some("same"))
+                .collect();
+            assert_eq!(same.len(), 1);
+        }
+    }
+
+    #[test]
+    fn catch_answers_are_taken_back_and_given_again() {
+        for store in stores() {
+            let db = Db::create(&store.location, &settings(), &people(1)).expect("a study");
+            let session = db.sessions().expect("sessions")[0].id;
+            let catch = CatchAnswer {
+                session,
+                slot: 3,
+                item: "demonstration end".into(),
+                state: serde_json::json!([[0.0, 0.0, 0.0]]),
+                expected: Answer::Accept,
+                answer: Answer::Reject,
+                shown_at: "2026-01-01T00:00:01.000Z".into(),
+                answered_at: "2026-01-01T00:00:02.000Z".into(),
+            };
+            db.store_catch(&catch).expect("stored");
+            db.store_catch(&catch).expect("the same again");
+            let other = CatchAnswer {
+                answer: Answer::Accept,
+                ..catch.clone()
+            };
+            assert!(db.store_catch(&other).is_err(), "a second answer in effect");
+            db.undo_catch(session, 3, "2026-01-01T00:00:03.000Z")
+                .expect("taken back");
+            assert!(db.catches(None).expect("catches").is_empty());
+            db.store_catch(&other).expect("answered again");
+            assert_eq!(db.catches(Some(session)).expect("catches"), vec![other]);
+        }
+    }
+
+    #[test]
+    fn consent_is_recorded_once() {
+        for store in stores() {
+            let db = Db::create(&store.location, &settings(), &people(1)).expect("a study");
+            let id = db.participants().expect("participants")[0].id;
+            let at = "2026-01-01T00:00:05.000Z";
+            assert!(db.consent(id, Consent::Agree, "v2", at).expect("consent"));
+            assert!(!db.consent(id, Consent::Decline, "v2", at).expect("again"));
+            let p = db.participant(id).expect("the participant");
+            assert_eq!(p.consent, Some((Consent::Agree, "v2".into(), at.into())));
+            assert_eq!(p.began_at.as_deref(), Some(at));
+            db.event(at, Some(id), None, EventKind::FailedShown, "")
+                .expect("an event");
+            assert_eq!(
+                db.last_participant_event(id, EventKind::FailedShown)
+                    .expect("the event"),
+                Some((at.to_string(), String::new()))
+            );
+        }
+    }
+
+    #[test]
+    fn a_layout_newer_than_this_program_is_refused_and_an_older_one_updated() {
+        for store in stores() {
+            let db = Db::create(&store.location, &settings(), &people(1)).expect("a study");
+            db.conn
+                .transaction(|tx| tx.set_layout(SCHEMA_VERSION + 1))
+                .expect("a newer layout");
+            drop(db);
+            for open in [Db::open, Db::open_read_only] {
+                let message = format!("{:#}", open(&store.location).err().expect("refused"));
+                assert!(message.contains("newer than this gem's"), "{message}");
+            }
+        }
+        for store in stores() {
+            // A study of the first layout, as an older gem made it.
+            let conn = Conn::open(&store.location, Access::Create).expect("a database");
+            conn.transaction(|tx| {
+                tx.batch(SCHEMA_1)?;
+                tx.set_layout(1)?;
+                tx.execute(
+                    "INSERT INTO settings (key, value) VALUES ('study', ?1)",
+                    params![serde_json::to_string(&settings())?],
+                )?;
+                tx.execute(
+                    "INSERT INTO participants (label, token, began_at) VALUES ('p01', 't', ?1)",
+                    params!["2026-01-01T00:00:00.000Z"],
+                )
+            })
+            .expect("an old study");
+            drop(conn);
+            let read_only = Db::open_read_only(&store.location);
+            assert!(read_only.is_err(), "reading does not update the layout");
+            let db = Db::open(&store.location).expect("updated");
+            assert_eq!(db.conn.layout().expect("the layout"), SCHEMA_VERSION);
+            let p = &db.participants().expect("participants")[0];
+            assert_eq!((p.consent.clone(), p.external_id.clone()), (None, None));
+        }
+    }
+
+    #[test]
+    fn one_server_at_a_time_holds_a_participant() {
+        for store in stores() {
+            let first = Db::create(&store.location, &settings(), &people(2)).expect("a study");
+            let second = Db::open(&store.location).expect("a second server");
+            let id = first.participants().expect("participants")[0].id;
+            assert!(first.claim(id).expect("a claim"));
+            assert!(first.claim(id).expect("held already"));
+            if first.is_shared() {
+                assert!(!second.claim(id).expect("refused"), "held by the first");
+                assert!(second.claim(id + 1).expect("another participant"));
+                // The first server stops (or is killed): its participants are free.
+                drop(first);
+                assert!(second.claim(id).expect("taken over"));
+            }
+        }
+    }
+
+    #[test]
+    fn an_unreachable_database_is_a_clear_error() {
+        let location = Location::Postgres {
+            url: "postgres://gem:secret@127.0.0.1:1/none?connect_timeout=2".into(),
+            name: "x".into(),
+        };
+        let message = format!("{:#}", Db::open(&location).err().expect("refused"));
+        assert!(message.contains("cannot reach the database"), "{message}");
+        assert!(!message.contains("secret"), "{message}");
+    }
+}

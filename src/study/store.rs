@@ -172,7 +172,7 @@ enum Inner {
     Sqlite(rusqlite::Connection),
     // `postgres::Client` takes `&mut self` for every statement; the study's handle is shared
     // behind a mutex and read through `&self`, so the client sits in a `RefCell`.
-    Postgres(RefCell<postgres::Client>),
+    Postgres(Box<RefCell<postgres::Client>>),
 }
 
 /// How a connection is opened.
@@ -192,7 +192,7 @@ impl Conn {
         let inner = match location {
             Location::Sqlite(path) => Inner::Sqlite(open_sqlite(path, access)?),
             Location::Postgres { url, name } => {
-                Inner::Postgres(RefCell::new(open_postgres(url, name, access)?))
+                Inner::Postgres(Box::new(RefCell::new(open_postgres(url, name, access)?)))
             }
         };
         Ok(Conn {
@@ -332,7 +332,8 @@ impl Conn {
     /// held to the end of the transaction; SQLite's transaction excludes others already).
     pub fn lock_for_migration(&self) -> Result<()> {
         if let Location::Postgres { name, .. } = &self.location {
-            self.query(
+            // It returns `void`: run, not read.
+            self.execute(
                 "SELECT pg_advisory_xact_lock(?1)",
                 params![study_key(name) << 32],
             )?;
