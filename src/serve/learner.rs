@@ -84,10 +84,20 @@ impl SessionLearner {
                 .prepare()?
                 .context("this method asks no query")?,
         );
-        self.driver.checkpoint()?;
-        let mut session = page.session();
-        session.record_pace(self.since.elapsed().as_secs_f64());
-        session.ask(query);
+        let publish = |query| {
+            let mut session = page.session();
+            session.record_pace(self.since.elapsed().as_secs_f64());
+            session.ask(query);
+        };
+        if self.driver.has_unrecorded_answer() {
+            // The next query goes on screen first; the last answer's scoring and logs follow
+            // (a restart before they are written replays the answer from the page's log).
+            publish(query);
+            self.driver.record_answer()?;
+        } else {
+            self.driver.checkpoint()?;
+            publish(query);
+        }
         Ok(())
     }
 
@@ -95,9 +105,7 @@ impl SessionLearner {
     pub fn apply(&mut self, message: Message) -> Result<()> {
         self.since = Instant::now();
         match message {
-            Message::Answer(answer) => {
-                self.driver.resolve(answer)?;
-            }
+            Message::Answer(answer) => self.driver.apply_answer(answer)?,
             Message::Undo => self.driver.undo()?,
         }
         Ok(())
@@ -105,7 +113,8 @@ impl SessionLearner {
 
     /// Ends the run (the driver's PNGs and `summary.json`) and returns the learned goal in
     /// every test layout and the inferred graph as pictures for the page.
-    pub fn finish(&self) -> Result<Outcome> {
+    pub fn finish(&mut self) -> Result<Outcome> {
+        self.driver.record_answer()?;
         let finished = self.driver.finish()?;
         let scenario = &self.driver.run.scenario;
         let graph = self.driver.learner().inferred_graph();

@@ -511,6 +511,7 @@ impl Participant {
             }
             self.session().think("saving this session");
             // The run's own end (summary, pictures); the page shows no outcome in a study.
+            learner.driver.record_answer()?;
             learner.driver.finish()?;
             {
                 let db = lock(&self.db);

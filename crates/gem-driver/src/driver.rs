@@ -9,7 +9,7 @@ use crate::spec::ResolvedRun;
 use crate::summary::{
     edges_json, mappings_json, ExecutedScore, Metrics, Summary, TrueHypothesisScore,
 };
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use gem_learn::goal_search::{self, GoalChoice};
 use gem_learn::graph::Graph;
 use gem_learn::nn::EdgeMlp;
@@ -53,6 +53,9 @@ pub struct Driver {
     keep_undo_point: bool,
     /// The learner's checkpoint before the last answer, while it may be taken back.
     undo_point: Option<String>,
+    /// An answer applied to the learner whose scoring, logs and checkpoint wait for
+    /// [`Driver::record_answer`] (with the undo point taken before it).
+    unrecorded: Option<(Step, Option<String>)>,
     /// The run directory, held for this driver alone until it is dropped or closed
     /// ([`Driver::close`]).
     lock: Option<RunLock>,
@@ -120,6 +123,7 @@ impl Driver {
             wall: (previous_wall, Instant::now()),
             keep_undo_point: false,
             undo_point: None,
+            unrecorded: None,
             lock: Some(lock),
         })
     }
@@ -153,6 +157,7 @@ impl Driver {
     /// picture and the checkpoint follow. One answer only: the one before it stays.
     pub fn undo(&mut self) -> Result<()> {
         self.held()?;
+        self.record_answer()?;
         let Some(before) = self.undo_point.take() else {
             return Err(bad_input("there is no answer to take back"));
         };
@@ -218,6 +223,10 @@ impl Driver {
     /// Writes the learner's whole state (with a pending query, if any) to `state.json`.
     pub fn checkpoint(&self) -> Result<()> {
         self.held()?;
+        if self.unrecorded.is_some() {
+            // Its log line is not written: a checkpoint never runs ahead of the logs.
+            bail!("the last answer is not recorded yet (Driver::record_answer)");
+        }
         write_atomic(&self.run.dir.state(), self.learner.checkpoint()?.as_bytes())
     }
 
@@ -225,10 +234,37 @@ impl Driver {
     /// picture, the logs and the checkpoint — in this order, so that a checkpoint never holds
     /// an answer whose log line is missing.
     pub fn resolve(&mut self, answer: Answer) -> Result<&Metrics> {
+        self.apply_answer(answer)?;
+        self.record_answer()?
+            .context("the answer just applied is recorded")
+    }
+
+    /// Applies `answer` to the waiting query and returns at once, leaving its scoring, logs
+    /// and checkpoint to [`Driver::record_answer`]: a front end shows the next query first,
+    /// since scoring the learned goal (which nobody waits for) is most of an answer's time.
+    /// Until then the run on disk is as before the answer; every other call that reads or
+    /// writes the logs records it first.
+    pub fn apply_answer(&mut self, answer: Answer) -> Result<()> {
         self.held()?;
+        self.record_answer()?;
         let before = self.undo_point_now()?;
         let step = self.learner.resolve(answer)?;
-        self.record(&step, before)
+        self.unrecorded = Some((step, before));
+        Ok(())
+    }
+
+    /// Whether an answer waits for [`Driver::record_answer`].
+    pub fn has_unrecorded_answer(&self) -> bool {
+        self.unrecorded.is_some()
+    }
+
+    /// Scores, logs and checkpoints the answer [`Driver::apply_answer`] applied, if one waits
+    /// (with the next query pending in the checkpoint, if one was prepared meanwhile).
+    pub fn record_answer(&mut self) -> Result<Option<&Metrics>> {
+        let Some((step, before)) = self.unrecorded.take() else {
+            return Ok(None);
+        };
+        self.record(&step, before).map(Some)
     }
 
     /// One query with `oracle` answering: prepare, ask, resolve.
@@ -342,6 +378,9 @@ impl Driver {
     /// hypothesis's score.
     pub fn finish(&self) -> Result<Finished> {
         self.held()?;
+        if self.unrecorded.is_some() {
+            bail!("the last answer is not recorded yet (Driver::record_answer)");
+        }
         let run = &self.run;
         let scenario = &run.scenario;
         for (name, bytes) in self.learner.checkpoints()? {
