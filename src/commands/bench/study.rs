@@ -23,6 +23,7 @@ use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering as AtomicOrdering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use watchmove::demo::pose_from_slice;
@@ -78,7 +79,7 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
     let exe = std::env::current_exe().context("cannot find the gem binary")?;
     let scratch = ScratchDir::new()?;
     let dir = scratch.0.join("study");
-    let links = create_study(&exe, &dir, &load)?;
+    let links = create_study(&exe, &dir, &load, &[])?;
     progress(&format!(
         "  study of {} participants × {METHODS} ({} queries each) in {}",
         links.len(),
@@ -87,7 +88,7 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
     ));
 
     // Declared after the scratch directory, so dropped (killed) before it is removed.
-    let mut server = Server::start(&exe, &dir, &scratch.0.join("serve.stderr"))?;
+    let mut server = Server::start(&exe, &dir, &[], &scratch.0.join("serve.stderr"))?;
     let cpu_before = server.cpu_seconds()?;
     let learners_before = server.learner_cpu_seconds()?;
     let started = Instant::now();
@@ -96,9 +97,15 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
             .iter()
             .enumerate()
             .map(|(index, Link { label, link })| {
-                let (goal, addr) = (&goal, server.addr);
+                let (goal, addrs) = (&goal, [server.addr]);
                 scope.spawn(move || {
-                    let run = participate(addr, link, index, goal)
+                    let script = Script {
+                        servers: &addrs,
+                        home: 0,
+                        erring: false,
+                        answered: None,
+                    };
+                    let run = participate(&script, link, index, goal)
                         .with_context(|| format!("participant {label}"));
                     if let Ok(run) = &run {
                         progress(&format!(
@@ -241,13 +248,302 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
         None,
         "answers_stored of `gem study report`: equal to those sent",
     );
+    drop(scratch);
+    bench_shared(&exe, quick, &goal, report)
+}
+
+/// The participants, servers and share of the answers before one is killed, of the shared
+/// study's run.
+const SHARED_PARTICIPANTS: (usize, usize) = (50, 6);
+const SHARED_SERVERS: usize = 2;
+const KILL_AT: f64 = 0.5;
+
+/// 50 scripted participants on two servers of one PostgreSQL study, one of them erring; the
+/// first server is killed (SIGKILL) once half the answers are in, and its participants move
+/// to the other. Counts, from the database, that every answer taken is stored once.
+fn bench_shared(exe: &Path, quick: bool, goal: &Goal, report: &mut Report) -> Result<()> {
+    const KEYS: [&str; 7] = [
+        "participants",
+        "servers",
+        "answers_sent",
+        "answers_stored",
+        "duplicates",
+        "p95_s",
+        "killed",
+    ];
+    let (database, _throwaway) = match std::env::var("GEM_BENCH_DATABASE") {
+        Ok(url) => (url, None),
+        Err(_) => match ThrowawayPostgres::start()? {
+            Some(pg) => (pg.url.clone(), Some(pg)),
+            None => {
+                for key in KEYS {
+                    report.skip(
+                        key,
+                        "no PostgreSQL: set GEM_BENCH_DATABASE=postgres://… or install Debian's \
+                         postgresql (pg_virtualenv)",
+                    );
+                }
+                return Ok(());
+            }
+        },
+    };
+    let load = Load {
+        participants: if quick {
+            SHARED_PARTICIPANTS.1
+        } else {
+            SHARED_PARTICIPANTS.0
+        },
+        queries: if quick { 5 } else { 30 },
+    };
+    let scratch = ScratchDir::new()?;
+    let dir = scratch.0.join("shared");
+    let name = format!("bench_{}", std::process::id());
+    let store = ["--database", database.as_str(), "--name", name.as_str()];
+    let links = create_study(exe, &dir, &load, &store)?;
+    progress(&format!(
+        "  shared study: {} participants on {SHARED_SERVERS} servers, one PostgreSQL; the \
+         first server killed after {:.0} % of the answers",
+        links.len(),
+        KILL_AT * 100.0
+    ));
+    let mut servers = (0..SHARED_SERVERS)
+        .map(|k| {
+            Server::start(
+                exe,
+                &dir,
+                &store[..2],
+                &scratch.0.join(format!("serve{k}.stderr")),
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let addrs: Vec<SocketAddr> = servers.iter().map(|s| s.addr).collect();
+    let expected = links.len() * 2 * load.queries;
+    let answered = AtomicUsize::new(0);
+    let started = Instant::now();
+    let mut killed = 0usize;
+    let runs: Vec<Result<Participant>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = links
+            .iter()
+            .enumerate()
+            .map(|(index, Link { label, link })| {
+                let script = Script {
+                    servers: &addrs,
+                    home: index % SHARED_SERVERS,
+                    erring: index == 0,
+                    answered: Some(&answered),
+                };
+                scope.spawn(move || {
+                    participate(&script, link, index, goal)
+                        .with_context(|| format!("participant {label}"))
+                })
+            })
+            .collect();
+        // Halfway, the first server dies without a word.
+        while !handles.iter().all(|h| h.is_finished()) {
+            if killed == 0
+                && answered.load(AtomicOrdering::SeqCst) as f64 >= KILL_AT * expected as f64
+            {
+                servers[0].stop();
+                killed = 1;
+                progress(&format!(
+                    "  killed the first server (SIGKILL) after {} answers, {:.0} s in",
+                    answered.load(AtomicOrdering::SeqCst),
+                    started.elapsed().as_secs_f64()
+                ));
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        handles
+            .into_iter()
+            .map(|handle| {
+                handle
+                    .join()
+                    .unwrap_or_else(|_| Err(anyhow!("a participant's thread panicked")))
+            })
+            .collect()
+    });
+    let wall_s = started.elapsed().as_secs_f64();
+    for server in &mut servers {
+        server.stop();
+    }
+    let runs = runs.into_iter().collect::<Result<Vec<_>>>()?;
+
+    // What the database holds, against what the participants were told was taken.
+    let location = crate::study::db::location(&dir, Some(&database))?;
+    let db = crate::study::db::Db::open_read_only(&location)?;
+    let sessions = db.sessions()?;
+    let people = db.participants()?;
+    let entries = db.all_entries(None)?;
+    let mut stored: std::collections::BTreeMap<(String, u64, u64), usize> = Default::default();
+    for entry in &entries {
+        let session = sessions
+            .iter()
+            .find(|s| s.id == entry.session)
+            .context("an answer of no session")?;
+        let label = people
+            .iter()
+            .find(|p| p.id == session.participant)
+            .map(|p| p.label.clone())
+            .unwrap_or_default();
+        if let crate::serve::answers::Entry::Answer(a) = &entry.value {
+            *stored
+                .entry((label, session.position as u64 + 1, a.query_id as u64))
+                .or_default() += 1;
+        }
+    }
+    let duplicates: usize = stored.values().map(|n| n - 1).sum();
+    let mut lost = 0;
+    for (run, Link { label, .. }) in runs.iter().zip(&links) {
+        for (session, query) in &run.acknowledged {
+            if !stored.contains_key(&(label.clone(), *session, *query)) {
+                lost += 1;
+            }
+        }
+    }
+    let answers_sent: usize = runs.iter().map(|r| r.answers_ok).sum();
+    let answers_stored = entries.len();
+    let in_doubt: usize = runs.iter().map(|r| r.in_doubt).sum();
+    let repeats: usize = runs.iter().map(|r| r.repeats).sum();
+    drop(db);
+    drop_study(&database, &name);
+    if lost > 0 || duplicates > 0 {
+        bail!(
+            "the shared study lost {lost} answers it took and stored {duplicates} twice \
+             ({answers_sent} taken, {answers_stored} stored)"
+        );
+    }
+    let mut latencies: Vec<f64> = runs.iter().flat_map(|r| r.latencies.clone()).collect();
+    let mut in_session: Vec<f64> = runs.iter().flat_map(|r| r.in_session.clone()).collect();
+    report.add(
+        "participants",
+        links.len() as f64,
+        None,
+        "shared study: scripted participants (one erring)",
+    );
+    report.add(
+        "servers",
+        SHARED_SERVERS as f64,
+        None,
+        "shared study: servers on one PostgreSQL",
+    );
+    report.add(
+        "killed",
+        killed as f64,
+        None,
+        "shared study: servers killed (SIGKILL) halfway",
+    );
+    report.add(
+        "answers_sent",
+        answers_sent as f64,
+        None,
+        "shared study: answers the servers took (200)",
+    );
+    report.add(
+        "answers_stored",
+        answers_stored as f64,
+        None,
+        "shared study: answers in the database (each taken one among them; none lost)",
+    );
+    report.add(
+        "duplicates",
+        duplicates as f64,
+        None,
+        "shared study: answers stored twice (double clicks sent included)",
+    );
+    report.add(
+        "answers_in_doubt",
+        in_doubt as f64,
+        None,
+        "shared study: answers whose server died under them",
+    );
+    report.add(
+        "double_clicks_sent",
+        repeats as f64,
+        None,
+        "shared study: answers the erring participant sent twice",
+    );
+    report.add(
+        "p95_s",
+        percentile(&mut latencies, 0.95),
+        Some(1.0),
+        "shared study: from an answer to the next query on screen, 95th percentile",
+    );
+    report.add(
+        "shared_in_session_p95_s",
+        percentile(&mut in_session, 0.95),
+        None,
+        "the same within a session (the answers that end one left out)",
+    );
+    report.add(
+        "shared_answer_to_query_max_s",
+        percentile(&mut latencies, 1.0),
+        None,
+        "the same, the longest (the failover included)",
+    );
+    report.add("shared_wall_s", wall_s, None, "shared study: wall time");
     Ok(())
 }
 
+/// Drops the bench's study from the database.
+fn drop_study(url: &str, name: &str) {
+    if let Ok(mut client) = postgres::Client::connect(url, postgres::NoTls) {
+        let _ = client.batch_execute(&format!("DROP SCHEMA IF EXISTS \"gem_{name}\" CASCADE"));
+    }
+}
+
+/// A PostgreSQL server for the length of the bench, from Debian's `pg_virtualenv` (which
+/// removes it when the command it runs ends: here, when the bench closes its input).
+struct ThrowawayPostgres {
+    child: Child,
+    url: String,
+}
+
+impl ThrowawayPostgres {
+    /// `None` if `pg_virtualenv` is not installed.
+    fn start() -> Result<Option<Self>> {
+        let spawned = Command::new("pg_virtualenv")
+            .args([
+                "sh",
+                "-c",
+                "echo \"postgres://$PGUSER:$PGPASSWORD@$PGHOST:$PGPORT/$PGDATABASE\"; read _",
+            ])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn();
+        let mut child = match spawned {
+            Ok(child) => child,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(e).context("cannot start pg_virtualenv"),
+        };
+        let stdout = child.stdout.take().context("pg_virtualenv's stdout")?;
+        let mut line = String::new();
+        BufReader::new(stdout)
+            .read_line(&mut line)
+            .context("pg_virtualenv printed nothing")?;
+        let url = line.trim().to_string();
+        ensure!(
+            url.starts_with("postgres://"),
+            "pg_virtualenv: no server ({url:?})"
+        );
+        progress("  a throwaway PostgreSQL server (pg_virtualenv)");
+        Ok(Some(ThrowawayPostgres { child, url }))
+    }
+}
+
+impl Drop for ThrowawayPostgres {
+    fn drop(&mut self) {
+        // Its input closed, the shell ends and pg_virtualenv removes the server.
+        drop(self.child.stdin.take());
+        let _ = self.child.wait();
+    }
+}
+
 /// `gem study create` into `dir`; every participant's label and link.
-fn create_study(exe: &Path, dir: &Path, load: &Load) -> Result<Vec<Link>> {
+fn create_study(exe: &Path, dir: &Path, load: &Load, extra: &[&str]) -> Result<Vec<Link>> {
     let output = Command::new(exe)
         .args(["study", "create", TASK, "--methods", METHODS])
+        .args(extra)
         .args(["--queries", &load.queries.to_string()])
         .args(["--participants", &load.participants.to_string()])
         .arg("--out")
@@ -313,13 +609,14 @@ struct Server {
 
 impl Server {
     /// Starts the server on a free port and waits for the line that says where it listens.
-    fn start(exe: &Path, dir: &Path, stderr: &Path) -> Result<Self> {
+    fn start(exe: &Path, dir: &Path, extra: &[&str], stderr: &Path) -> Result<Self> {
         let log =
             File::create(stderr).with_context(|| format!("cannot create {}", stderr.display()))?;
         let mut child = Command::new(exe)
             .args(["study", "serve"])
             .arg(dir)
             .args(["--port", "0"])
+            .args(extra)
             // The bench pins rayon's pool for its own figures; the server gets its default.
             .env_remove("RAYON_NUM_THREADS")
             .stdin(Stdio::null())
@@ -445,6 +742,14 @@ fn cpu_ticks(stat: &str) -> Option<u64> {
 struct Participant {
     /// Answers the server took (200).
     answers_ok: usize,
+    /// Which: (session number from 1, query id), in order.
+    acknowledged: Vec<QueryKey>,
+    /// Answers sent again at once (the erring participant's double clicks); none may be
+    /// stored.
+    repeats: usize,
+    /// Answers whose request failed with the server (killed): stored or not, the page then
+    /// shows which.
+    in_doubt: usize,
     /// Seconds from each answer to the next query (or to `finished`).
     latencies: Vec<f64>,
     /// The latencies of the answers that ended a session, to the next session's first query
@@ -456,25 +761,98 @@ struct Participant {
     first_query_s: f64,
 }
 
+/// How a scripted participant behaves, and which servers they may reach.
+struct Script<'a> {
+    /// The study's servers; the participant starts on `home` and moves to the next one when
+    /// theirs stops answering.
+    servers: &'a [SocketAddr],
+    home: usize,
+    /// Answers one query in five against the goal, and sends every seventh answer twice.
+    erring: bool,
+    /// Every participant's answers taken so far (the bench kills a server halfway).
+    answered: Option<&'a AtomicUsize>,
+}
+
 /// A query as the participant tells queries apart: the session's number and the query's id.
 type QueryKey = (u64, u64);
 
+/// The participant's connection to one of the study's servers, moved to the next server when
+/// a request fails (their server was killed), and retried while the next one says that
+/// another server still holds them (503: the killed one's database connection not yet seen
+/// closed).
+struct Reach<'a> {
+    servers: &'a [SocketAddr],
+    at: usize,
+    client: Client,
+}
+
+impl<'a> Reach<'a> {
+    fn new(servers: &'a [SocketAddr], home: usize) -> Self {
+        Reach {
+            servers,
+            at: home,
+            client: Client::new(servers[home]),
+        }
+    }
+
+    fn move_on(&mut self) {
+        self.at = (self.at + 1) % self.servers.len();
+        self.client = Client::new(self.servers[self.at]);
+    }
+
+    /// `GET path`, on another server if this one is gone.
+    fn get(&mut self, path: &str) -> Result<Response> {
+        let deadline = Instant::now() + STALL_LIMIT;
+        loop {
+            match self.client.get(path) {
+                Ok(r) if r.status == 503 => std::thread::sleep(Duration::from_millis(50)),
+                Ok(r) => return Ok(r),
+                Err(e) if self.servers.len() > 1 => {
+                    let _ = e;
+                    self.move_on();
+                }
+                Err(e) => return Err(e),
+            }
+            ensure!(Instant::now() < deadline, "no server answers {path}");
+        }
+    }
+
+    /// `POST path` once: `None` if the server failed under it (the answer may or may not be
+    /// stored; the next poll, on another server, tells).
+    fn post(&mut self, path: &str, body: &str) -> Result<Option<Response>> {
+        match self.client.post(path, body) {
+            Ok(r) if r.status == 503 => Ok(None),
+            Ok(r) => Ok(Some(r)),
+            Err(_) if self.servers.len() > 1 => {
+                self.move_on();
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    }
+}
+
 /// Plays participant `index` through all their sessions: begins, polls, thinks, answers as
-/// the exact oracle, until the server says `finished`.
-fn participate(addr: SocketAddr, link: &str, index: usize, goal: &Goal) -> Result<Participant> {
-    let mut client = Client::new(addr);
+/// the exact oracle (or an erring one), until the server says `finished`.
+fn participate(script: &Script, link: &str, index: usize, goal: &Goal) -> Result<Participant> {
+    let mut reach = Reach::new(script.servers, script.home);
     // Each participant's own think times, the same at every run of the bench.
     let mut thinking = Seeds::new(BENCH_SEED).substream("bench.study.think", index as u64);
     let state_path = format!("{link}api/state");
     let answer_path = format!("{link}api/answer");
 
     let began = Instant::now();
-    expect_ok(
-        &client.post(&format!("{link}api/consent"), r#"{"agree": true}"#)?,
-        "consent",
-    )?;
+    loop {
+        if let Some(response) = reach.post(&format!("{link}api/consent"), r#"{"agree": true}"#)? {
+            expect_ok(&response, "consent")?;
+            break;
+        }
+    }
     let mut run = Participant {
         answers_ok: 0,
+        acknowledged: Vec::new(),
+        repeats: 0,
+        in_doubt: 0,
         latencies: Vec::new(),
         switches: Vec::new(),
         in_session: Vec::new(),
@@ -485,7 +863,7 @@ fn participate(addr: SocketAddr, link: &str, index: usize, goal: &Goal) -> Resul
     let mut last_change = Instant::now();
     loop {
         let polled = Instant::now();
-        let response = client.get(&state_path)?;
+        let response = reach.get(&state_path)?;
         expect_ok(&response, "api/state")?;
         let state: Value = serde_json::from_str(&response.body).context("api/state: not JSON")?;
         let status = state["status"]
@@ -512,7 +890,8 @@ fn participate(addr: SocketAddr, link: &str, index: usize, goal: &Goal) -> Resul
                 );
                 match pending {
                     // The query just answered is no new one (the server shows it again only
-                    // after an undo, which this script never sends).
+                    // after an undo, which this script never sends, or when the answer was
+                    // lost with a killed server: it is then answered again below).
                     Some((_, answered)) if answered == key => {}
                     Some((sent, answered)) => {
                         let waited = (seen - sent).as_secs_f64();
@@ -529,19 +908,43 @@ fn participate(addr: SocketAddr, link: &str, index: usize, goal: &Goal) -> Resul
                     }
                     None => {}
                 }
-                if pending.is_none() {
+                let unanswered = match pending {
+                    None => true,
+                    // An answer in doubt that the page shows again was not stored.
+                    Some((_, answered)) => answered == key && run.acknowledged.last() != Some(&key),
+                };
+                if unanswered {
                     let think = thinking.gen_range(THINK_S.0..THINK_S.1);
                     std::thread::sleep(Duration::from_secs_f64(think));
-                    let verdict = if goal.holds(&state_of(&state["state"])?) {
-                        "accept"
-                    } else {
-                        "reject"
-                    };
+                    let mut right = goal.holds(&state_of(&state["state"])?);
+                    if script.erring && thinking.gen_bool(0.2) {
+                        right = !right;
+                    }
+                    let verdict = if right { "accept" } else { "reject" };
                     let body = format!(r#"{{"query_id": {}, "answer": "{verdict}"}}"#, key.1);
                     let sent = Instant::now();
-                    let response = client.post(&answer_path, &body)?;
-                    expect_ok(&response, "api/answer")?;
-                    run.answers_ok += 1;
+                    match reach.post(&answer_path, &body)? {
+                        Some(response) => {
+                            expect_ok(&response, "api/answer")?;
+                            run.answers_ok += 1;
+                            run.acknowledged.push(key);
+                            if let Some(count) = script.answered {
+                                count.fetch_add(1, AtomicOrdering::SeqCst);
+                            }
+                            if script.erring && run.answers_ok % 7 == 0 {
+                                // A double click: refused, and never stored twice.
+                                if let Some(again) = reach.post(&answer_path, &body)? {
+                                    ensure!(
+                                        again.status != 200 || again.body.contains("already"),
+                                        "an answer sent twice was taken twice: {}",
+                                        again.body
+                                    );
+                                    run.repeats += 1;
+                                }
+                            }
+                        }
+                        None => run.in_doubt += 1,
+                    }
                     pending = Some((sent, key));
                     last_change = Instant::now();
                     // Poll at once: the wait is measured from the answer.
