@@ -22,21 +22,23 @@
 //! must not be able to answer. A request without an `Origin` (a script, `curl`) is taken. No
 //! `GET` changes anything but a study's join URL, which hands out a link.
 
+pub use super::app_error::{blocking, AppError};
 use super::hosts::Hosts;
 use super::pictures::{self, DemoPictures};
 use super::session::{Refusal, Session};
 use axum::body::Bytes;
 use axum::extract::connect_info::{ConnectInfo, Connected};
-use axum::extract::{Path, Request, State};
+use axum::extract::{FromRequest, FromRequestParts, Path, Request, State};
+use axum::http::request::Parts;
 use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::serve::IncomingStream;
-use axum::{Extension, Json, Router};
+use axum::{Json, Router};
 use gem_learn::oracle::Answer;
-use serde_json::{json, Value};
-use std::collections::HashMap;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use std::net::{IpAddr, Ipv4Addr};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Duration;
@@ -139,21 +141,69 @@ impl Connected<IncomingStream<'_, tokio::net::TcpListener>> for Connection {
     }
 }
 
+/// Where the handlers find the page a request is for, as the router's state: `gem serve`'s
+/// one page, or a study's participant by the link's token in the request's path.
+pub trait Pages: Clone + Send + Sync + 'static {
+    /// The page.
+    type Page: Page;
+    /// The page of the request for `path` (404 if it has none).
+    fn page(&self, path: &str) -> Result<Arc<Self::Page>, AppError>;
+}
+
+impl Pages for Arc<Shared> {
+    type Page = Shared;
+
+    fn page(&self, _path: &str) -> Result<Arc<Shared>, AppError> {
+        Ok(Arc::clone(self))
+    }
+}
+
+/// The extractor of a request's page, from the router's [`Pages`].
+pub struct PageOf<P>(pub Arc<P>);
+
+impl<S: Pages> FromRequestParts<S> for PageOf<S::Page> {
+    type Rejection = AppError;
+
+    async fn from_request_parts(parts: &mut Parts, pages: &S) -> Result<Self, AppError> {
+        pages.page(parts.uri.path()).map(PageOf)
+    }
+}
+
+/// A request body the API checks itself, so that its messages name the field at fault.
+pub trait CheckedBody: Sized {
+    /// The body, checked; the message for the 400 otherwise.
+    fn check(body: &[u8]) -> Result<Self, String>;
+}
+
+/// The extractor of a [`CheckedBody`]: 400 with its message when the body is not one.
+pub struct Checked<T>(pub T);
+
+impl<S: Send + Sync, T: CheckedBody> FromRequest<S> for Checked<T> {
+    type Rejection = AppError;
+
+    async fn from_request(request: Request, state: &S) -> Result<Self, AppError> {
+        let body = Bytes::from_request(request, state)
+            .await
+            .map_err(|e| AppError::bad_request(e.body_text()))?;
+        T::check(&body).map(Checked).map_err(AppError::bad_request)
+    }
+}
+
 /// `gem serve`'s routes: the page at `/`, its API under `/api/`.
 pub fn router(shared: Arc<Shared>, hosts: Hosts) -> Router {
-    let fallback = || async { error(StatusCode::NOT_FOUND, "no such page".into()) };
+    let fallback = || async { AppError::not_found("no such page") };
     guarded(
-        page_routes::<Shared>("")
+        page_routes::<Arc<Shared>>("")
             .fallback(fallback)
-            .layer(Extension(shared)),
+            .with_state(shared),
         hosts,
     )
 }
 
 /// The page and its API under `prefix` (`""`, or a study's `/p/{token}`): the page at
 /// `{prefix}/`, which loads everything else by relative URLs, so that it works under any
-/// prefix. The handlers find their page as an `Extension<Arc<P>>` the caller adds.
-pub fn page_routes<P: Page>(prefix: &str) -> Router {
+/// prefix. The handlers find their page through the router's state, `S`.
+pub fn page_routes<S: Pages>(prefix: &str) -> Router<S> {
     let at = |path: &str| format!("{prefix}{path}");
     Router::new()
         .route(&at("/"), get(|| async { html(INDEX_HTML) }))
@@ -165,13 +215,13 @@ pub fn page_routes<P: Page>(prefix: &str) -> Router {
             &at("/style.css"),
             get(|| async { with_type("text/css; charset=utf-8", STYLE_CSS) }),
         )
-        .route(&at("/api/info"), get(info::<P>))
-        .route(&at("/api/state"), get(state::<P>))
-        .route(&at("/api/query/{file}"), get(query_picture::<P>))
-        .route(&at("/api/answer"), post(answer::<P>))
-        .route(&at("/api/undo"), post(undo::<P>))
-        .route(&at("/api/demo/{file}"), get(demo_file::<P>))
-        .route(&at("/api/result/{file}"), get(result_file::<P>))
+        .route(&at("/api/info"), get(info::<S>))
+        .route(&at("/api/state"), get(state::<S>))
+        .route(&at("/api/query/{file}"), get(query_picture::<S>))
+        .route(&at("/api/answer"), post(answer::<S>))
+        .route(&at("/api/undo"), post(undo::<S>))
+        .route(&at("/api/demo/{file}"), get(demo_file::<S>))
+        .route(&at("/api/result/{file}"), get(result_file::<S>))
 }
 
 /// `router` behind the Host check ([`this_servers_host`]), which runs before every route.
@@ -197,10 +247,7 @@ async fn this_servers_host(
         .map(|info| info.0.local);
     let mut hosts = request.headers().get_all(header::HOST).iter();
     let (Some(host), None) = (hosts.next(), hosts.next()) else {
-        return error(
-            StatusCode::BAD_REQUEST,
-            "the request must have one Host header".into(),
-        );
+        return AppError::bad_request("the request must have one Host header").into_response();
     };
     let host = host.to_str().unwrap_or("");
     let target = request.uri().authority().map(|a| a.as_str());
@@ -211,20 +258,22 @@ async fn this_servers_host(
         Some(host)
     };
     if let Some(named) = foreign {
-        return error(
+        return AppError::new(
             StatusCode::MISDIRECTED_REQUEST,
             format!(
                 "{named:?} is not this server's host; to reach it under another name, start \
                  `gem serve` with `--allow-host NAME` (see docs/serve.md)"
             ),
-        );
+        )
+        .into_response();
     }
     let changes = !matches!(*request.method(), Method::GET | Method::HEAD);
     if changes && !from_own_page(request.headers(), host, &ours_by_name) {
-        return error(
+        return AppError::new(
             StatusCode::FORBIDDEN,
-            "answers are taken only from this server's own page".into(),
-        );
+            "answers are taken only from this server's own page",
+        )
+        .into_response();
     }
     next.run(request).await
 }
@@ -257,74 +306,57 @@ fn svg(body: String) -> Response {
     with_type("image/svg+xml", body)
 }
 
-/// An error as JSON: `{"error": message}`.
-pub fn error(status: StatusCode, message: String) -> Response {
-    (status, Json(json!({ "error": message }))).into_response()
+/// `value` as the API's JSON, never cached.
+fn json_response(value: impl Serialize) -> Response {
+    with_type("application/json", Json(value))
 }
 
-fn not_found(what: &str) -> Response {
-    error(StatusCode::NOT_FOUND, format!("no {what}"))
+async fn info<S: Pages>(PageOf(page): PageOf<S::Page>) -> Result<Response, AppError> {
+    Ok(json_response(blocking(move || page.info()).await?))
 }
 
-/// `what(page)` off the async workers (it may wait for a lock, or render the demonstration
-/// the first time), answered as JSON.
-async fn blocking_json<P: Page>(page: Arc<P>, what: fn(&P) -> Value) -> Response {
-    match tokio::task::spawn_blocking(move || what(&page)).await {
-        Ok(value) => with_type("application/json", Json(value)),
-        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
-    }
-}
-
-async fn info<P: Page>(Extension(page): Extension<Arc<P>>) -> Response {
-    blocking_json(page, P::info).await
-}
-
-async fn state<P: Page>(Extension(page): Extension<Arc<P>>) -> Response {
-    blocking_json(page, P::state).await
+async fn state<S: Pages>(PageOf(page): PageOf<S::Page>) -> Result<Response, AppError> {
+    Ok(json_response(blocking(move || page.state()).await?))
 }
 
 /// `{id}.svg`: the picture of a waiting or an answered query.
-async fn query_picture<P: Page>(
-    Extension(page): Extension<Arc<P>>,
-    Path(params): Path<HashMap<String, String>>,
-) -> Response {
-    let file = file_of(&params);
-    let Some(query_id) = file
+async fn query_picture<S: Pages>(
+    PageOf(page): PageOf<S::Page>,
+    Path(file): Path<FileParam>,
+) -> Result<Response, AppError> {
+    let query_id = file
+        .file
         .strip_suffix(".svg")
         .and_then(|id| id.parse::<usize>().ok())
-    else {
-        return not_found("such picture (ask for /api/query/<id>.svg)");
-    };
+        .ok_or_else(|| AppError::not_found("no such picture (ask for /api/query/<id>.svg)"))?;
     // Serving the picture records nothing: a GET from anywhere must not change the session.
     let found = {
         let page = Arc::clone(&page);
-        tokio::task::spawn_blocking(move || page.query_state(query_id))
-            .await
-            .ok()
-            .flatten()
+        blocking(move || page.query_state(query_id)).await?
     };
-    let Some((query_state, answer)) = found else {
-        return not_found(&format!("query {query_id} (not asked yet)"));
-    };
+    let (query_state, answer) =
+        found.ok_or_else(|| AppError::not_found(format!("no query {query_id} (not asked yet)")))?;
     let verdict = answer.and_then(|a| match a {
         Answer::Accept => Some(Frame::Accepted),
         Answer::Reject => Some(Frame::Rejected),
         Answer::Skip => None,
     });
-    match pictures::query_svg(page.scenario(), &query_state, verdict) {
-        Ok(body) => svg(body),
-        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")),
-    }
+    Ok(svg(pictures::query_svg(
+        page.scenario(),
+        &query_state,
+        verdict,
+    )?))
 }
 
 /// The `{file}` of a route (beside a study link's `{token}`).
-fn file_of(params: &HashMap<String, String>) -> String {
-    params.get("file").cloned().unwrap_or_default()
+#[derive(Deserialize)]
+struct FileParam {
+    file: String,
 }
 
 /// A checked `POST /api/answer`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Submission {
+pub struct Submission {
     query_id: usize,
     answer: Answer,
     /// How long the page had shown the query when the person answered, as the page measured
@@ -332,86 +364,73 @@ struct Submission {
     shown_for: Option<Duration>,
 }
 
-/// The body of `POST /api/answer`, checked: a JSON object with a non-negative integer
-/// `query_id`, an `answer` of `accept`, `reject` or `skip`, and optionally `shown_for_ms`, a
-/// non-negative number of milliseconds.
-fn parse_answer(body: &[u8]) -> Result<Submission, String> {
-    let value: Value =
-        serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
-    let query_id = value
-        .get("query_id")
-        .and_then(Value::as_u64)
-        .and_then(|id| usize::try_from(id).ok())
-        .ok_or("`query_id` must be a non-negative integer")?;
-    let answer = match value.get("answer").and_then(Value::as_str) {
-        Some("accept") => Answer::Accept,
-        Some("reject") => Answer::Reject,
-        Some("skip") => Answer::Skip,
-        Some(other) => {
-            return Err(format!(
-                "unknown answer {other:?} (expected accept, reject or skip)"
-            ))
-        }
-        None => return Err("`answer` must be \"accept\", \"reject\" or \"skip\"".into()),
-    };
-    let shown_for = match value.get("shown_for_ms") {
-        None | Some(Value::Null) => None,
-        Some(ms) => {
-            let ms = ms
-                .as_f64()
-                .filter(|ms| *ms >= 0.0)
-                .ok_or("`shown_for_ms` must be a non-negative number of milliseconds")?;
-            // Far too long to be true is clamped by the session (to when the query was ready).
-            Some(Duration::try_from_secs_f64(ms / 1000.0).unwrap_or(Duration::MAX))
-        }
-    };
-    Ok(Submission {
-        query_id,
-        answer,
-        shown_for,
-    })
+/// `POST /api/answer`'s response.
+#[derive(Serialize)]
+struct Answered {
+    ok: bool,
+    query_id: usize,
+    answer: &'static str,
 }
 
-/// The HTTP response to a session's refusal.
-pub fn refused(refusal: Refusal) -> Response {
-    match refusal {
-        Refusal::Storage(_) => error(StatusCode::INTERNAL_SERVER_ERROR, refusal.to_string()),
-        _ => error(StatusCode::CONFLICT, refusal.to_string()),
+/// `POST /api/undo`'s response.
+#[derive(Serialize)]
+struct Undone {
+    ok: bool,
+    undone: usize,
+}
+
+impl CheckedBody for Submission {
+    /// A JSON object with a non-negative integer `query_id`, an `answer` of `accept`,
+    /// `reject` or `skip`, and optionally `shown_for_ms`, a non-negative number of
+    /// milliseconds.
+    fn check(body: &[u8]) -> Result<Self, String> {
+        let value: Value =
+            serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
+        let query_id = query_id_of(&value)?;
+        let answer = match value.get("answer").and_then(Value::as_str) {
+            Some(name) => Answer::from_name(name).ok_or_else(|| {
+                format!("unknown answer {name:?} (expected accept, reject or skip)")
+            })?,
+            None => return Err("`answer` must be \"accept\", \"reject\" or \"skip\"".into()),
+        };
+        let shown_for = match value.get("shown_for_ms") {
+            None | Some(Value::Null) => None,
+            Some(ms) => {
+                let ms = ms
+                    .as_f64()
+                    .filter(|ms| *ms >= 0.0)
+                    .ok_or("`shown_for_ms` must be a non-negative number of milliseconds")?;
+                // Far too long to be true is clamped by the session (to when the query was
+                // ready).
+                Some(Duration::try_from_secs_f64(ms / 1000.0).unwrap_or(Duration::MAX))
+            }
+        };
+        Ok(Submission {
+            query_id,
+            answer,
+            shown_for,
+        })
     }
 }
 
-async fn answer<P: Page>(Extension(page): Extension<Arc<P>>, body: Bytes) -> Response {
-    let Submission {
-        query_id,
-        answer,
-        shown_for,
-    } = match parse_answer(&body) {
-        Ok(parsed) => parsed,
-        Err(message) => return error(StatusCode::BAD_REQUEST, message),
-    };
-    // Logging syncs the disk: keep it off the async workers.
-    let submitted = {
-        let page = Arc::clone(&page);
-        tokio::task::spawn_blocking(move || page.submit(query_id, answer, shown_for)).await
-    };
-    if matches!(submitted, Ok(Ok(true))) {
-        page.wake();
-    }
-    match submitted {
-        Ok(Ok(_)) => with_type(
-            "application/json",
-            Json(json!({ "ok": true, "query_id": query_id, "answer": answer.name() })),
-        ),
-        Ok(Err(refusal)) => refused(refusal),
-        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+/// A checked `POST /api/undo`: the query whose answer is taken back.
+pub struct UndoRequest {
+    query_id: usize,
+}
+
+impl CheckedBody for UndoRequest {
+    /// A JSON object with a non-negative integer `query_id`.
+    fn check(body: &[u8]) -> Result<Self, String> {
+        let value: Value =
+            serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
+        Ok(UndoRequest {
+            query_id: query_id_of(&value)?,
+        })
     }
 }
 
-/// The body of `POST /api/undo`, checked: a JSON object with a non-negative integer
-/// `query_id`, the query whose answer is taken back.
-fn parse_undo(body: &[u8]) -> Result<usize, String> {
-    let value: Value =
-        serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
+/// The `query_id` of a request body: a non-negative integer.
+fn query_id_of(value: &Value) -> Result<usize, String> {
     value
         .get("query_id")
         .and_then(Value::as_u64)
@@ -419,69 +438,79 @@ fn parse_undo(body: &[u8]) -> Result<usize, String> {
         .ok_or_else(|| "`query_id` must be a non-negative integer".into())
 }
 
-async fn undo<P: Page>(Extension(page): Extension<Arc<P>>, body: Bytes) -> Response {
-    let query_id = match parse_undo(&body) {
-        Ok(id) => id,
-        Err(message) => return error(StatusCode::BAD_REQUEST, message),
-    };
-    let undone = {
+async fn answer<S: Pages>(
+    PageOf(page): PageOf<S::Page>,
+    Checked(submission): Checked<Submission>,
+) -> Result<Response, AppError> {
+    let Submission {
+        query_id,
+        answer,
+        shown_for,
+    } = submission;
+    // Logging syncs the disk: keep it off the async workers.
+    let taken_up = {
         let page = Arc::clone(&page);
-        tokio::task::spawn_blocking(move || page.undo(query_id)).await
+        blocking(move || page.submit(query_id, answer, shown_for)).await??
     };
-    if matches!(undone, Ok(Ok(()))) {
+    if taken_up {
         page.wake();
     }
-    match undone {
-        Ok(Ok(())) => with_type(
-            "application/json",
-            Json(json!({ "ok": true, "undone": query_id })),
-        ),
-        Ok(Err(refusal)) => refused(refusal),
-        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+    Ok(json_response(Answered {
+        ok: true,
+        query_id,
+        answer: answer.name(),
+    }))
+}
+
+async fn undo<S: Pages>(
+    PageOf(page): PageOf<S::Page>,
+    Checked(UndoRequest { query_id }): Checked<UndoRequest>,
+) -> Result<Response, AppError> {
+    {
+        let page = Arc::clone(&page);
+        blocking(move || page.undo(query_id)).await??;
+    }
+    page.wake();
+    Ok(json_response(Undone {
+        ok: true,
+        undone: query_id,
+    }))
+}
+
+async fn demo_file<S: Pages>(
+    PageOf(page): PageOf<S::Page>,
+    Path(file): Path<FileParam>,
+) -> Result<Response, AppError> {
+    let demo = blocking(move || page.demo()).await?.ok_or_else(|| {
+        AppError::not_found("no demonstration yet (the session is being prepared)")
+    })?;
+    match file.file.as_str() {
+        "first.svg" => Ok(svg(demo.first_svg.clone())),
+        "last.svg" => Ok(svg(demo.last_svg.clone())),
+        "animation.gif" => Ok(with_type("image/gif", demo.gif.clone())),
+        _ => Err(AppError::not_found("no such demonstration picture")),
     }
 }
 
-async fn demo_file<P: Page>(
-    Extension(page): Extension<Arc<P>>,
-    Path(params): Path<HashMap<String, String>>,
-) -> Response {
-    let file = file_of(&params);
-    let found = tokio::task::spawn_blocking(move || page.demo()).await;
-    let Ok(Some(demo)) = found else {
-        return not_found("demonstration yet (the session is being prepared)");
-    };
-    match file.as_str() {
-        "first.svg" => svg(demo.first_svg.clone()),
-        "last.svg" => svg(demo.last_svg.clone()),
-        "animation.gif" => with_type("image/gif", demo.gif.clone()),
-        _ => not_found("such demonstration picture"),
-    }
-}
-
-async fn result_file<P: Page>(
-    Extension(page): Extension<Arc<P>>,
-    Path(params): Path<HashMap<String, String>>,
-) -> Response {
-    let file = file_of(&params);
+async fn result_file<S: Pages>(
+    PageOf(page): PageOf<S::Page>,
+    Path(file): Path<FileParam>,
+) -> Result<Response, AppError> {
     let session = page.session();
-    let Some(outcome) = session.outcome() else {
-        return error(
-            StatusCode::NOT_FOUND,
-            "the session is not over yet: no result".into(),
-        );
-    };
-    let picture = match file.as_str() {
+    let outcome = session
+        .outcome()
+        .ok_or_else(|| AppError::not_found("the session is not over yet: no result"))?;
+    let picture = match file.file.as_str() {
         "graph.svg" => outcome.graph_svg.clone(),
-        _ => file
+        name => name
             .strip_prefix("test")
             .and_then(|rest| rest.strip_suffix(".svg"))
             .and_then(|i| i.parse::<usize>().ok())
             .and_then(|i| outcome.test_svgs.get(i).cloned()),
     };
-    match picture {
-        Some(body) => svg(body),
-        None => not_found("such result picture"),
-    }
+    picture
+        .map(svg)
+        .ok_or_else(|| AppError::not_found("no such result picture"))
 }
 
 #[cfg(test)]
@@ -491,7 +520,7 @@ mod tests {
     #[test]
     fn answer_bodies_are_checked() {
         assert_eq!(
-            parse_answer(br#"{"query_id": 3, "answer": "skip"}"#),
+            Submission::check(br#"{"query_id": 3, "answer": "skip"}"#),
             Ok(Submission {
                 query_id: 3,
                 answer: Answer::Skip,
@@ -499,7 +528,7 @@ mod tests {
             })
         );
         let timed = |ms: &str| {
-            parse_answer(
+            Submission::check(
                 format!(r#"{{"query_id": 1, "answer": "accept", "shown_for_ms": {ms}}}"#)
                     .as_bytes(),
             )
@@ -522,7 +551,7 @@ mod tests {
             (br#"{"query_id": 2}"#, "`answer`"),
             (br#"[2, "accept"]"#, "query_id"),
         ] {
-            let message = parse_answer(body).expect_err("refused");
+            let message = Submission::check(body).expect_err("refused");
             assert!(message.contains(fragment), "{message}");
         }
     }

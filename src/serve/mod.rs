@@ -13,6 +13,7 @@
 
 pub mod answers;
 pub mod api;
+pub mod app_error;
 pub mod clock;
 pub mod hosts;
 pub mod learner;

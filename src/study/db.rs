@@ -1095,12 +1095,8 @@ impl Db {
 }
 
 fn parse_answer(name: Option<&str>) -> Result<Answer> {
-    match name {
-        Some("accept") => Ok(Answer::Accept),
-        Some("reject") => Ok(Answer::Reject),
-        Some("skip") => Ok(Answer::Skip),
-        other => bail!("not an answer: {other:?}"),
-    }
+    name.and_then(Answer::from_name)
+        .with_context(|| format!("not an answer: {name:?}"))
 }
 
 /// One test suite, run on both stores: SQLite in a temporary directory, and PostgreSQL at

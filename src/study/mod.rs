@@ -1,5 +1,6 @@
-//! `gem study`: the paper's human experiment for many people at once — one database, one
-//! personal link per participant, one server, and the report (see docs/study.md).
+//! `gem study`: the paper's human experiment for many people at once — one database (a SQLite
+//! file, or PostgreSQL shared by several servers: [`store`]), one personal link per
+//! participant, and the report (see docs/study.md).
 //!
 //! `create` writes the database ([`db`]) with every participant's sessions in a balanced order
 //! ([`order`]); `serve` ([`server`]) shows each link `gem serve`'s page and runs every

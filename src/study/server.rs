@@ -29,7 +29,9 @@ use super::status;
 use super::store::Location;
 use crate::error::bad_input;
 use crate::serve::answers::{AnswerLog, AnswerStore, Entry};
-use crate::serve::api::{self, error, html, lock, with_type, Page};
+use crate::serve::api::{
+    self, blocking, html, lock, with_type, AppError, Checked, CheckedBody, Page, PageOf, Pages,
+};
 use crate::serve::clock::{now_seconds, parse_rfc3339, rfc3339};
 use crate::serve::hosts::{AllowedHost, Hosts, PublicUrl};
 use crate::serve::learner::SessionLearner;
@@ -37,15 +39,15 @@ use crate::serve::pictures::{self, DemoPictures};
 use crate::serve::session::{Message, Refusal, Session, ShownQuery};
 use crate::serve::{print_where_to_open, serve_until_stopped};
 use anyhow::{Context, Result};
-use axum::body::Bytes;
 use axum::extract::{Path as UrlPath, Query, Request, State};
-use axum::http::{header, StatusCode};
+use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::routing::{get, post};
-use axum::{Extension, Json, Router};
+use axum::{Json, Router};
 use gem_driver::{resolve, state_json, MethodName, RunDir, RunSpec};
 use gem_learn::oracle::Answer;
+use serde::Serialize;
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, HashMap};
 use std::net::SocketAddr;
@@ -1347,13 +1349,28 @@ fn message_page(status: StatusCode, title: &str, sentences: &[&str]) -> Response
     (status, html(body)).into_response()
 }
 
+impl Pages for Arc<Study> {
+    type Page = Participant;
+
+    /// The participant of the link `/p/<token>/…` (checked, and taken by this server, by
+    /// [`participant_of_link`] before any handler runs).
+    fn page(&self, path: &str) -> Result<Arc<Participant>, AppError> {
+        path.strip_prefix("/p/")
+            .and_then(|rest| rest.split('/').next())
+            .and_then(|token| self.by_token.get(token))
+            .cloned()
+            .ok_or_else(|| AppError::not_found("no such link"))
+    }
+}
+
 fn router(study: Arc<Study>, hosts: Hosts) -> Router {
-    let links = api::page_routes::<Participant>("/p/{token}")
+    let links = api::page_routes::<Arc<Study>>("/p/{token}")
         .route("/p/{token}/api/consent", post(consent))
         .route_layer(middleware::from_fn_with_state(
             Arc::clone(&study),
             participant_of_link,
-        ));
+        ))
+        .with_state(Arc::clone(&study));
     let admin = Router::new()
         .route("/admin/{token}/", get(admin_page))
         .route("/admin/{token}/api/status", get(admin_status))
@@ -1386,17 +1403,18 @@ fn router(study: Arc<Study>, hosts: Hosts) -> Router {
 }
 
 /// Finds the participant of the link's token (a made-up one gets 404, with nothing said of
-/// which tokens exist) and hands them to the page's handlers.
+/// which tokens exist), takes them for this server (503 while another server has them), and
+/// records the link opened, before the page's handlers run.
 async fn participant_of_link(
     State(study): State<Arc<Study>>,
     UrlPath(params): UrlPath<HashMap<String, String>>,
-    mut request: Request,
+    request: Request,
     next: Next,
 ) -> Response {
     let found = params.get("token").and_then(|t| study.by_token.get(t));
     let Some(participant) = found else {
         if request.uri().path().contains("/api/") {
-            return error(StatusCode::NOT_FOUND, "no such link".into());
+            return AppError::not_found("no such link").into_response();
         }
         return message_page(
             StatusCode::NOT_FOUND,
@@ -1410,12 +1428,12 @@ async fn participant_of_link(
         );
     };
     let p = Arc::clone(participant);
-    match tokio::task::spawn_blocking(move || p.claim()).await {
+    match blocking(move || p.claim()).await {
         Ok(Ok(true)) => {}
         Ok(Ok(false)) => {
             let busy = "another server of this study serves this link now";
             if request.uri().path().contains("/api/") {
-                return error(StatusCode::SERVICE_UNAVAILABLE, busy.into());
+                return AppError::unavailable(busy).into_response();
             }
             return message_page(
                 StatusCode::SERVICE_UNAVAILABLE,
@@ -1431,27 +1449,18 @@ async fn participant_of_link(
                 "participant {}: cannot take them over: {e:#}",
                 participant.label
             );
-            return error(
-                StatusCode::INTERNAL_SERVER_ERROR,
-                "the server cannot serve this link now".into(),
-            );
+            return AppError::internal("the server cannot serve this link now").into_response();
         }
-        Err(_) => {
-            return error(
-                StatusCode::INTERNAL_SERVER_ERROR,
-                "the server is stopping".into(),
-            )
-        }
+        Err(e) => return e.into_response(),
     }
     if !participant.opened.swap(true, Ordering::SeqCst) {
         // From now on the join URL never hands this link to anyone.
         let (db, id) = (Arc::clone(&participant.db), participant.id);
-        let recorded = tokio::task::spawn_blocking(move || lock(&db).open_link(id, &now())).await;
+        let recorded = blocking(move || lock(&db).open_link(id, &now())).await;
         if !matches!(recorded, Ok(Ok(()))) {
             participant.opened.store(false, Ordering::SeqCst);
         }
     }
-    request.extensions_mut().insert(Arc::clone(participant));
     next.run(request).await
 }
 
@@ -1462,7 +1471,7 @@ async fn admin_only(
     next: Next,
 ) -> Response {
     if params.get("token") != Some(&study.admin_token) {
-        return error(StatusCode::NOT_FOUND, "no such page".into());
+        return AppError::not_found("no such page").into_response();
     }
     next.run(request).await
 }
@@ -1549,12 +1558,14 @@ async fn join(
         }
     };
     let db = Arc::clone(&study.db);
-    let joined = tokio::task::spawn_blocking(move || lock(&db).join(&person, &now())).await;
+    let joined = blocking(move || lock(&db).join(&person, &now()))
+        .await
+        .and_then(|joined| Ok(joined?));
     match joined {
-        Ok(Ok(Joined::New(token) | Joined::Returning(token))) => {
+        Ok(Joined::New(token) | Joined::Returning(token)) => {
             Redirect::to(&format!("/p/{token}/")).into_response()
         }
-        Ok(Ok(Joined::Full)) => message_page(
+        Ok(Joined::Full) => message_page(
             StatusCode::CONFLICT,
             "This study is full",
             &[
@@ -1563,47 +1574,53 @@ async fn join(
                  about you.",
             ],
         ),
-        Ok(Err(e)) => message_page(
-            StatusCode::INTERNAL_SERVER_ERROR,
-            "Something went wrong",
-            &[&format!(
-                "The study could not give you a place ({e:#}). Please try again in a minute."
-            )],
-        ),
         Err(e) => message_page(
             StatusCode::INTERNAL_SERVER_ERROR,
             "Something went wrong",
-            &[&format!("{e}")],
+            &[&format!(
+                "The study could not give you a place ({}). Please try again in a minute.",
+                e.message
+            )],
         ),
     }
 }
 
-/// The body of `POST api/consent`, checked: `{"agree": true | false}`.
-fn parse_consent(body: &[u8]) -> Result<Consent, String> {
-    let value: Value =
-        serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
-    match value.get("agree").and_then(Value::as_bool) {
-        Some(true) => Ok(Consent::Agree),
-        Some(false) => Ok(Consent::Decline),
-        None => Err("`agree` must be true or false".into()),
+/// A checked `POST api/consent`: `{"agree": true | false}`.
+struct ConsentRequest(Consent);
+
+impl CheckedBody for ConsentRequest {
+    fn check(body: &[u8]) -> Result<Self, String> {
+        let value: Value =
+            serde_json::from_slice(body).map_err(|e| format!("the body is not JSON: {e}"))?;
+        match value.get("agree").and_then(Value::as_bool) {
+            Some(true) => Ok(ConsentRequest(Consent::Agree)),
+            Some(false) => Ok(ConsentRequest(Consent::Decline)),
+            None => Err("`agree` must be true or false".into()),
+        }
     }
 }
 
-async fn consent(Extension(participant): Extension<Arc<Participant>>, body: Bytes) -> Response {
-    let choice = match parse_consent(&body) {
-        Ok(choice) => choice,
-        Err(message) => return error(StatusCode::BAD_REQUEST, message),
-    };
-    let given = tokio::task::spawn_blocking(move || participant.consent(choice)).await;
-    match given {
-        Ok(Ok(Ok(()))) => with_type(
-            "application/json",
-            Json(json!({ "ok": true, "agree": choice == Consent::Agree })),
-        ),
-        Ok(Ok(Err(why))) => error(StatusCode::CONFLICT, why),
-        Ok(Err(e)) => error(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")),
-        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
-    }
+/// `POST api/consent`'s response.
+#[derive(Serialize)]
+struct Consented {
+    ok: bool,
+    agree: bool,
+}
+
+async fn consent(
+    PageOf(participant): PageOf<Participant>,
+    Checked(ConsentRequest(choice)): Checked<ConsentRequest>,
+) -> Result<Response, AppError> {
+    blocking(move || participant.consent(choice))
+        .await??
+        .map_err(AppError::conflict)?;
+    Ok(with_type(
+        "application/json",
+        Json(Consented {
+            ok: true,
+            agree: choice == Consent::Agree,
+        }),
+    ))
 }
 
 /// The study's progress, read from the database.
@@ -1611,30 +1628,19 @@ fn progress(study: &Study) -> Result<status::Status> {
     status::of(&study.dir, &lock(&study.db))
 }
 
-async fn admin_status(State(study): State<Arc<Study>>) -> Response {
-    let read = tokio::task::spawn_blocking(move || progress(&study)).await;
-    match read {
-        Ok(Ok(status)) => with_type("application/json", Json(json!(status))),
-        Ok(Err(e)) => error(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")),
-        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
-    }
+async fn admin_status(State(study): State<Arc<Study>>) -> Result<Response, AppError> {
+    let status = blocking(move || progress(&study)).await??;
+    Ok(with_type("application/json", Json(status)))
 }
 
-async fn admin_page(State(study): State<Arc<Study>>) -> Response {
-    let read = tokio::task::spawn_blocking(move || progress(&study)).await;
-    match read {
-        Ok(Ok(status)) => {
-            let mut response = html(status::html(&status));
-            // Only this page's own requests: it is never framed or cached.
-            response.headers_mut().insert(
-                header::X_FRAME_OPTIONS,
-                "DENY".parse().expect("a header value"),
-            );
-            response.into_response()
-        }
-        Ok(Err(e)) => error(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")),
-        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
-    }
+async fn admin_page(State(study): State<Arc<Study>>) -> Result<Response, AppError> {
+    let status = blocking(move || progress(&study)).await??;
+    let mut response = html(status::html(&status));
+    // Only this page's own requests: it is never framed or cached.
+    response
+        .headers_mut()
+        .insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+    Ok(response)
 }
 
 #[cfg(test)]

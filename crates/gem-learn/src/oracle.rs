@@ -52,6 +52,13 @@ impl Answer {
             Answer::Skip => "skip",
         }
     }
+
+    /// The answer [`Answer::name`] names, if it names one.
+    pub fn from_name(name: &str) -> Option<Answer> {
+        [Answer::Accept, Answer::Reject, Answer::Skip]
+            .into_iter()
+            .find(|a| a.name() == name)
+    }
 }
 
 impl fmt::Display for Answer {

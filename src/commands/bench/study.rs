@@ -931,7 +931,7 @@ fn participate(script: &Script, link: &str, index: usize, goal: &Goal) -> Result
                             if let Some(count) = script.answered {
                                 count.fetch_add(1, AtomicOrdering::SeqCst);
                             }
-                            if script.erring && run.answers_ok % 7 == 0 {
+                            if script.erring && run.answers_ok.is_multiple_of(7) {
                                 // A double click: refused, and never stored twice.
                                 if let Some(again) = reach.post(&answer_path, &body)? {
                                     ensure!(
