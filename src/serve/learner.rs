@@ -72,7 +72,9 @@ impl SessionLearner {
     }
 
     /// Computes the next query, checkpoints it pending (a restart asks this very query) and
-    /// shows it on `page`.
+    /// shows it on `page`. After an answer, the query is shown first and the answer's scoring,
+    /// logs and checkpoint are left to the caller (`driver.record_answer()`, which every
+    /// later call of the driver does first if the caller has not).
     pub fn ask_next(&mut self, page: &impl Page) -> Result<()> {
         page.session().think(format!(
             "computing query {} of {}",
@@ -90,10 +92,10 @@ impl SessionLearner {
             session.ask(query);
         };
         if self.driver.has_unrecorded_answer() {
-            // The next query goes on screen first; the last answer's scoring and logs follow
-            // (a restart before they are written replays the answer from the page's log).
+            // The next query goes on screen first; the last answer's scoring and logs follow,
+            // by the caller's `driver.record_answer()` (a restart before they are written
+            // replays the answer from the page's log).
             publish(query);
-            self.driver.record_answer()?;
         } else {
             self.driver.checkpoint()?;
             publish(query);

@@ -233,6 +233,8 @@ impl LearnerJob {
         self.learner.catch_up(page)?;
         while !self.learner.done() {
             self.learner.ask_next(page)?;
+            // The query is on screen: the last answer's scoring while the person looks at it.
+            self.learner.driver.record_answer()?;
             let Ok(message) = self.answers.recv() else {
                 // The server is shutting down.
                 return Ok(());

@@ -24,7 +24,7 @@
 use super::catch::{self, CatchItem, Schedule, Slot as Place};
 use super::create::{completion_redirect, join_path, session_spec};
 use super::db::{self, CatchAnswer, Consent, Db, EventKind, ExternalId, Joined, Protocol};
-use super::pool;
+use super::pool::{self, Urgency};
 use super::status;
 use super::store::Location;
 use crate::error::bad_input;
@@ -53,7 +53,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::time::{Duration, SystemTime};
 use watchmove::{Goal, Scenario, Task};
@@ -252,7 +252,7 @@ pub struct Participant {
     prepared: Mutex<Option<(usize, Arc<Prepared>)>>,
     /// Held while an answer or an undo is taken: the catch on screen cannot change under it.
     catches: Mutex<Catches>,
-    jobs: Sender<usize>,
+    jobs: pool::Queue,
 }
 
 /// What the page waits for now, in the places the page knows.
@@ -468,19 +468,44 @@ impl Participant {
             return;
         }
         if let Err(err) = self.step(&mut slot) {
-            self.failed.store(true, Ordering::SeqCst);
-            let message = format!("{err:#}");
-            eprintln!("participant {}: the learner stopped: {message}", self.label);
-            let number = lock(&self.view).number.min(self.sessions.len() - 1);
-            let session = self.sessions[number].id;
-            let _ = lock(&self.db).event(
-                &now(),
-                Some(self.id),
-                Some(session),
-                EventKind::Failure,
-                &message,
-            );
+            drop(slot);
+            self.fail(&err);
         }
+    }
+
+    /// The background job: the last answer's scoring, logs and checkpoint, if they still wait
+    /// (the next answer's job does them first otherwise).
+    fn score_last_answer(&self) {
+        if !*lock(&self.claimed) {
+            return;
+        }
+        let mut slot = lock(&self.slot);
+        if self.failed.load(Ordering::SeqCst) {
+            return;
+        }
+        let Some(learner) = slot.learner.as_mut() else {
+            return;
+        };
+        if let Err(err) = learner.driver.record_answer() {
+            drop(slot);
+            self.fail(&err);
+        }
+    }
+
+    /// Stops this participant's learner after `err` (the others go on), and records it.
+    fn fail(&self, err: &anyhow::Error) {
+        self.failed.store(true, Ordering::SeqCst);
+        let message = format!("{err:#}");
+        eprintln!("participant {}: the learner stopped: {message}", self.label);
+        let number = lock(&self.view).number.min(self.sessions.len() - 1);
+        let session = self.sessions[number].id;
+        let _ = lock(&self.db).event(
+            &now(),
+            Some(self.id),
+            Some(session),
+            EventKind::Failure,
+            &message,
+        );
     }
 
     fn step(&self, slot: &mut Slot) -> Result<()> {
@@ -508,6 +533,10 @@ impl Participant {
                 if moved {
                     learner.ask_next(self)?;
                     self.record_query(planned.id, learner)?;
+                    if learner.driver.has_unrecorded_answer() {
+                        // The last answer's scoring and logs, once no one waits for a query.
+                        self.jobs.send(self.index, Urgency::Background);
+                    }
                 }
                 return Ok(());
             }
@@ -996,7 +1025,7 @@ impl Page for Participant {
 
     fn wake(&self) {
         // The workers outlive the handlers: a failed send means the server is stopping.
-        let _ = self.jobs.send(self.index);
+        self.jobs.send(self.index, Urgency::Now);
     }
 }
 
@@ -1177,9 +1206,12 @@ pub fn run(options: Options) -> Result<()> {
     let all: Arc<OnceLock<Arc<[Arc<Participant>]>>> = Arc::new(OnceLock::new());
     let jobs_tx = {
         let all = Arc::clone(&all);
-        pool::start(workers, move |index| {
+        pool::start(workers, move |index, urgency| {
             if let Some(p) = all.get().and_then(|all| all.get(index)) {
-                p.advance();
+                match urgency {
+                    Urgency::Now => p.advance(),
+                    Urgency::Background => p.score_last_answer(),
+                }
             }
         })?
     };
