@@ -2,14 +2,16 @@
 //! query the learner computes, and takes the person's accept / reject / skip.
 //!
 //! Two threads of control share one [`Session`]: the learner runs on a plain thread (its steps
-//! take seconds of CPU), the axum handlers on a small tokio runtime. The learner computes a
-//! query, checkpoints itself with the query pending, and publishes it; the page polls
+//! take seconds of CPU), the axum handlers on a small tokio runtime. The page polls
 //! `GET /api/state`, shows the picture and posts the answer; the handler writes the answer to
-//! `answers.jsonl` and only then hands it to the learner, which applies it and checkpoints again.
+//! `answers.jsonl` and only then hands it to the learner, which applies it, computes and
+//! publishes the next query, and then scores the answer, writes the run's logs and checkpoints
+//! itself with the next query pending (the first query is checkpointed before it is shown).
 //!
-//! So on disk an answer always exists before its effect, and a query before it is shown: a
-//! restarted server restores the checkpoint, replays the answers logged after it, and shows the
-//! pending query again — no answer lost, none asked for twice.
+//! So on disk an answer always exists before its effect: a restarted server restores the
+//! checkpoint, replays the answers logged after it (recomputing, bit for bit, any query shown
+//! but not yet checkpointed), and shows the pending query again — no answer lost, none asked
+//! for twice.
 
 pub mod answers;
 pub mod api;

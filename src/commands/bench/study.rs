@@ -118,14 +118,7 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
                 })
             })
             .collect();
-        handles
-            .into_iter()
-            .map(|handle| {
-                handle
-                    .join()
-                    .unwrap_or_else(|_| Err(anyhow!("a participant's thread panicked")))
-            })
-            .collect()
+        join_all(handles)
     });
     let wall_s = started.elapsed().as_secs_f64();
     let cpu_s = server.cpu_seconds()? - cpu_before;
@@ -321,6 +314,7 @@ fn bench_shared(exe: &Path, quick: bool, goal: &Goal, report: &mut Report) -> Re
     let answered = AtomicUsize::new(0);
     let started = Instant::now();
     let mut killed = 0usize;
+    let mut killed_at = None;
     let runs: Vec<Result<Participant>> = std::thread::scope(|scope| {
         let handles: Vec<_> = links
             .iter()
@@ -345,6 +339,7 @@ fn bench_shared(exe: &Path, quick: bool, goal: &Goal, report: &mut Report) -> Re
             {
                 servers[0].stop();
                 killed = 1;
+                killed_at = Some(Instant::now());
                 progress(&format!(
                     "  killed the first server (SIGKILL) after {} answers, {:.0} s in",
                     answered.load(AtomicOrdering::SeqCst),
@@ -353,14 +348,7 @@ fn bench_shared(exe: &Path, quick: bool, goal: &Goal, report: &mut Report) -> Re
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        handles
-            .into_iter()
-            .map(|handle| {
-                handle
-                    .join()
-                    .unwrap_or_else(|_| Err(anyhow!("a participant's thread panicked")))
-            })
-            .collect()
+        join_all(handles)
     });
     let wall_s = started.elapsed().as_secs_f64();
     for server in &mut servers {
@@ -480,6 +468,38 @@ fn bench_shared(exe: &Path, quick: bool, goal: &Goal, report: &mut Report) -> Re
         None,
         "the same, the longest (the failover included)",
     );
+    let mut median_all = latencies.clone();
+    report.add(
+        "shared_answer_to_query_median_s",
+        median(&mut median_all),
+        None,
+        "the same, median",
+    );
+    if let Some(at) = killed_at {
+        // Before the kill, and from the kill on (the takeover of its participants included).
+        let (mut before, mut after): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
+        for run in &runs {
+            for (latency, sent) in run.latencies.iter().zip(&run.sent_at) {
+                if *sent < at {
+                    before.push(*latency);
+                } else {
+                    after.push(*latency);
+                }
+            }
+        }
+        report.add(
+            "shared_p95_before_kill_s",
+            percentile(&mut before, 0.95),
+            None,
+            "the same, 95th percentile, answers sent before the kill",
+        );
+        report.add(
+            "shared_p95_after_kill_s",
+            percentile(&mut after, 0.95),
+            None,
+            "the same, answers sent after it (the takeover included)",
+        );
+    }
     report.add("shared_wall_s", wall_s, None, "shared study: wall time");
     Ok(())
 }
@@ -537,6 +557,20 @@ impl Drop for ThrowawayPostgres {
         drop(self.child.stdin.take());
         let _ = self.child.wait();
     }
+}
+
+/// Every participant's thread's result, in order (a panic as an error).
+fn join_all(
+    handles: Vec<std::thread::ScopedJoinHandle<'_, Result<Participant>>>,
+) -> Vec<Result<Participant>> {
+    handles
+        .into_iter()
+        .map(|handle| {
+            handle
+                .join()
+                .unwrap_or_else(|_| Err(anyhow!("a participant's thread panicked")))
+        })
+        .collect()
 }
 
 /// `gem study create` into `dir`; every participant's label and link.
@@ -752,6 +786,8 @@ struct Participant {
     in_doubt: usize,
     /// Seconds from each answer to the next query (or to `finished`).
     latencies: Vec<f64>,
+    /// When each of those answers was sent.
+    sent_at: Vec<Instant>,
     /// The latencies of the answers that ended a session, to the next session's first query
     /// (or to `finished`).
     switches: Vec<f64>,
@@ -854,6 +890,7 @@ fn participate(script: &Script, link: &str, index: usize, goal: &Goal) -> Result
         repeats: 0,
         in_doubt: 0,
         latencies: Vec::new(),
+        sent_at: Vec::new(),
         switches: Vec::new(),
         in_session: Vec::new(),
         first_query_s: f64::NAN,
@@ -875,6 +912,7 @@ fn participate(script: &Script, link: &str, index: usize, goal: &Goal) -> Result
                 if let Some((sent, _)) = pending {
                     let waited = (seen - sent).as_secs_f64();
                     run.latencies.push(waited);
+                    run.sent_at.push(sent);
                     run.switches.push(waited);
                 }
                 return Ok(run);
@@ -896,6 +934,7 @@ fn participate(script: &Script, link: &str, index: usize, goal: &Goal) -> Result
                     Some((sent, answered)) => {
                         let waited = (seen - sent).as_secs_f64();
                         run.latencies.push(waited);
+                        run.sent_at.push(sent);
                         if answered.0 != key.0 {
                             run.switches.push(waited);
                         } else {
