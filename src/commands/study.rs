@@ -126,8 +126,9 @@ pub struct ServeArgs {
     store: StoreOptions,
     #[command(flatten)]
     listen: ListenOptions,
-    /// Worker threads running the learners (default: one per core): never more learners
-    /// compute at once, however many people answer.
+    /// Worker threads computing the learners' queries (default: one per core): never more
+    /// compute at once, however many people answer; as many more score answers for the
+    /// report, at the lowest CPU priority.
     #[arg(long)]
     workers: Option<usize>,
 }
