@@ -536,16 +536,30 @@ impl ThrowawayPostgres {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(e).context("cannot start pg_virtualenv"),
         };
+        // pg_virtualenv prints its own lines first; a thread reads them all (so that no write
+        // of the server's finds its pipe closed) and hands over the URL.
         let stdout = child.stdout.take().context("pg_virtualenv's stdout")?;
-        let mut line = String::new();
-        BufReader::new(stdout)
-            .read_line(&mut line)
-            .context("pg_virtualenv printed nothing")?;
-        let url = line.trim().to_string();
-        ensure!(
-            url.starts_with("postgres://"),
-            "pg_virtualenv: no server ({url:?})"
-        );
+        let (url_tx, url_rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines() {
+                let Ok(line) = line else { return };
+                if line.starts_with("postgres://") {
+                    let _ = url_tx.send(line.trim().to_string());
+                }
+            }
+        });
+        let Ok(url) = url_rx.recv_timeout(STARTUP_LIMIT) else {
+            drop(child.stdin.take());
+            let mut why = String::new();
+            if let Some(mut stderr) = child.stderr.take() {
+                let _ = std::io::Read::read_to_string(&mut stderr, &mut why);
+            }
+            let _ = child.wait();
+            bail!(
+                "pg_virtualenv started no server ({}); or set GEM_BENCH_DATABASE=postgres://…",
+                why.trim()
+            );
+        };
         progress("  a throwaway PostgreSQL server (pg_virtualenv)");
         Ok(Some(ThrowawayPostgres { child, url }))
     }
