@@ -126,9 +126,8 @@ pub struct ServeArgs {
     store: StoreOptions,
     #[command(flatten)]
     listen: ListenOptions,
-    /// Worker threads computing the learners' queries (default: one per core): never more
-    /// compute at once, however many people answer; as many more score answers for the
-    /// report, at the lowest CPU priority.
+    /// Worker threads running the learners (default: one per core): never more learners
+    /// compute at once, however many people answer.
     #[arg(long)]
     workers: Option<usize>,
 }

@@ -2,11 +2,9 @@
 //! however many people answer at once, never more learners compute than there are workers.
 //! A job is a participant's index and how urgent it is; what it does is the caller's.
 //!
-//! Two kinds of job, each with workers of its own: an urgent one (someone waits for their next
-//! query) runs on a worker of normal priority; a background one (scoring an answer for the
-//! report, which nobody waits for) on a worker at the lowest CPU priority (`nice` 19 on Linux),
-//! so that scoring takes only the CPU time that no urgent work wants — in this server or in any
-//! other process on the machine, such as a second server of the same study.
+//! Two kinds of job: an urgent one (someone waits for their next query) is always taken before
+//! a background one (scoring an answer for the report, which nobody waits for), so that the
+//! scoring fills the time the participants spend thinking.
 
 use crate::serve::api::lock;
 use anyhow::{Context, Result};
@@ -58,26 +56,7 @@ impl Queue {
                 Urgency::Now => jobs.now.push_back(index),
                 Urgency::Background => jobs.background.push_back(index),
             }
-            // Both kinds of worker wait on the one condition: wake them all, the right one
-            // takes the job.
-            ready.notify_all();
-        }
-    }
-}
-
-/// Lowers the calling thread's CPU priority to the lowest (`nice` 19); where that is not
-/// possible, the thread runs at its priority as it is.
-fn lowest_cpu_priority() {
-    #[cfg(target_os = "linux")]
-    {
-        // SAFETY: `gettid` and `setpriority` take and return plain integers; on Linux
-        // `PRIO_PROCESS` with a thread id sets that thread's nice value alone.
-        let refused = unsafe {
-            let tid = libc::gettid();
-            libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 19)
-        };
-        if refused != 0 {
-            tracing::debug!("cannot lower a scoring worker's CPU priority");
+            ready.notify_one();
         }
     }
 }
@@ -92,52 +71,40 @@ impl Drop for Queue {
     }
 }
 
-/// Starts `workers` threads running `job(index, Urgency::Now)` for every urgent job sent on the
-/// returned queue, and `workers` more, at the lowest CPU priority, running
-/// `job(index, Urgency::Background)` for every background one; each kind in the order sent.
+/// Starts `workers` threads running `job(index, urgency)` for every job sent on the returned
+/// queue: urgent ones first, each kind in the order sent.
 pub fn start(
     workers: usize,
     job: impl Fn(usize, Urgency) + Send + Sync + 'static,
 ) -> Result<Queue> {
     let shared = Arc::new((Mutex::new(Jobs::default()), Condvar::new()));
     let job = Arc::new(job);
-    for (urgency, name) in [
-        (Urgency::Now, "learner"),
-        (Urgency::Background, "learner-bg"),
-    ] {
-        for worker in 0..workers.max(1) {
-            let (shared, job) = (Arc::clone(&shared), Arc::clone(&job));
-            std::thread::Builder::new()
-                .name(format!("{name}-{worker}"))
-                .spawn(move || {
-                    if urgency == Urgency::Background {
-                        lowest_cpu_priority();
-                    }
+    for worker in 0..workers.max(1) {
+        let (shared, job) = (Arc::clone(&shared), Arc::clone(&job));
+        std::thread::Builder::new()
+            .name(format!("learner-{worker}"))
+            .spawn(move || loop {
+                // The lock is held only to take the next job, not while it runs.
+                let next = {
+                    let (jobs, ready) = &*shared;
+                    let mut jobs = lock(jobs);
                     loop {
-                        // The lock is held only to take the next job, not while it runs.
-                        let next = {
-                            let (jobs, ready) = &*shared;
-                            let mut jobs = lock(jobs);
-                            loop {
-                                let queue = match urgency {
-                                    Urgency::Now => &mut jobs.now,
-                                    Urgency::Background => &mut jobs.background,
-                                };
-                                if let Some(index) = queue.pop_front() {
-                                    break Some(index);
-                                }
-                                if jobs.closed {
-                                    break None;
-                                }
-                                jobs = ready.wait(jobs).unwrap_or_else(|e| e.into_inner());
-                            }
-                        };
-                        let Some(index) = next else { return };
-                        job(index, urgency);
+                        if let Some(index) = jobs.now.pop_front() {
+                            break Some((index, Urgency::Now));
+                        }
+                        if let Some(index) = jobs.background.pop_front() {
+                            break Some((index, Urgency::Background));
+                        }
+                        if jobs.closed {
+                            break None;
+                        }
+                        jobs = ready.wait(jobs).unwrap_or_else(|e| e.into_inner());
                     }
-                })
-                .context("cannot start a worker thread")?;
-        }
+                };
+                let Some((index, urgency)) = next else { return };
+                job(index, urgency);
+            })
+            .context("cannot start a worker thread")?;
     }
     Ok(Queue {
         shared,
@@ -179,22 +146,20 @@ mod tests {
     }
 
     #[test]
-    fn each_kind_runs_on_its_own_workers_and_none_is_queued_twice() {
+    fn urgent_jobs_go_first_and_none_is_queued_twice() {
         let order = Arc::new(Mutex::new(Vec::new()));
         let gate = Arc::new(Mutex::new(()));
         let held = lock(&gate);
         let (o, g) = (Arc::clone(&order), Arc::clone(&gate));
         let queue = start(1, move |index, urgency| {
             drop(lock(&g));
-            let thread = std::thread::current().name().unwrap_or("").to_string();
-            lock(&o).push((index, urgency, thread));
+            lock(&o).push((index, urgency));
         })
         .expect("the pool starts");
-        // Each kind's one worker takes its first job and waits at the gate while the rest
-        // are queued.
+        // The one worker takes job 0 and waits at the gate while the rest are queued.
         queue.send(0, Urgency::Now);
-        queue.send(1, Urgency::Background);
         std::thread::sleep(Duration::from_millis(50));
+        queue.send(1, Urgency::Background);
         queue.send(2, Urgency::Background);
         queue.send(2, Urgency::Background);
         queue.send(3, Urgency::Now);
@@ -204,25 +169,14 @@ mod tests {
             std::thread::sleep(Duration::from_millis(5));
         }
         std::thread::sleep(Duration::from_millis(30));
-        let order = lock(&order);
-        let of = |urgency: Urgency| -> Vec<(usize, String)> {
-            order
-                .iter()
-                .filter(|(_, u, _)| *u == urgency)
-                .map(|(i, _, t)| (*i, t.clone()))
-                .collect()
-        };
         assert_eq!(
-            of(Urgency::Now),
-            vec![(0, "learner-0".to_string()), (3, "learner-0".to_string())]
-        );
-        assert_eq!(
-            of(Urgency::Background),
+            *lock(&order),
             vec![
-                (1, "learner-bg-0".to_string()),
-                (2, "learner-bg-0".to_string())
+                (0, Urgency::Now),
+                (3, Urgency::Now),
+                (1, Urgency::Background),
+                (2, Urgency::Background)
             ]
         );
-        assert_eq!(order.len(), 4, "no job twice");
     }
 }
