@@ -1,13 +1,15 @@
 """GEM from Python: learn what a person wants from one demonstration and a few yes/no answers.
 
 The learner half of the ``gem`` workspace (the environment half is :mod:`watchmove`), over the
-run driver of ``gem run``: the same phase 1 (M-AIRL, cached), the same GEM loop, the same run
-directory, logs and checkpoints, with Python answering the queries::
+run driver of ``gem run``: the same methods (the default ``gem`` keeps a belief over GEM's
+graph hypotheses and trains nothing; ``gem-paper`` and the other network methods start from
+phase 1's M-AIRL reward, cached), the same run directory, logs and checkpoints, with Python
+answering the queries::
 
     import gem, watchmove
 
     task = watchmove.load_task("task9")      # task.scenario (public) and task.goal (opaque)
-    learner = gem.Learner(task, queries=5)   # phase 1, then a learner (or resume=True)
+    learner = gem.Learner(task, queries=5)   # the default method (or resume=True)
     while not learner.done:
         query = learner.next_query()         # query.state: (N, 3) x, y, angle; query.picture()
         learner.answer(my_verdict(query))    # True accept, False reject, None skip

@@ -33,8 +33,10 @@ class Learner:
             learner.answer(judge(query.state))  # True accept, False reject, None skip
         summary = learner.finish()
 
-    Opening it trains phase 1's R0 (M-AIRL), or loads it from the cache that ``gem run``
-    shares in ``RUNS/<task>/mairl/seed<S>/r0-<key>/``. The run directory is
+    Opening it with a method that starts from phase 1's R0 (``gem-paper``, ``gem-perturb``,
+    ``mairl`` and the ablations; not the default ``gem``, not ``request``) trains R0 (M-AIRL),
+    or loads it from the cache that ``gem run`` shares in
+    ``RUNS/<task>/mairl/seed<S>/r0-<key>/``. The run directory is
     ``RUNS/<task>/<method>/seed<S>/``; a run stopped anywhere continues with ``resume=True``
     here or with ``gem run ... --resume``, and a ``gem run`` directory continues here, to the
     end an uninterrupted run reaches.
@@ -210,8 +212,10 @@ class Learner:
     def reward(self, states: Any) -> Union[np.ndarray, float]:
         """The learned reward the goal search maximises, of a batch of states ``(B, N, 3)``
         (or ``(B, N, 2)``) as a ``(B,)`` float32 array, or of one state ``(N, 3)`` as a float.
-        For GEM it is read in units of the demonstration's progress (0 at its first state, 1 at
-        its last, capped).
+        For the methods with a reward network (``gem-paper``, ``gem-perturb``, the ablations) it
+        is read in units of the demonstration's progress (0 at its first state, 1 at its last,
+        capped); for the default ``gem`` it is the most probable hypothesis read against the
+        demonstration's end.
 
         Raises:
             ValueError: the array's shape is neither.
