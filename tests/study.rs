@@ -314,18 +314,7 @@ fn a_study_is_created_served_answered_and_reported() {
     let session = people[0]["sessions"][0]["run_dir"]
         .as_str()
         .expect("run dir");
-    let replay = gem(&[
-        "replay",
-        session,
-        "--out",
-        &dir.path().join("replay").to_string_lossy(),
-        "--json",
-    ]);
-    assert!(
-        replay.status.success(),
-        "{}",
-        String::from_utf8_lossy(&replay.stderr)
-    );
+    replay(session, &dir.path().join("replay"));
 }
 
 #[test]
@@ -384,17 +373,18 @@ fn a_kill_in_the_middle_of_an_answer_loses_nothing() {
     let session = created["participants"][0]["sessions"][0]["run_dir"]
         .as_str()
         .expect("run dir");
-    let replay = gem(&[
+    replay(session, &dir.path().join("replay"));
+}
+
+/// `gem replay RUN_DIR --out OUT --json`, which must succeed: what it printed.
+fn replay(run_dir: &str, out: &std::path::Path) -> Value {
+    json_of(&gem(&[
         "replay",
-        session,
+        run_dir,
         "--out",
-        &dir.path().join("replay").to_string_lossy(),
-    ]);
-    assert!(
-        replay.status.success(),
-        "{}",
-        String::from_utf8_lossy(&replay.stderr)
-    );
+        &out.to_string_lossy(),
+        "--json",
+    ]))
 }
 
 /// The path and query of a `Location` header among `headers`.
@@ -636,19 +626,7 @@ fn a_recruiting_platforms_people_join_consent_and_leave_with_their_codes() {
     let session = created["participants"][1]["sessions"][0]["run_dir"]
         .as_str()
         .expect("run dir");
-    let replay = gem(&[
-        "replay",
-        session,
-        "--out",
-        &dir.path().join("replay").to_string_lossy(),
-        "--json",
-    ]);
-    assert!(
-        replay.status.success(),
-        "{}",
-        String::from_utf8_lossy(&replay.stderr)
-    );
-    let replayed = json_of(&replay);
+    let replayed = replay(session, &dir.path().join("replay"));
     assert_eq!(replayed["queries"], 6, "{replayed}");
     assert_eq!(replayed["replay"]["answers"], 6, "{replayed}");
     assert_eq!(replayed["replay"]["queries_checked"], true, "{replayed}");

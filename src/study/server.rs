@@ -264,6 +264,24 @@ enum Waiting {
 }
 
 impl Participant {
+    /// The session on screen, by its number (the last one once all are done).
+    fn current(&self) -> usize {
+        lock(&self.view).number.min(self.sessions.len() - 1)
+    }
+
+    /// What an answer or an undo works on: the [`Prepared`] of the session on screen and its
+    /// row id; refused while no answer is taken.
+    fn open_for_change(&self) -> Result<(Arc<Prepared>, i64), Refusal> {
+        if let Some(why) = self.closed() {
+            return Err(Refusal::Closed(why));
+        }
+        let number = self.current();
+        let prepared = self
+            .prepared(number)
+            .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
+        Ok((prepared, self.sessions[number].id))
+    }
+
     /// Whether they began and are not done: their learner has work.
     fn in_progress(&self) -> bool {
         let view = lock(&self.view);
@@ -300,12 +318,28 @@ impl Participant {
     /// Replaces what this server knew of them by what the database has (another server may
     /// have served them since this one started).
     fn reload(&self) -> Result<()> {
-        let row = lock(&self.db).participant(self.id)?;
-        let loaded = Loaded::read(&self.db, &row, &self.sessions, self.rules.queries)?;
+        let (row, own, catches) = {
+            let db = lock(&self.db);
+            let own = db.sessions_of(self.id)?;
+            let mut catches = Vec::new();
+            for session in &own {
+                catches.extend(db.catches(Some(session.id))?);
+            }
+            (db.participant(self.id)?, own, catches)
+        };
+        let loaded = Loaded::read(
+            &self.db,
+            &row,
+            &own,
+            by_session(catches),
+            &self.sessions,
+            self.rules.queries,
+        )?;
         // The locks in the order the worker takes them: slot, catches, session, view.
         let mut slot = lock(&self.slot);
         let mut catches = lock(&self.catches);
         *self.session() = loaded.session;
+        let failed_noted = loaded.view.failed_noted;
         *lock(&self.view) = loaded.view;
         slot.learner = None;
         slot.inbox = loaded.inbox;
@@ -313,7 +347,7 @@ impl Participant {
             answered: loaded.catches,
             ..Catches::default()
         };
-        self.failed.store(loaded.failed_noted, Ordering::SeqCst);
+        self.failed.store(failed_noted, Ordering::SeqCst);
         self.opened.store(loaded.opened, Ordering::SeqCst);
         *lock(&self.prepared) = None;
         Ok(())
@@ -497,7 +531,7 @@ impl Participant {
         self.failed.store(true, Ordering::SeqCst);
         let message = format!("{err:#}");
         eprintln!("participant {}: the learner stopped: {message}", self.label);
-        let number = lock(&self.view).number.min(self.sessions.len() - 1);
+        let number = self.current();
         let session = self.sessions[number].id;
         let _ = lock(&self.db).event(
             &now(),
@@ -854,7 +888,7 @@ impl Page for Participant {
     }
 
     fn query_state(&self, id: usize) -> Option<(watchmove::State, Option<Answer>)> {
-        let number = lock(&self.view).number.min(self.sessions.len() - 1);
+        let number = self.current();
         let prepared = self.prepared(number).ok()?;
         let session_id = self.sessions[number].id;
         let catches = lock(&self.catches);
@@ -895,14 +929,7 @@ impl Page for Participant {
         answer: Answer,
         shown_for: Option<Duration>,
     ) -> Result<bool, Refusal> {
-        if let Some(why) = self.closed() {
-            return Err(Refusal::Closed(why));
-        }
-        let number = lock(&self.view).number.min(self.sessions.len() - 1);
-        let prepared = self
-            .prepared(number)
-            .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
-        let session_id = self.sessions[number].id;
+        let (prepared, session_id) = self.open_for_change()?;
         let mut catches = lock(&self.catches);
         let waiting = self.waiting(&prepared, session_id, &catches);
         match (prepared.schedule.at(id), &waiting) {
@@ -983,14 +1010,7 @@ impl Page for Participant {
     }
 
     fn undo(&self, id: usize) -> Result<(), Refusal> {
-        if let Some(why) = self.closed() {
-            return Err(Refusal::Closed(why));
-        }
-        let number = lock(&self.view).number.min(self.sessions.len() - 1);
-        let prepared = self
-            .prepared(number)
-            .map_err(|e| Refusal::Storage(format!("{e:#}")))?;
-        let session_id = self.sessions[number].id;
+        let (prepared, session_id) = self.open_for_change()?;
         let mut catches = lock(&self.catches);
         if catches.undone_last == Some(session_id) {
             return Err(Refusal::NothingToUndo(id));
@@ -1056,34 +1076,35 @@ struct Loaded {
     inbox: Receiver<Message>,
     view: View,
     catches: HashMap<i64, BTreeMap<usize, CatchAnswer>>,
-    failed_noted: bool,
     opened: bool,
 }
 
+/// Catch answers by session and place.
+fn by_session(answers: Vec<CatchAnswer>) -> HashMap<i64, BTreeMap<usize, CatchAnswer>> {
+    let mut out: HashMap<i64, BTreeMap<usize, CatchAnswer>> = HashMap::new();
+    for answer in answers {
+        out.entry(answer.session)
+            .or_default()
+            .insert(answer.slot, answer);
+    }
+    out
+}
+
 impl Loaded {
-    /// Participant `row`'s state, with `planned` their sessions.
+    /// Participant `row`'s state, with `planned` their sessions, `own` their sessions' rows
+    /// and `catches` their catch answers in effect, as the caller read them.
     fn read(
         db: &SharedDb,
         row: &db::Participant,
+        own: &[db::Session],
+        catches: HashMap<i64, BTreeMap<usize, CatchAnswer>>,
         planned: &[Planned],
         queries: usize,
     ) -> Result<Loaded> {
-        let (own, catches, failed_noted) = {
-            let db = lock(db);
-            let own = db.sessions_of(row.id)?;
-            let mut catches = HashMap::new();
-            for s in &own {
-                let answers = db.catches(Some(s.id))?;
-                if !answers.is_empty() {
-                    catches.insert(s.id, answers.into_iter().map(|a| (a.slot, a)).collect());
-                }
-            }
-            // Shown the `failed` code once, their study ended there: it is not reopened.
-            let failed = db
-                .last_participant_event(row.id, EventKind::FailedShown)?
-                .is_some();
-            (own, catches, failed)
-        };
+        // Shown the `failed` code once, their study ended there: it is not reopened.
+        let failed_noted = lock(db)
+            .last_participant_event(row.id, EventKind::FailedShown)?
+            .is_some();
         let number = own.iter().take_while(|s| s.finished_at.is_some()).count();
         let shown = planned
             .get(number.min(planned.len().saturating_sub(1)))
@@ -1110,7 +1131,6 @@ impl Loaded {
                 failed_noted,
             },
             catches,
-            failed_noted,
             opened: row.opened_at.is_some() || row.external_id.is_some(),
         })
     }
@@ -1193,6 +1213,7 @@ pub fn run(options: Options) -> Result<()> {
         goal: first_run.goal,
         server: server.clone(),
     });
+    let mut catches = by_session(db.catches(None)?);
     let db: SharedDb = Arc::new(Mutex::new(db));
     lock(&db).event(
         &now(),
@@ -1233,7 +1254,17 @@ pub fn run(options: Options) -> Result<()> {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
-        let loaded = Loaded::read(&db, row, &planned, settings.queries)?;
+        let own: Vec<db::Session> = sessions
+            .iter()
+            .filter(|s| s.participant == row.id)
+            .cloned()
+            .collect();
+        let mine = own
+            .iter()
+            .filter_map(|s| catches.remove_entry(&s.id))
+            .collect();
+        let loaded = Loaded::read(&db, row, &own, mine, &planned, settings.queries)?;
+        let failed_noted = loaded.view.failed_noted;
         participants.push(Arc::new(Participant {
             id: row.id,
             label: row.label.clone(),
@@ -1246,7 +1277,7 @@ pub fn run(options: Options) -> Result<()> {
                 learner: None,
                 inbox: loaded.inbox,
             }),
-            failed: AtomicBool::new(loaded.failed_noted),
+            failed: AtomicBool::new(failed_noted),
             opened: AtomicBool::new(loaded.opened),
             // A study of its own is this server's alone; a shared one's participants are
             // taken one by one as they come.
