@@ -10,7 +10,8 @@ use super::api::Page;
 use super::pictures;
 use super::session::{Message, Outcome, ShownQuery};
 use anyhow::{bail, Context, Result};
-use gem_driver::{state_json, Driver, ResolvedRun, Start};
+use gem_driver::{state_json, Driver, ResolvedRun, Scoring, Start};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// The learner of one session.
@@ -36,8 +37,9 @@ impl SessionLearner {
 
     /// Applies the answers `page`'s session logged after the checkpoint: the server stopped
     /// between logging an answer and checkpointing its effect (or between logging an undo and
-    /// taking it back).
-    pub fn catch_up(&mut self, page: &impl Page) -> Result<()> {
+    /// taking it back). Returns their scorings, still to run or to leave to
+    /// `driver.record_answer()`.
+    pub fn catch_up(&mut self, page: &impl Page) -> Result<Vec<Arc<Scoring>>> {
         let logged = page.session().logged().to_vec();
         let driver = &mut self.driver;
         let log_name = driver.run.dir.display().to_string();
@@ -51,6 +53,7 @@ impl SessionLearner {
                 logged.len()
             );
         }
+        let mut scorings = Vec::new();
         for record in &logged[done..] {
             page.session()
                 .think(format!("replaying answer {}", record.query_id + 1));
@@ -61,9 +64,9 @@ impl SessionLearner {
                     record.query_id + 1
                 );
             }
-            driver.resolve(record.answer)?;
+            scorings.push(driver.apply_answer(record.answer)?);
         }
-        Ok(())
+        Ok(scorings)
     }
 
     /// Whether the budget is used up.
@@ -103,14 +106,14 @@ impl SessionLearner {
         Ok(())
     }
 
-    /// Applies what the page handed over.
-    pub fn apply(&mut self, message: Message) -> Result<()> {
+    /// Applies what the page handed over; an answer's scoring, still to run or to leave to
+    /// `driver.record_answer()`.
+    pub fn apply(&mut self, message: Message) -> Result<Option<Arc<Scoring>>> {
         self.since = Instant::now();
         match message {
-            Message::Answer(answer) => self.driver.apply_answer(answer)?,
-            Message::Undo => self.driver.undo()?,
+            Message::Answer(answer) => self.driver.apply_answer(answer).map(Some),
+            Message::Undo => self.driver.undo().map(|()| None),
         }
-        Ok(())
     }
 
     /// Ends the run (the driver's PNGs and `summary.json`) and returns the learned goal in

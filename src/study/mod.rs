@@ -4,7 +4,8 @@
 //!
 //! `create` writes the database ([`db`]) with every participant's sessions in a balanced order
 //! ([`order`]); `serve` ([`server`]) shows each link `gem serve`'s page and runs every
-//! session's learner on a shared pool of workers ([`pool`]); `status` ([`status`]) and `report`
+//! session's learner on a shared pool of workers ([`pool`]), each answer scored for the report
+//! at the lowest CPU priority ([`scorer`]); `status` ([`status`]) and `report`
 //! ([`report`], [`figure`]) read the database and the sessions' run directories; [`quality`]
 //! measures agreement across participants and each one's error rate on the catch queries.
 
@@ -16,6 +17,7 @@ pub mod order;
 pub mod pool;
 pub mod quality;
 pub mod report;
+pub mod scorer;
 pub mod server;
 pub mod status;
 pub mod store;

@@ -3,8 +3,7 @@
 //! A job is a participant's index and how urgent it is; what it does is the caller's.
 //!
 //! Two kinds of job: an urgent one (someone waits for their next query) is always taken before
-//! a background one (scoring an answer for the report, which nobody waits for), so that the
-//! scoring fills the time the participants spend thinking.
+//! a background one (logging answers a scorer has scored, which nobody waits for).
 
 use crate::serve::api::lock;
 use anyhow::{Context, Result};

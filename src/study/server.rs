@@ -25,6 +25,7 @@ use super::catch::{self, CatchItem, Schedule, Slot as Place};
 use super::create::{completion_redirect, join_path, session_spec};
 use super::db::{self, CatchAnswer, Consent, Db, EventKind, ExternalId, Joined, Protocol};
 use super::pool::{self, Urgency};
+use super::scorer::{self, Scorers};
 use super::status;
 use super::store::Location;
 use crate::error::bad_input;
@@ -253,6 +254,7 @@ pub struct Participant {
     /// Held while an answer or an undo is taken: the catch on screen cannot change under it.
     catches: Mutex<Catches>,
     jobs: pool::Queue,
+    scorers: Arc<Scorers>,
 }
 
 /// What the page waits for now, in the places the page knows.
@@ -507,9 +509,9 @@ impl Participant {
         }
     }
 
-    /// The background job: the last answer's scoring, logs and checkpoint, if they still wait
-    /// (the next answer's job does them first otherwise).
-    fn score_last_answer(&self) {
+    /// The background job, once a scorer scored an answer: the logs (and, once no answer is
+    /// left unscored, the checkpoint) of the answers scored so far.
+    fn log_scored_answers(&self) {
         if !*lock(&self.claimed) {
             return;
         }
@@ -520,7 +522,7 @@ impl Participant {
         let Some(learner) = slot.learner.as_mut() else {
             return;
         };
-        if let Err(err) = learner.driver.record_answer() {
+        if let Err(err) = learner.driver.record_scored() {
             drop(slot);
             self.fail(&err);
         }
@@ -560,17 +562,15 @@ impl Participant {
             let Slot { learner, inbox } = slot;
             let learner = learner.as_mut().context("the learner is open")?;
             while let Ok(message) = inbox.try_recv() {
-                learner.apply(message)?;
+                if let Some(scoring) = learner.apply(message)? {
+                    self.scorers.send(self.index, scoring);
+                }
                 moved = true;
             }
             if !learner.done() {
                 if moved {
                     learner.ask_next(self)?;
                     self.record_query(planned.id, learner)?;
-                    if learner.driver.has_unrecorded_answer() {
-                        // The last answer's scoring and logs, once no one waits for a query.
-                        self.jobs.send(self.index, Urgency::Background);
-                    }
                 }
                 return Ok(());
             }
@@ -617,7 +617,9 @@ impl Participant {
         self.prepared(number)?;
         let run = resolve(&planned.spec)?.for_annotator(&self.label)?;
         let mut learner = SessionLearner::open(run)?;
-        learner.catch_up(self)?;
+        for scoring in learner.catch_up(self)? {
+            self.scorers.send(self.index, scoring);
+        }
         lock(&self.view).ready = true;
         let db = lock(&self.db);
         let resumed = learner.driver.answered();
@@ -1231,10 +1233,16 @@ pub fn run(options: Options) -> Result<()> {
             if let Some(p) = all.get().and_then(|all| all.get(index)) {
                 match urgency {
                     Urgency::Now => p.advance(),
-                    Urgency::Background => p.score_last_answer(),
+                    Urgency::Background => p.log_scored_answers(),
                 }
             }
         })?
+    };
+    let scorers = {
+        let jobs = jobs_tx.clone();
+        Arc::new(scorer::start(workers, move |index| {
+            jobs.send(index, Urgency::Background)
+        })?)
     };
     let mut participants = Vec::with_capacity(rows.len());
     for (index, row) in rows.iter().enumerate() {
@@ -1289,6 +1297,7 @@ pub fn run(options: Options) -> Result<()> {
             }),
             sessions: planned,
             jobs: jobs_tx.clone(),
+            scorers: Arc::clone(&scorers),
         }));
     }
     let participants: Arc<[Arc<Participant>]> = participants.into();

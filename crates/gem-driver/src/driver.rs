@@ -2,7 +2,7 @@
 
 use crate::error::bad_input;
 use crate::files::{read_text, write_atomic};
-use crate::learner::{Learner, Step};
+use crate::learner::{Learner, RewardCopy, Step};
 use crate::phase1;
 use crate::run_dir::{RunDir, RunLock};
 use crate::spec::ResolvedRun;
@@ -10,7 +10,7 @@ use crate::summary::{
     edges_json, mappings_json, ExecutedScore, Metrics, Summary, TrueHypothesisScore,
 };
 use anyhow::{bail, Context, Result};
-use gem_learn::goal_search::{self, GoalChoice};
+use gem_learn::goal_search::{self, GoalChoice, GoalSearchConfig};
 use gem_learn::graph::Graph;
 use gem_learn::nn::EdgeMlp;
 use gem_learn::oracle::{Answer, Oracle, Query};
@@ -18,10 +18,12 @@ use gem_learn::scoring::{self, Evaluation, OracleLine, OracleLineConfig};
 use gem_learn::seed::Seeds;
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
+use std::collections::VecDeque;
+use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 use watchmove::render::{render_gif, render_png, Animation, EdgeMark, Frame, Scene};
 use watchmove::state::state_json;
-use watchmove::{Demonstration, State};
+use watchmove::{Demonstration, Goal, Scenario, State};
 
 /// Width of the run's pictures, in pixels.
 const PICTURE_PX: u32 = 480;
@@ -53,12 +55,69 @@ pub struct Driver {
     keep_undo_point: bool,
     /// The learner's checkpoint before the last answer, while it may be taken back.
     undo_point: Option<String>,
-    /// An answer applied to the learner whose scoring, logs and checkpoint wait for
-    /// [`Driver::record_answer`] (with the undo point taken before it).
-    unrecorded: Option<(Step, Option<String>)>,
+    /// Answers applied to the learner whose scoring, logs and checkpoint wait for
+    /// [`Driver::record_answer`], oldest first.
+    unrecorded: VecDeque<Unrecorded>,
+    /// What every scoring reads besides the learned goal: the scenario and the true goal.
+    scored_on: Arc<(Scenario, Goal)>,
     /// The run directory, held for this driver alone until it is dropped or closed
     /// ([`Driver::close`]).
     lock: Option<RunLock>,
+}
+
+/// An answer applied to the learner, not logged yet: [`Driver::apply_answer`].
+struct Unrecorded {
+    step: Step,
+    /// The learner's checkpoint before the answer, when undo points are kept.
+    before: Option<String>,
+    scoring: Arc<Scoring>,
+    /// The learner's test hypothesis after the answer.
+    test_graph: Option<Graph>,
+    /// The run's wall time when the answer was applied.
+    wall_s: f64,
+}
+
+/// The evaluation of the learned goal after one answer ([`Driver::evaluate`]), holding a copy
+/// of that goal so that it runs on any thread, at any time after; once.
+pub struct Scoring {
+    reward: RewardCopy,
+    scored_on: Arc<(Scenario, Goal)>,
+    search: GoalSearchConfig,
+    rng: ChaCha8Rng,
+    evaluation: OnceLock<Evaluation>,
+}
+
+impl Scoring {
+    /// Runs the evaluation, unless it has run. A thread that finds it running elsewhere runs
+    /// it too rather than wait (the other may be a low-priority one; both get the same result,
+    /// from the same stream, and the first kept).
+    pub fn run(&self) -> &Evaluation {
+        if let Some(evaluation) = self.evaluation.get() {
+            return evaluation;
+        }
+        let (scenario, goal) = &*self.scored_on;
+        let evaluation = scoring::evaluate(
+            scenario,
+            goal,
+            self.reward.reward().as_ref(),
+            &self.search,
+            1,
+            &mut self.rng.clone(),
+        );
+        self.evaluation.get_or_init(|| evaluation)
+    }
+
+    /// Whether it has run.
+    pub fn is_done(&self) -> bool {
+        self.evaluation.get().is_some()
+    }
+
+    fn into_evaluation(self) -> Evaluation {
+        self.run();
+        self.evaluation
+            .into_inner()
+            .expect("an evaluation that has run holds its result")
+    }
 }
 
 /// What [`Driver::finish`] produced.
@@ -113,6 +172,7 @@ impl Driver {
                 write_atomic(&path, text.as_bytes())?;
             }
         }
+        let scored_on = Arc::new((run.scenario.clone(), run.goal.clone()));
         Ok(Driver {
             run,
             demo,
@@ -123,7 +183,8 @@ impl Driver {
             wall: (previous_wall, Instant::now()),
             keep_undo_point: false,
             undo_point: None,
-            unrecorded: None,
+            unrecorded: VecDeque::new(),
+            scored_on,
             lock: Some(lock),
         })
     }
@@ -149,7 +210,10 @@ impl Driver {
 
     /// Whether the last answer can be taken back.
     pub fn can_undo(&self) -> bool {
-        self.undo_point.is_some() && !self.logged.is_empty()
+        match self.unrecorded.back() {
+            Some(last) => last.before.is_some(),
+            None => self.undo_point.is_some() && !self.logged.is_empty(),
+        }
     }
 
     /// Takes the last answer back: the learner returns exactly to its state before that
@@ -157,7 +221,9 @@ impl Driver {
     /// picture and the checkpoint follow. One answer only: the one before it stays.
     pub fn undo(&mut self) -> Result<()> {
         self.held()?;
-        self.record_answer()?;
+        if let Some(last) = self.unrecorded.back() {
+            return self.undo_unrecorded(last.before.clone());
+        }
         let Some(before) = self.undo_point.take() else {
             return Err(bad_input("there is no answer to take back"));
         };
@@ -185,6 +251,40 @@ impl Driver {
                 .with_context(|| format!("cannot remove {}", picture.display()))?;
         }
         self.checkpoint()?;
+        let kept = self.run.dir.undo_point();
+        if kept.exists() {
+            std::fs::remove_file(&kept)
+                .with_context(|| format!("cannot remove {}", kept.display()))?;
+        }
+        Ok(())
+    }
+
+    /// [`Driver::undo`] of an answer not recorded yet: nothing on disk is ahead of the learner
+    /// state `before` it but the undo point, which goes.
+    fn undo_unrecorded(&mut self, before: Option<String>) -> Result<()> {
+        let Some(before) = before else {
+            return Err(bad_input("there is no answer to take back"));
+        };
+        let restored = Learner::restore(
+            &self.run.method_config,
+            &self.run.scenario,
+            self.r0.as_ref(),
+            &before,
+        )
+        .context("the state kept before the last answer is damaged")?;
+        if restored.iteration() + 1 != self.learner.iteration() {
+            bail!("the kept state is not the one before the last answer");
+        }
+        self.learner = restored;
+        self.unrecorded.pop_back();
+        // One answer only: the ones before it can no longer be taken back.
+        for earlier in &mut self.unrecorded {
+            earlier.before = None;
+        }
+        self.undo_point = None;
+        if self.unrecorded.is_empty() {
+            self.checkpoint()?;
+        }
         let kept = self.run.dir.undo_point();
         if kept.exists() {
             std::fs::remove_file(&kept)
@@ -223,7 +323,7 @@ impl Driver {
     /// Writes the learner's whole state (with a pending query, if any) to `state.json`.
     pub fn checkpoint(&self) -> Result<()> {
         self.held()?;
-        if self.unrecorded.is_some() {
+        if !self.unrecorded.is_empty() {
             // Its log line is not written: a checkpoint never runs ahead of the logs.
             bail!("the last answer is not recorded yet (Driver::record_answer)");
         }
@@ -242,38 +342,71 @@ impl Driver {
     /// Applies `answer` to the waiting query and returns at once, leaving its scoring, logs
     /// and checkpoint to [`Driver::record_answer`]: a front end shows the next query first,
     /// since scoring the learned goal (which nobody waits for) is most of an answer's time.
-    /// Until then the run on disk is as before the answer; every other call that reads or
-    /// writes the logs records it first.
-    pub fn apply_answer(&mut self, answer: Answer) -> Result<()> {
+    /// Answers may pile up unrecorded; until they are recorded the run on disk is as before
+    /// the first of them (a restart replays them), and [`Driver::checkpoint`] and
+    /// [`Driver::finish`] refuse. The returned scoring may be run on any thread
+    /// ([`Scoring::run`]) before [`Driver::record_scored`] logs it.
+    pub fn apply_answer(&mut self, answer: Answer) -> Result<Arc<Scoring>> {
         self.held()?;
-        self.record_answer()?;
         let before = self.undo_point_now()?;
         let step = self.learner.resolve(answer)?;
-        self.unrecorded = Some((step, before));
-        Ok(())
+        let unrecorded = self.unrecorded_step(step, before);
+        let scoring = Arc::clone(&unrecorded.scoring);
+        self.unrecorded.push_back(unrecorded);
+        Ok(scoring)
     }
 
     /// Whether an answer waits for [`Driver::record_answer`].
     pub fn has_unrecorded_answer(&self) -> bool {
-        self.unrecorded.is_some()
+        !self.unrecorded.is_empty()
     }
 
-    /// Scores, logs and checkpoints the answer [`Driver::apply_answer`] applied, if one waits
-    /// (with the next query pending in the checkpoint, if one was prepared meanwhile).
+    /// Scores (where no thread has yet), logs and checkpoints every answer
+    /// [`Driver::apply_answer`] applied, in order; the last one's metrics, if any waited.
     pub fn record_answer(&mut self) -> Result<Option<&Metrics>> {
-        let Some((step, before)) = self.unrecorded.take() else {
+        if self.unrecorded.is_empty() {
             return Ok(None);
-        };
-        self.record(&step, before).map(Some)
+        }
+        while let Some(unrecorded) = self.unrecorded.pop_front() {
+            self.record(unrecorded)?;
+        }
+        Ok(self.logged.last().map(|(_, m)| m))
+    }
+
+    /// Logs the unrecorded answers whose scoring has run, oldest first, up to the first that
+    /// has not (the logs stay in order); checkpoints once none is left. How many it logged.
+    pub fn record_scored(&mut self) -> Result<usize> {
+        self.held()?;
+        let mut recorded = 0;
+        while self.unrecorded.front().is_some_and(|u| u.scoring.is_done()) {
+            let unrecorded = self.unrecorded.pop_front().context("one waits")?;
+            self.record(unrecorded)?;
+            recorded += 1;
+        }
+        Ok(recorded)
     }
 
     /// One query with `oracle` answering: prepare, ask, resolve.
     pub fn step(&mut self, oracle: &mut dyn Oracle) -> Result<&Metrics> {
         self.held()?;
+        self.record_answer()?;
         self.learner.prepare()?;
         let before = self.undo_point_now()?;
         let step = self.learner.step(oracle)?;
-        self.record(&step, before)
+        let unrecorded = self.unrecorded_step(step, before);
+        self.record(unrecorded)?;
+        Ok(&self.logged.last().expect("just recorded").1)
+    }
+
+    /// A step just taken, with what its scoring and log line need from this moment.
+    fn unrecorded_step(&self, step: Step, before: Option<String>) -> Unrecorded {
+        Unrecorded {
+            step,
+            before,
+            scoring: Arc::new(self.scoring_now()),
+            test_graph: self.learner.inferred_graph().cloned(),
+            wall_s: self.wall.0 + self.wall.1.elapsed().as_secs_f64(),
+        }
     }
 
     /// Lets go of the run directory before the driver is dropped, so that another process
@@ -300,18 +433,26 @@ impl Driver {
         Ok(())
     }
 
-    /// The learner's state now, kept on disk before an answer when undo points are kept.
+    /// The learner's state now, kept in memory before an answer when undo points are kept
+    /// (on disk with the checkpoint that follows it: [`Driver::record`]).
     fn undo_point_now(&self) -> Result<Option<String>> {
         if !self.keep_undo_point {
             return Ok(None);
         }
-        let before = self.learner.checkpoint()?;
-        write_atomic(&self.run.dir.undo_point(), before.as_bytes())?;
-        Ok(Some(before))
+        self.learner.checkpoint().map(Some)
     }
 
-    fn record(&mut self, step: &Step, before: Option<String>) -> Result<&Metrics> {
-        let evaluation = self.evaluate();
+    /// Scores `unrecorded` (unless a thread has), writes its picture and log line, and, once no
+    /// answer is left unrecorded, the undo point and the checkpoint.
+    fn record(&mut self, unrecorded: Unrecorded) -> Result<()> {
+        let Unrecorded {
+            step,
+            before,
+            scoring,
+            test_graph,
+            wall_s,
+        } = unrecorded;
+        let evaluation = scoring.run();
         let accepted = self.metrics().last().map_or(0, |m| m.accepted)
             + usize::from(step.answer == Some(Answer::Accept));
         let metrics = Metrics {
@@ -320,35 +461,45 @@ impl Driver {
             verdict: step.query.as_ref().map(|q| self.run.goal.holds(q)),
             accepted,
             graph: step.current.to_string(),
-            test_graph: self.learner.inferred_graph().cloned(),
+            test_graph,
             r_eval: evaluation.r_eval,
             success: evaluation.success_rate == 1.0,
             lenient_success: evaluation.lenient_success_rate == 1.0,
             displacement: evaluation.displacement,
-            wall_s: self.wall.0 + self.wall.1.elapsed().as_secs_f64(),
+            wall_s,
         };
-        self.write_query_picture(step)?;
+        self.write_query_picture(&step)?;
         self.logs.push(&step.record, &metrics)?;
         self.logs.write(&self.run)?;
-        self.logged.push((step.record.clone(), metrics));
-        // The learner's state last: a run killed before this line redoes this query on resume.
-        self.checkpoint()?;
+        self.logged.push((step.record, metrics));
         self.undo_point = before;
-        Ok(&self.logged.last().expect("just pushed").1)
+        if self.unrecorded.is_empty() {
+            // The learner's state last: a run killed before this line redoes these queries on
+            // resume (and its undo point just before, so the two never disagree for long).
+            if let Some(before) = &self.undo_point {
+                write_atomic(&self.run.dir.undo_point(), before.as_bytes())?;
+            }
+            self.checkpoint()?;
+        }
+        Ok(())
     }
 
     /// The learned goal in every test layout, scored against the true goal: the experimenter's
     /// evaluation after the latest answer, its candidates drawn from the run's
     /// [`scoring::EVALUATION_STREAM`] indexed by the query.
     pub fn evaluate(&self) -> Evaluation {
-        scoring::evaluate(
-            &self.run.scenario,
-            &self.run.goal,
-            self.learner.test_reward().as_ref(),
-            &self.run.config.goal_search,
-            1,
-            &mut self.evaluation_rng(),
-        )
+        self.scoring_now().into_evaluation()
+    }
+
+    /// The evaluation after the latest answer, to be run now or later.
+    fn scoring_now(&self) -> Scoring {
+        Scoring {
+            reward: self.learner.test_reward_copy(),
+            scored_on: Arc::clone(&self.scored_on),
+            search: self.run.config.goal_search,
+            rng: self.evaluation_rng(),
+            evaluation: OnceLock::new(),
+        }
     }
 
     /// The learner's test-time goal choice from any feasible `layout`, with the method's goal
@@ -378,7 +529,7 @@ impl Driver {
     /// hypothesis's score.
     pub fn finish(&self) -> Result<Finished> {
         self.held()?;
-        if self.unrecorded.is_some() {
+        if !self.unrecorded.is_empty() {
             bail!("the last answer is not recorded yet (Driver::record_answer)");
         }
         let run = &self.run;

@@ -13,11 +13,11 @@ use anyhow::{Context, Result};
 use gem_learn::gem::{GemConfig, GemLoop, GemState, Method};
 use gem_learn::goal_search::GoalSearchConfig;
 use gem_learn::graph::Graph;
-use gem_learn::inquiry::{InquiryConfig, InquiryLoop, InquiryState};
+use gem_learn::inquiry::{HypothesisReward, InquiryConfig, InquiryLoop, InquiryState};
 use gem_learn::nn::{EdgeInput, EdgeMlp};
 use gem_learn::oracle::{Answer, Oracle, Query};
-use gem_learn::request::{RequestConfig, RequestLoop, RequestState};
-use gem_learn::reward::{GraphReward, TestReward};
+use gem_learn::request::{EnsembleReward, RequestConfig, RequestLoop, RequestState};
+use gem_learn::reward::{GraphReward, Progress, ProgressReward, TestReward};
 use gem_learn::scoring::{self, Evaluation};
 use gem_learn::seed::Seeds;
 use serde::{Deserialize, Serialize};
@@ -195,6 +195,66 @@ pub struct FixedReward {
 #[derive(Serialize, Deserialize)]
 struct FixedState {
     iteration: usize,
+}
+
+/// What a learner's test reward reads, owned: [`Learner::test_reward_copy`].
+#[derive(Debug, Clone)]
+pub enum RewardCopy {
+    /// A network on a graph (`mairl`, the perturbation loop), read as progress or raw.
+    Graph {
+        /// The network.
+        net: EdgeMlp<f32>,
+        /// The graph it reads.
+        graph: Graph,
+        /// The scale it is read in, if read as progress.
+        progress: Option<Progress>,
+    },
+    /// A hypothesis of the hypothesis-testing loop.
+    Hypothesis {
+        /// The hypothesis.
+        graph: Graph,
+        /// The state whose offsets its edges keep.
+        reference: State,
+    },
+    /// ReQueST's ensemble.
+    Ensemble {
+        /// The members.
+        members: Vec<EdgeMlp<f32>>,
+        /// Objects of the scenario.
+        num_objects: usize,
+    },
+}
+
+impl RewardCopy {
+    /// The test reward it holds.
+    pub fn reward(&self) -> Box<dyn TestReward + '_> {
+        match self {
+            RewardCopy::Graph {
+                net,
+                graph,
+                progress,
+            } => {
+                let reward = GraphReward { net, graph };
+                match progress {
+                    Some(progress) => Box::new(ProgressReward {
+                        reward,
+                        progress: *progress,
+                    }),
+                    None => Box::new(reward),
+                }
+            }
+            RewardCopy::Hypothesis { graph, reference } => {
+                Box::new(HypothesisReward { graph, reference })
+            }
+            RewardCopy::Ensemble {
+                members,
+                num_objects,
+            } => Box::new(EnsembleReward {
+                members,
+                num_objects: *num_objects,
+            }),
+        }
+    }
 }
 
 /// One method's learner in a run.
@@ -408,6 +468,40 @@ impl Learner {
             Learner::Inquiry(inquiry) => Box::new(inquiry.goal_reward()),
             Learner::Gem(gem) => gem.goal_reward(),
             Learner::Request(request) => Box::new(request.test_reward()),
+        }
+    }
+
+    /// A copy of what [`Learner::test_reward`] reads, so that the learned goal of this moment
+    /// can be scored later, on another thread, after the learner has moved on.
+    pub fn test_reward_copy(&self) -> RewardCopy {
+        match self {
+            Learner::Fixed(fixed) => RewardCopy::Graph {
+                net: fixed.r0.clone(),
+                graph: fixed.graph.clone(),
+                progress: None,
+            },
+            Learner::Inquiry(inquiry) => {
+                let reward = inquiry.goal_reward();
+                RewardCopy::Hypothesis {
+                    graph: reward.graph.clone(),
+                    reference: reward.reference.clone(),
+                }
+            }
+            Learner::Gem(gem) => {
+                let (graph, net) = gem.test_reward();
+                RewardCopy::Graph {
+                    net: net.clone(),
+                    graph: graph.clone(),
+                    progress: gem.goal_progress(),
+                }
+            }
+            Learner::Request(request) => {
+                let reward = request.test_reward();
+                RewardCopy::Ensemble {
+                    members: reward.members.to_vec(),
+                    num_objects: reward.num_objects,
+                }
+            }
         }
     }
 

@@ -33,9 +33,9 @@ mod spec;
 mod summary;
 mod task_source;
 
-pub use driver::{edge_marks, Driver, Finished, Start};
+pub use driver::{edge_marks, Driver, Finished, Scoring, Start};
 pub use error::{bad_input, BadInput};
-pub use learner::{parse_edge_input, Learner, MethodConfig, MethodName, Step};
+pub use learner::{parse_edge_input, Learner, MethodConfig, MethodName, RewardCopy, Step};
 pub use run_dir::{RunDir, RunLock};
 pub use spec::{
     logged_queries, resolve, resolve_task, ResolvedRun, RunConfig, RunSpec, RunStatus, Tuning,

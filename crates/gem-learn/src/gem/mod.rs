@@ -267,17 +267,18 @@ impl GemLoop {
         net: &'a EdgeMlp<f32>,
     ) -> Box<dyn TestReward + 'a> {
         let reward = GraphReward { net, graph };
-        if self.config.progress_rewards {
-            Box::new(ProgressReward {
-                reward,
-                progress: Progress {
-                    cap: self.config.goal_progress_cap,
-                    ..self.progress()
-                },
-            })
-        } else {
-            Box::new(reward)
+        match self.goal_progress() {
+            Some(progress) => Box::new(ProgressReward { reward, progress }),
+            None => Box::new(reward),
         }
+    }
+
+    /// The scale the goal search reads the network's reward in, if it reads it as progress.
+    pub fn goal_progress(&self) -> Option<Progress> {
+        self.config.progress_rewards.then(|| Progress {
+            cap: self.config.goal_progress_cap,
+            ..self.progress()
+        })
     }
 
     /// `start` fine-tuned under `graph` on all the evidence so far with the test choice's
