@@ -575,3 +575,47 @@ fn bad_oracle_specs_exit_2_with_the_allowed_forms_and_write_nothing() {
     assert_bad_input(&experiment, "skips:2");
     assert_eq!(std::fs::read_dir(runs.path()).expect("dir").count(), 0);
 }
+
+#[test]
+fn tuning_flags_a_method_has_no_use_for_are_warned_of_and_not_recorded() {
+    let runs = tempfile::tempdir().expect("temp dir");
+    let runs_dir = runs.path().to_str().expect("utf-8 path");
+    let run = |extra: &[&str]| {
+        let base = ["run", "task9", "--queries", "1", "--eval-layouts", "0"];
+        gem(&[&base[..], &["--runs-dir", runs_dir], extra].concat())
+    };
+    let tuned = run(&[
+        "--mairl-steps",
+        "3000",
+        "--finetune-steps",
+        "50",
+        "--edge-input",
+        "absolute",
+    ]);
+    assert!(tuned.status.success(), "{tuned:?}");
+    let stderr = String::from_utf8_lossy(&tuned.stderr);
+    assert!(
+        stderr.contains(
+            "warning: `gem` has no use for --mairl-steps, --finetune-steps, --edge-input: \
+             ignored, and not recorded in config.toml"
+        ),
+        "{stderr}"
+    );
+    let config = std::fs::read_to_string(runs.path().join("task9/gem/seed0/config.toml"))
+        .expect("config.toml");
+    assert!(
+        !config.contains("3000") && !config.contains("absolute"),
+        "{config}"
+    );
+    // The same run without the flags is the same configuration: it resumes.
+    let resumed = run(&["--resume"]);
+    assert!(resumed.status.success(), "{resumed:?}");
+    assert!(!String::from_utf8_lossy(&resumed.stderr).contains("no use for"));
+    // A method that uses a flag hears nothing of it, and records it.
+    let request = run(&["--method", "request", "--finetune-steps", "50"]);
+    assert!(request.status.success(), "{request:?}");
+    assert!(!String::from_utf8_lossy(&request.stderr).contains("no use for"));
+    let config = std::fs::read_to_string(runs.path().join("task9/request/seed0/config.toml"))
+        .expect("config.toml");
+    assert!(config.contains("pretrain_steps = 50"), "{config}");
+}

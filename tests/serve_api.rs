@@ -654,3 +654,29 @@ fn the_last_answer_can_be_taken_back_and_the_learner_returns_exactly() {
     assert_eq!(replayed["goal_states"], summary["goal_states"]);
     assert_eq!(replayed["annotator"], "undoer");
 }
+
+#[test]
+fn gem_serve_warns_of_the_tuning_flags_its_method_has_no_use_for() {
+    let runs = tempfile::tempdir().expect("temp dir");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_gem"))
+        .args(["serve", "task9", "--port", "0", "--queries", "1"])
+        .args(["--mairl-steps", "3000", "--edge-input", "absolute"])
+        .arg("--runs-dir")
+        .arg(runs.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("gem serve starts");
+    let stdout = child.stdout.take().expect("piped stdout");
+    let listening = std::io::BufRead::lines(std::io::BufReader::new(stdout))
+        .map_while(Result::ok)
+        .any(|line| line.starts_with("open http://"));
+    assert!(listening, "gem serve prints its URL");
+    child.kill().expect("stops");
+    let output = child.wait_with_output().expect("exits");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("warning: `gem` has no use for --mairl-steps, --edge-input:"),
+        "{stderr}"
+    );
+}

@@ -874,3 +874,34 @@ fn drop_study(url: &str, name: &str) {
         .batch_execute(&format!("DROP SCHEMA IF EXISTS \"gem_{name}\" CASCADE"))
         .expect("the study dropped");
 }
+
+#[test]
+fn study_create_warns_of_the_tuning_flags_each_method_has_no_use_for() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let study = dir.path().join("study");
+    let created = gem(&[
+        "study",
+        "create",
+        "task9",
+        "--methods",
+        "gem,request",
+        "--participants",
+        "1",
+        "--mairl-steps",
+        "3000",
+        "--finetune-steps",
+        "50",
+        "--out",
+        &study.to_string_lossy(),
+    ]);
+    assert!(created.status.success(), "{created:?}");
+    let stderr = String::from_utf8_lossy(&created.stderr);
+    assert!(
+        stderr.contains("warning: `gem` has no use for --mairl-steps, --finetune-steps:"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("warning: `request` has no use for --mairl-steps:"),
+        "{stderr}"
+    );
+}

@@ -17,8 +17,9 @@ use anyhow::Context;
 use gem_driver::error::is_bad_input;
 use gem_driver::{parse_edge_input, resolve_task, Driver, MethodName, RunSpec, RunStatus, Start};
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArrayDyn};
-use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyUserWarning, PyValueError};
 use pyo3::prelude::*;
+use std::ffi::CString;
 use std::path::PathBuf;
 
 /// A run of a method on a task: its learner, its directory and the experimenter's evaluation.
@@ -78,6 +79,13 @@ impl Learner {
             oracle: parse_spec(oracle_spec)?,
             eval_layouts,
         };
+        if let Some(warning) = spec
+            .tuning()
+            .unused_warning(spec.method, |name| format!("{name}="))
+        {
+            let message = CString::new(warning).unwrap_or_default();
+            PyErr::warn(py, &py.get_type::<PyUserWarning>(), &message, 1)?;
+        }
         let run = resolve_task(&spec, task.to_task()).map_err(run_error)?;
         // The driver's own refusals name the command line's `--resume`; a Python caller is told
         // in its terms (resuming, the driver checks the configuration itself).

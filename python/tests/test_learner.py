@@ -320,3 +320,11 @@ def test_heavy_calls_release_the_gil(task, tmp_path):
     # With the GIL held for the whole call, the other thread would not tick at all meanwhile.
     assert len(during) > 2
     assert np.diff([start, *during, end]).max() < 0.5 * (end - start)
+
+
+def test_settings_a_method_has_no_use_for_are_warned_of_and_not_recorded(task, tmp_path):
+    with pytest.warns(UserWarning, match="`gem` has no use for mairl_steps=, finetune_steps="):
+        learner = gem.Learner(task, queries=1, runs_dir=tmp_path, mairl_steps=3000, finetune_steps=9)
+    learner.close()
+    config = (tmp_path / TASK / "gem" / "seed0" / "config.toml").read_text()
+    assert "3000" not in config and "= 9\n" not in config

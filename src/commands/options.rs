@@ -105,6 +105,15 @@ pub struct TuningOptions {
     pub edge_input: Option<EdgeInput>,
 }
 
+/// Warns on stderr of the tuning flags `method` has no use for (the run leaves them out).
+pub fn warn_of_unused(tuning: &Tuning, method: MethodName) {
+    if let Some(warning) =
+        tuning.unused_warning(method, |name| format!("--{}", name.replace('_', "-")))
+    {
+        eprintln!("warning: {warning}");
+    }
+}
+
 impl TuningOptions {
     /// The settings these options say.
     pub fn tuning(&self) -> Tuning {
@@ -127,6 +136,7 @@ impl RunOptions {
         evaluation: EvaluationOptions,
     ) -> Result<RunSpec> {
         let method: MethodName = self.method.parse().map_err(bad_input)?;
+        warn_of_unused(&tuning, method);
         Ok(RunSpec {
             task,
             task_file,

@@ -1,6 +1,6 @@
 //! `gem study`: a study of many people at once (see `crate::study` and docs/study.md).
 
-use super::options::{EvaluationOptions, ListenOptions, TuningOptions};
+use super::options::{warn_of_unused, EvaluationOptions, ListenOptions, TuningOptions};
 use crate::error::bad_input;
 use crate::files::{print_json, read_text};
 use crate::study::db::{self, Db, Protocol};
@@ -208,6 +208,10 @@ fn create_study(args: CreateArgs) -> Result<()> {
         return Err(bad_input("--duration must be a positive number of minutes"));
     }
     let tuning = args.tuning.tuning();
+    for method in &methods {
+        // Each method's sessions resolve without the flags it has no use for.
+        warn_of_unused(&tuning, *method);
+    }
     let run = RunSpec {
         task: args.task.task,
         task_file: args.task.task_file,

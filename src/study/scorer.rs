@@ -1,47 +1,46 @@
-//! The study's scorers: threads at the lowest CPU priority (`nice` 19 on Linux) that evaluate
-//! each answer's learned goal for the report. Nobody waits for that evaluation, and it is most
-//! of an answer's CPU time, so it takes only the time no query wants, in this server or in any
-//! other process on the machine (a second server of the same study, say). A scorer holds no
-//! participant's lock while it works, so a participant's next answer never waits behind it;
-//! it hands each scored answer back (`scored(index)`), and the learners' pool logs it.
+//! The study's scorers: threads at the lowest CPU priority (`nice` 19 on Linux) for the work
+//! nobody waits for — each answer's evaluation for the report (most of an answer's CPU time),
+//! and a finished session's summary — so that it takes only the CPU time no query wants, in
+//! this server or in any other process on the machine (a second server of the same study, say).
+//! A job holds no lock a query needs while it works, so no one's next query waits behind it;
+//! what it produced is taken up by the learners' pool.
 
 use crate::serve::api::lock;
 use anyhow::{Context, Result};
-use gem_driver::Scoring;
 use std::sync::mpsc::{self, Sender};
 use std::sync::{Arc, Mutex};
 
-/// The scorers' queue: send it answers to score; the scorers stop once it is dropped.
+/// A job nobody waits for.
+type Job = Box<dyn FnOnce() + Send>;
+
+/// The scorers' queue: send it jobs; the scorers stop once it is dropped.
 pub struct Scorers {
-    queue: Sender<(usize, Arc<Scoring>)>,
+    queue: Sender<Job>,
 }
 
 impl Scorers {
-    /// Queues participant `index`'s `scoring`, scored in the order sent.
-    pub fn send(&self, index: usize, scoring: Arc<Scoring>) {
-        // The scorers outlive every sender but at shutdown: then nothing is left to score.
-        let _ = self.queue.send((index, scoring));
+    /// Queues `job`, run in the order sent.
+    pub fn run(&self, job: impl FnOnce() + Send + 'static) {
+        // The scorers outlive every sender but at shutdown: then nothing is left to do.
+        let _ = self.queue.send(Box::new(job));
     }
 }
 
-/// Starts `threads` scorers, each running `scored(index)` after scoring participant `index`'s
-/// answer.
-pub fn start(threads: usize, scored: impl Fn(usize) + Send + Sync + 'static) -> Result<Scorers> {
-    let (queue, received) = mpsc::channel::<(usize, Arc<Scoring>)>();
+/// Starts `threads` scorers.
+pub fn start(threads: usize) -> Result<Scorers> {
+    let (queue, received) = mpsc::channel::<Job>();
     let received = Arc::new(Mutex::new(received));
-    let scored = Arc::new(scored);
     for scorer in 0..threads.max(1) {
-        let (received, scored) = (Arc::clone(&received), Arc::clone(&scored));
+        let received = Arc::clone(&received);
         std::thread::Builder::new()
             .name(format!("scorer-{scorer}"))
             .spawn(move || {
                 lowest_cpu_priority();
                 loop {
-                    // Held only by scorers, while one waits for the next answer.
+                    // Held only by scorers, while one waits for the next job.
                     let next = lock(&received).recv();
-                    let Ok((index, scoring)) = next else { return };
-                    scoring.run();
-                    scored(index);
+                    let Ok(job) = next else { return };
+                    job();
                 }
             })
             .context("cannot start a scoring thread")?;

@@ -46,7 +46,7 @@ use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
-use gem_driver::{resolve, state_json, MethodName, RunDir, RunSpec};
+use gem_driver::{resolve, state_json, MethodName, RunDir, RunSpec, Scoring};
 use gem_learn::oracle::Answer;
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -230,6 +230,9 @@ const MAX_CATCH_DELAY_S: f64 = 5.0;
 /// The wait before a catch query while the learner's pace is not known yet.
 const FIRST_CATCH_DELAY_S: f64 = 0.3;
 
+/// How a scorer's finishing of a session's run went: why it failed, if it did.
+type Finished = Result<(), String>;
+
 /// A participant: their link's page and their learner.
 pub struct Participant {
     id: i64,
@@ -255,6 +258,8 @@ pub struct Participant {
     catches: Mutex<Catches>,
     jobs: pool::Queue,
     scorers: Arc<Scorers>,
+    /// Sessions whose runs a scorer finishes, and how it went, by session id.
+    finishing: Mutex<Vec<(i64, Receiver<Finished>)>>,
 }
 
 /// What the page waits for now, in the places the page knows.
@@ -509,10 +514,15 @@ impl Participant {
         }
     }
 
-    /// The background job, once a scorer scored an answer: the logs (and, once no answer is
-    /// left unscored, the checkpoint) of the answers scored so far.
+    /// The background job, once a scorer did a job: the logs (and, once no answer is left
+    /// unscored, the checkpoint) of the answers scored so far, and the sessions whose runs
+    /// it finished marked so.
     fn log_scored_answers(&self) {
         if !*lock(&self.claimed) {
+            return;
+        }
+        if let Err(err) = self.mark_finished_runs() {
+            self.fail(&err);
             return;
         }
         let mut slot = lock(&self.slot);
@@ -563,7 +573,7 @@ impl Participant {
             let learner = learner.as_mut().context("the learner is open")?;
             while let Ok(message) = inbox.try_recv() {
                 if let Some(scoring) = learner.apply(message)? {
-                    self.scorers.send(self.index, scoring);
+                    self.score_later(scoring);
                 }
                 moved = true;
             }
@@ -574,25 +584,13 @@ impl Participant {
                 }
                 return Ok(());
             }
-            self.session().think("saving this session");
             // The run's own end (summary, pictures); the page shows no outcome in a study.
-            learner.driver.record_answer()?;
-            learner.driver.finish()?;
-            {
-                let db = lock(&self.db);
-                db.finish_session(planned.id, &now())?;
-                db.event(
-                    &now(),
-                    Some(self.id),
-                    Some(planned.id),
-                    EventKind::SessionFinished,
-                    "",
-                )?;
-            }
-            // Dropping the learner lets go of its run directory.
-            slot.learner = None;
+            let learner = slot.learner.take().context("the learner is open")?;
             let next = number + 1;
             if next < self.sessions.len() {
+                // The next session's first query comes first: this one is finished by a scorer,
+                // and marked finished once it is (a restart before that finishes it again).
+                self.finish_later(planned.id, learner);
                 let (session, inbox) = self.session_of(next)?;
                 slot.inbox = inbox;
                 {
@@ -602,12 +600,104 @@ impl Participant {
                 }
                 *self.session() = session;
             } else {
+                self.session().think("saving this session");
+                self.finish_now(planned.id, learner)?;
                 let mut view = lock(&self.view);
                 view.number = next;
                 view.finished = true;
                 return Ok(());
             }
         }
+    }
+
+    /// Has a scorer run `scoring`, and the pool log it.
+    fn score_later(&self, scoring: Arc<Scoring>) {
+        let (jobs, index) = (self.jobs.clone(), self.index);
+        self.scorers.run(move || {
+            scoring.run();
+            jobs.send(index, Urgency::Background);
+        });
+    }
+
+    /// Has a scorer finish session `id`'s run (its answers' scoring, its summary and pictures),
+    /// and the pool mark it finished ([`Participant::mark_finished`]).
+    fn finish_later(&self, id: i64, mut learner: SessionLearner) {
+        let (done, finished) = mpsc::channel();
+        lock(&self.finishing).push((id, finished));
+        let (jobs, index) = (self.jobs.clone(), self.index);
+        self.scorers.run(move || {
+            let mut finish = || -> Result<()> {
+                learner.driver.record_answer()?;
+                learner.driver.finish()?;
+                Ok(())
+            };
+            let result = finish().map_err(|e| format!("{e:#}"));
+            // Dropping the learner lets go of its run directory.
+            drop(learner);
+            let _ = done.send(result);
+            jobs.send(index, Urgency::Background);
+        });
+    }
+
+    /// Finishes session `id`'s run here, after the runs the scorers finish for this
+    /// participant (so that every session is finished before their study ends).
+    fn finish_now(&self, id: i64, mut learner: SessionLearner) -> Result<()> {
+        let earlier: Vec<_> = lock(&self.finishing).drain(..).collect();
+        for (earlier_id, finished) in earlier {
+            let result = finished
+                .recv()
+                .unwrap_or_else(|_| Err("its scorer stopped".to_string()));
+            self.mark_finished(earlier_id, result)?;
+        }
+        learner.driver.record_answer()?;
+        learner.driver.finish()?;
+        drop(learner);
+        self.mark_finished(id, Ok(()))
+    }
+
+    /// Records that session `id`'s run finished, or why it did not (it is finished again
+    /// after a restart, its answers all stored).
+    fn mark_finished(&self, id: i64, result: Result<(), String>) -> Result<()> {
+        let db = lock(&self.db);
+        match result {
+            Ok(()) => {
+                db.finish_session(id, &now())?;
+                db.event(
+                    &now(),
+                    Some(self.id),
+                    Some(id),
+                    EventKind::SessionFinished,
+                    "",
+                )
+            }
+            Err(why) => {
+                eprintln!(
+                    "participant {}: a session's run did not finish: {why}",
+                    self.label
+                );
+                db.event(&now(), Some(self.id), Some(id), EventKind::Failure, &why)
+            }
+        }
+    }
+
+    /// Marks the runs the scorers finished.
+    fn mark_finished_runs(&self) -> Result<()> {
+        let mut ready = Vec::new();
+        lock(&self.finishing).retain(|(id, finished)| match finished.try_recv() {
+            Ok(result) => {
+                ready.push((*id, result));
+                false
+            }
+            Err(mpsc::TryRecvError::Empty) => true,
+            Err(mpsc::TryRecvError::Disconnected) => {
+                ready.push((*id, Err("its scorer stopped".to_string())));
+                false
+            }
+        });
+        for (id, result) in ready {
+            self.mark_finished(id, result)?;
+        }
+        Ok(())
     }
 
     /// Opens session `number`'s learner (restoring it after a restart).
@@ -618,7 +708,7 @@ impl Participant {
         let run = resolve(&planned.spec)?.for_annotator(&self.label)?;
         let mut learner = SessionLearner::open(run)?;
         for scoring in learner.catch_up(self)? {
-            self.scorers.send(self.index, scoring);
+            self.score_later(scoring);
         }
         lock(&self.view).ready = true;
         let db = lock(&self.db);
@@ -1238,12 +1328,7 @@ pub fn run(options: Options) -> Result<()> {
             }
         })?
     };
-    let scorers = {
-        let jobs = jobs_tx.clone();
-        Arc::new(scorer::start(workers, move |index| {
-            jobs.send(index, Urgency::Background)
-        })?)
-    };
+    let scorers = Arc::new(scorer::start(workers)?);
     let mut participants = Vec::with_capacity(rows.len());
     for (index, row) in rows.iter().enumerate() {
         let planned = sessions
@@ -1298,6 +1383,7 @@ pub fn run(options: Options) -> Result<()> {
             sessions: planned,
             jobs: jobs_tx.clone(),
             scorers: Arc::clone(&scorers),
+            finishing: Mutex::new(Vec::new()),
         }));
     }
     let participants: Arc<[Arc<Participant>]> = participants.into();

@@ -83,7 +83,67 @@ pub struct Tuning {
     pub edge_input: Option<EdgeInput>,
 }
 
+impl Tuning {
+    /// The settings given here that `method` has no use for, by their names in a run spec
+    /// (`mairl_steps`, …): a front end warns of them, and the run resolves without them, so
+    /// that `config.toml` never records a setting the method does not read.
+    pub fn unused_by(&self, method: MethodName) -> Vec<&'static str> {
+        let phase1 = method.uses_r0();
+        let fine_tunes = matches!(method, MethodName::Gem(_) | MethodName::Request);
+        let networks = phase1 || method == MethodName::Request;
+        [
+            ("mairl_steps", self.mairl_steps.is_some() && !phase1),
+            (
+                "finetune_steps",
+                self.finetune_steps.is_some() && !fine_tunes,
+            ),
+            ("edge_input", self.edge_input.is_some() && !networks),
+        ]
+        .into_iter()
+        .filter_map(|(name, unused)| unused.then_some(name))
+        .collect()
+    }
+
+    /// A one-line warning naming the settings given here that `method` has no use for, each
+    /// as `spelled` spells it in the caller's terms (`--mairl-steps`, `mairl_steps=`); `None`
+    /// if it uses them all.
+    pub fn unused_warning(
+        &self,
+        method: MethodName,
+        spelled: impl Fn(&str) -> String,
+    ) -> Option<String> {
+        let unused = self.unused_by(method);
+        (!unused.is_empty()).then(|| {
+            let names: Vec<String> = unused.iter().map(|name| spelled(name)).collect();
+            format!(
+                "`{method}` has no use for {}: ignored, and not recorded in config.toml",
+                names.join(", ")
+            )
+        })
+    }
+
+    /// These settings without the ones `method` has no use for ([`Tuning::unused_by`]).
+    pub fn used_by(self, method: MethodName) -> Tuning {
+        let unused = self.unused_by(method);
+        let keep = |name: &str| !unused.contains(&name);
+        Tuning {
+            mairl_steps: self.mairl_steps.filter(|_| keep("mairl_steps")),
+            finetune_steps: self.finetune_steps.filter(|_| keep("finetune_steps")),
+            edge_input: self.edge_input.filter(|_| keep("edge_input")),
+        }
+    }
+}
+
 impl RunSpec {
+    /// The tuning settings this spec gives.
+    pub fn tuning(&self) -> Tuning {
+        Tuning {
+            mairl_steps: self.mairl_steps,
+            finetune_steps: self.finetune_steps,
+            edge_input: self.edge_input,
+        }
+    }
+
     /// The task this spec names.
     pub fn task_source(&self) -> Result<TaskSource> {
         TaskSource::of(self.task.as_deref(), self.task_file.as_ref())
@@ -179,16 +239,20 @@ pub fn resolve(spec: &RunSpec) -> Result<ResolvedRun> {
 /// Resolves `spec` on a task the caller has loaded already (the Python package loads it
 /// itself and shows the loader's warnings its own way); the spec's `task` and `task_file`
 /// are not read. The same task gives the same run as [`resolve`], `config.toml` included.
+/// Tuning settings the method has no use for are left out ([`Tuning::unused_by`]).
 pub fn resolve_task(spec: &RunSpec, task: Task) -> Result<ResolvedRun> {
     let (scenario, goal) = task.into_parts();
     let budget = spec.queries.or(scenario.budget).unwrap_or(DEFAULT_BUDGET);
+    let tuning = spec.tuning().used_by(spec.method);
     let mut mairl = MairlConfig::default();
-    if let Some(steps) = spec.mairl_steps {
+    if let Some(steps) = tuning.mairl_steps {
         mairl.generator_steps = steps;
     }
-    let mut method_config = spec.method.config(spec.finetune_steps);
-    if let Some(input) = spec.edge_input {
-        mairl.network.input = input;
+    let mut method_config = spec.method.config(tuning.finetune_steps);
+    if let Some(input) = tuning.edge_input {
+        if spec.method.uses_r0() {
+            mairl.network.input = input;
+        }
         if let MethodConfig::Request(request) = &mut method_config {
             request.network.input = input;
         }

@@ -62,6 +62,9 @@ class Learner:
         mairl_steps: phase 1's generator steps (default 500 000; ``gem run --mairl-steps``).
         finetune_steps: fine-tune updates per proposal (``gem run --finetune-steps``).
         edge_input: ``"bounded"`` (default) or ``"absolute"`` (``gem run --edge-input``).
+            A method with no use for one of these three (``gem`` has none: no phase 1, no
+            fine-tune, no network) gets a ``UserWarning`` for it, and the run leaves it out
+            of ``config.toml``.
         oracle_spec: the simulated oracle recorded in the run's ``config.toml`` — the one a
             ``gem run --resume`` of the directory continues with (``gem run --oracle``); a spec
             other than ``"exact"`` also names the directory, ``.../oracle-<spec>/seed<S>/``.
