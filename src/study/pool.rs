@@ -2,8 +2,11 @@
 //! however many people answer at once, never more learners compute than there are workers.
 //! A job is a participant's index and how urgent it is; what it does is the caller's.
 //!
-//! Two kinds of job: an urgent one (someone waits for their next query) is always taken before
-//! a background one (logging answers a scorer has scored, which nobody waits for).
+//! Three kinds of job, taken in this order: an urgent one (someone waits for their next query
+//! from an open learner), an opening one (someone waits for a learner to be opened: a new
+//! session, or a participant taken over from a server that died, which replays their answers —
+//! a burst of them must not hold up everyone else's next query), and a background one (logging
+//! answers a scorer has scored, which nobody waits for).
 
 use crate::serve::api::lock;
 use anyhow::{Context, Result};
@@ -15,15 +18,36 @@ use std::sync::{Arc, Condvar, Mutex};
 pub enum Urgency {
     /// Someone waits for it.
     Now,
-    /// Nobody waits: run it when no urgent job is queued.
+    /// Someone waits for it, but it opens a learner: run it when no urgent job is queued.
+    Opening,
+    /// Nobody waits: run it when no other job is queued.
     Background,
 }
 
 #[derive(Default)]
 struct Jobs {
     now: VecDeque<usize>,
+    opening: VecDeque<usize>,
     background: VecDeque<usize>,
     closed: bool,
+}
+
+impl Jobs {
+    /// The queue of jobs of `urgency`.
+    fn of(&mut self, urgency: Urgency) -> &mut VecDeque<usize> {
+        match urgency {
+            Urgency::Now => &mut self.now,
+            Urgency::Opening => &mut self.opening,
+            Urgency::Background => &mut self.background,
+        }
+    }
+
+    /// The next job, the most urgent first.
+    fn next(&mut self) -> Option<(usize, Urgency)> {
+        [Urgency::Now, Urgency::Opening, Urgency::Background]
+            .into_iter()
+            .find_map(|urgency| self.of(urgency).pop_front().map(|index| (index, urgency)))
+    }
 }
 
 /// The pool's queue: send it jobs; the workers stop once the last handle is dropped.
@@ -43,18 +67,14 @@ impl Clone for Queue {
 }
 
 impl Queue {
-    /// Queues participant `index`'s job. A job already queued at the same or a higher urgency
-    /// is not queued twice (one run does all there is to do).
+    /// Queues participant `index`'s job. A job already queued at the same urgency is not
+    /// queued twice (one run does all there is to do).
     pub fn send(&self, index: usize, urgency: Urgency) {
         let (jobs, ready) = &*self.shared;
         let mut jobs = lock(jobs);
-        let queued = jobs.now.contains(&index)
-            || (urgency == Urgency::Background && jobs.background.contains(&index));
-        if !queued {
-            match urgency {
-                Urgency::Now => jobs.now.push_back(index),
-                Urgency::Background => jobs.background.push_back(index),
-            }
+        let queue = jobs.of(urgency);
+        if !queue.contains(&index) {
+            queue.push_back(index);
             ready.notify_one();
         }
     }
@@ -71,7 +91,7 @@ impl Drop for Queue {
 }
 
 /// Starts `workers` threads running `job(index, urgency)` for every job sent on the returned
-/// queue: urgent ones first, each kind in the order sent.
+/// queue: the most urgent kind first, each kind in the order sent.
 pub fn start(
     workers: usize,
     job: impl Fn(usize, Urgency) + Send + Sync + 'static,
@@ -88,11 +108,8 @@ pub fn start(
                     let (jobs, ready) = &*shared;
                     let mut jobs = lock(jobs);
                     loop {
-                        if let Some(index) = jobs.now.pop_front() {
-                            break Some((index, Urgency::Now));
-                        }
-                        if let Some(index) = jobs.background.pop_front() {
-                            break Some((index, Urgency::Background));
+                        if let Some(next) = jobs.next() {
+                            break Some(next);
                         }
                         if jobs.closed {
                             break None;
@@ -161,10 +178,11 @@ mod tests {
         queue.send(1, Urgency::Background);
         queue.send(2, Urgency::Background);
         queue.send(2, Urgency::Background);
+        queue.send(4, Urgency::Opening);
         queue.send(3, Urgency::Now);
         queue.send(3, Urgency::Now);
         drop(held);
-        while lock(&order).len() < 4 {
+        while lock(&order).len() < 5 {
             std::thread::sleep(Duration::from_millis(5));
         }
         std::thread::sleep(Duration::from_millis(30));
@@ -173,6 +191,7 @@ mod tests {
             vec![
                 (0, Urgency::Now),
                 (3, Urgency::Now),
+                (4, Urgency::Opening),
                 (1, Urgency::Background),
                 (2, Urgency::Background)
             ]

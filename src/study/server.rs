@@ -498,8 +498,9 @@ impl Participant {
 
     /// The job: brings the learner up to date with the page and shows the next query, moving
     /// on to the next session when one is over. A failure stops this participant's learner
-    /// (the others go on) and is recorded; a restart of the server retries.
-    fn advance(&self) {
+    /// (the others go on) and is recorded; a restart of the server retries. An urgent job
+    /// that finds the learner to be opened leaves it to an opening job.
+    fn advance(&self, urgency: Urgency) {
         if !*lock(&self.claimed) {
             // Another server's (a shared study): this one keeps its hands off.
             return;
@@ -508,7 +509,7 @@ impl Participant {
         if self.failed.load(Ordering::SeqCst) {
             return;
         }
-        if let Err(err) = self.step(&mut slot) {
+        if let Err(err) = self.step(&mut slot, urgency) {
             drop(slot);
             self.fail(&err);
         }
@@ -554,7 +555,7 @@ impl Participant {
         );
     }
 
-    fn step(&self, slot: &mut Slot) -> Result<()> {
+    fn step(&self, slot: &mut Slot, urgency: Urgency) -> Result<()> {
         loop {
             let (number, began) = {
                 let view = lock(&self.view);
@@ -566,6 +567,10 @@ impl Participant {
             let planned = &self.sessions[number];
             let mut moved = false;
             if slot.learner.is_none() {
+                if urgency == Urgency::Now {
+                    self.jobs.send(self.index, Urgency::Opening);
+                    return Ok(());
+                }
                 slot.learner = Some(self.open(number)?);
                 moved = true;
             }
@@ -1322,7 +1327,7 @@ pub fn run(options: Options) -> Result<()> {
         pool::start(workers, move |index, urgency| {
             if let Some(p) = all.get().and_then(|all| all.get(index)) {
                 match urgency {
-                    Urgency::Now => p.advance(),
+                    Urgency::Now | Urgency::Opening => p.advance(urgency),
                     Urgency::Background => p.log_scored_answers(),
                 }
             }

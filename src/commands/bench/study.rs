@@ -90,7 +90,8 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
     // Declared after the scratch directory, so dropped (killed) before it is removed.
     let mut server = Server::start(&exe, &dir, &[], &scratch.0.join("serve.stderr"))?;
     let cpu_before = server.cpu_seconds()?;
-    let learners_before = server.learner_cpu_seconds()?;
+    let learners_before = server.threads_cpu_seconds("learner-")?;
+    let scorers_before = server.threads_cpu_seconds("scorer-")?;
     let started = Instant::now();
     let runs: Vec<Result<Participant>> = std::thread::scope(|scope| {
         let handles: Vec<_> = links
@@ -123,8 +124,12 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
     let wall_s = started.elapsed().as_secs_f64();
     let cpu_s = server.cpu_seconds()? - cpu_before;
     let learners_cpu_s = server
-        .learner_cpu_seconds()?
+        .threads_cpu_seconds("learner-")?
         .zip(learners_before)
+        .map(|(after, before)| after - before);
+    let scorers_cpu_s = server
+        .threads_cpu_seconds("scorer-")?
+        .zip(scorers_before)
         .map(|(after, before)| after - before);
     let peak_rss_mb = server.peak_rss_mb();
     let runs = runs.into_iter().collect::<Result<Vec<_>>>()?;
@@ -203,6 +208,18 @@ pub(super) fn bench(quick: bool, report: &mut Report) -> Result<()> {
         let why = "the server has no thread named learner-<k>";
         report.skip("study_server_learners_cpu_s", why);
         report.skip("study_learner_cpu_per_answer_s", why);
+    }
+    match scorers_cpu_s {
+        Some(scorers_cpu_s) => report.add(
+            "study_server_scorers_cpu_s",
+            scorers_cpu_s,
+            None,
+            "of which its scorers (answers' R_eval and sessions' summaries, at the lowest priority)",
+        ),
+        None => report.skip(
+            "study_server_scorers_cpu_s",
+            "the server has no thread named scorer-<k>",
+        ),
     }
     report.add(
         "study_server_wall_s",
@@ -723,10 +740,11 @@ impl Server {
             .with_context(|| format!("{path}: no utime and stime"))
     }
 
-    /// The CPU time so far of the server's learner worker threads (named `learner-<k>`),
-    /// from `/proc/<pid>/task/*/stat`: they live as long as the server, so none is missed.
-    /// `None` if no thread has that name (the server's threads were renamed).
-    fn learner_cpu_seconds(&self) -> Result<Option<f64>> {
+    /// The CPU time so far of the server's threads named `<prefix><k>` (`learner-`, the
+    /// learner workers; `scorer-`, the scorers), from `/proc/<pid>/task/*/stat`: they live as
+    /// long as the server, so none is missed. `None` if no thread has that name (the server's
+    /// threads were renamed).
+    fn threads_cpu_seconds(&self, prefix: &str) -> Result<Option<f64>> {
         let tasks = format!("/proc/{}/task", self.child.id());
         let (mut ticks, mut learners) = (0, 0);
         for entry in std::fs::read_dir(&tasks).with_context(|| format!("cannot list {tasks}"))? {
@@ -737,7 +755,7 @@ impl Server {
             let Ok(stat) = std::fs::read_to_string(path.join("stat")) else {
                 continue;
             };
-            if thread_name(&stat).is_some_and(|name| name.starts_with("learner-")) {
+            if thread_name(&stat).is_some_and(|name| name.starts_with(prefix)) {
                 ticks += cpu_ticks(&stat)
                     .with_context(|| format!("{}: no utime and stime", path.display()))?;
                 learners += 1;
