@@ -37,9 +37,9 @@ impl SessionLearner {
 
     /// Applies the answers `page`'s session logged after the checkpoint: the server stopped
     /// between logging an answer and checkpointing its effect (or between logging an undo and
-    /// taking it back). Returns their scorings, still to run or to leave to
-    /// `driver.record_answer()`.
-    pub fn catch_up(&mut self, page: &impl Page) -> Result<Vec<Arc<Scoring>>> {
+    /// taking it back). Their scorings, and those of the answers the run's journal held, wait
+    /// in `driver.unscored()`.
+    pub fn catch_up(&mut self, page: &impl Page) -> Result<()> {
         let logged = page.session().logged().to_vec();
         let driver = &mut self.driver;
         let log_name = driver.run.dir.display().to_string();
@@ -53,7 +53,6 @@ impl SessionLearner {
                 logged.len()
             );
         }
-        let mut scorings = Vec::new();
         for record in &logged[done..] {
             page.session()
                 .think(format!("replaying answer {}", record.query_id + 1));
@@ -64,9 +63,9 @@ impl SessionLearner {
                     record.query_id + 1
                 );
             }
-            scorings.push(driver.apply_answer(record.answer)?);
+            driver.apply_answer(record.answer)?;
         }
-        Ok(scorings)
+        Ok(())
     }
 
     /// Whether the budget is used up.
@@ -75,9 +74,8 @@ impl SessionLearner {
     }
 
     /// Computes the next query, checkpoints it pending (a restart asks this very query) and
-    /// shows it on `page`. After an answer, the query is shown first and the answer's scoring,
-    /// logs and checkpoint are left to the caller (`driver.record_answer()`, which every
-    /// later call of the driver does first if the caller has not).
+    /// shows it on `page`. The scoring and log lines of the answers before it are the
+    /// caller's (`driver.record_answer()`, or a scorer and `driver.record_scored()`).
     pub fn ask_next(&mut self, page: &impl Page) -> Result<()> {
         page.session().think(format!(
             "computing query {} of {}",
@@ -89,20 +87,12 @@ impl SessionLearner {
                 .prepare()?
                 .context("this method asks no query")?,
         );
-        let publish = |query| {
-            let mut session = page.session();
-            session.record_pace(self.since.elapsed().as_secs_f64());
-            session.ask(query);
-        };
-        if self.driver.has_unrecorded_answer() {
-            // The next query goes on screen first; the last answer's scoring and logs follow,
-            // by the caller's `driver.record_answer()` (a restart before they are written
-            // replays the answer from the page's log).
-            publish(query);
-        } else {
-            self.driver.checkpoint()?;
-            publish(query);
-        }
+        // Checkpointed pending first: a restart asks this very query. The last answer's
+        // scoring and logs follow, by the caller.
+        self.driver.checkpoint()?;
+        let mut session = page.session();
+        session.record_pace(self.since.elapsed().as_secs_f64());
+        session.ask(query);
         Ok(())
     }
 

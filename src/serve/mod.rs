@@ -232,7 +232,6 @@ struct LearnerJob {
 impl LearnerJob {
     fn run(mut self) -> Result<()> {
         let page = &*self.shared;
-        // Their scorings run below, in `record_answer`.
         self.learner.catch_up(page)?;
         while !self.learner.done() {
             self.learner.ask_next(page)?;

@@ -712,7 +712,8 @@ impl Participant {
         self.prepared(number)?;
         let run = resolve(&planned.spec)?.for_annotator(&self.label)?;
         let mut learner = SessionLearner::open(run)?;
-        for scoring in learner.catch_up(self)? {
+        learner.catch_up(self)?;
+        for scoring in learner.driver.unscored() {
             self.score_later(scoring);
         }
         lock(&self.view).ready = true;

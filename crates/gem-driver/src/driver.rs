@@ -17,6 +17,7 @@ use gem_learn::oracle::{Answer, Oracle, Query};
 use gem_learn::scoring::{self, Evaluation, OracleLine, OracleLineConfig};
 use gem_learn::seed::Seeds;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::collections::VecDeque;
 use std::sync::{Arc, OnceLock};
@@ -75,6 +76,39 @@ struct Unrecorded {
     test_graph: Option<Graph>,
     /// The run's wall time when the answer was applied.
     wall_s: f64,
+}
+
+/// A line of the journal of answers not recorded yet ([`RunDir::UNRECORDED`]), as written.
+#[derive(Serialize)]
+struct JournalLineRef<'a> {
+    step: &'a Step,
+    before: &'a Option<String>,
+    reward: &'a RewardCopy,
+    test_graph: &'a Option<Graph>,
+    wall_s: f64,
+}
+
+/// The same, as read.
+#[derive(Deserialize)]
+struct JournalLine {
+    step: Step,
+    before: Option<String>,
+    reward: RewardCopy,
+    test_graph: Option<Graph>,
+    wall_s: f64,
+}
+
+impl Unrecorded {
+    /// Its line in the journal.
+    fn journal_line(&self) -> Result<String> {
+        Ok(serde_json::to_string(&JournalLineRef {
+            step: &self.step,
+            before: &self.before,
+            reward: &self.scoring.reward,
+            test_graph: &self.test_graph,
+            wall_s: self.wall_s,
+        })?)
+    }
 }
 
 /// The evaluation of the learned goal after one answer ([`Driver::evaluate`]), holding a copy
@@ -165,14 +199,29 @@ impl Driver {
             )?,
         };
         let logged = read_history(&run, learner.iteration())?;
+        let scored_on = Arc::new((run.scenario.clone(), run.goal.clone()));
+        let unrecorded = read_journal(&run, &scored_on, logged.len(), learner.iteration())?;
+        if logged.len() + unrecorded.len() < learner.iteration() {
+            return Err(bad_input(format!(
+                "{}: state.json has {} answered queries, the log only {} and {} more in {}",
+                run.dir.queries().display(),
+                learner.iteration(),
+                logged.len(),
+                unrecorded.len(),
+                RunDir::UNRECORDED
+            )));
+        }
         let logs = Logs::of(&logged)?;
-        let previous_wall = logged.last().map_or(0.0, |(_, m)| m.wall_s);
+        let previous_wall = unrecorded
+            .back()
+            .map(|u: &Unrecorded| u.wall_s)
+            .or_else(|| logged.last().map(|(_, m)| m.wall_s))
+            .unwrap_or(0.0);
         if checkpoint.is_none() && !run.dir.task().exists() {
             for (path, text) in run.task_copy() {
                 write_atomic(&path, text.as_bytes())?;
             }
         }
-        let scored_on = Arc::new((run.scenario.clone(), run.goal.clone()));
         Ok(Driver {
             run,
             demo,
@@ -183,7 +232,7 @@ impl Driver {
             wall: (previous_wall, Instant::now()),
             keep_undo_point: false,
             undo_point: None,
-            unrecorded: VecDeque::new(),
+            unrecorded,
             scored_on,
             lock: Some(lock),
         })
@@ -282,9 +331,9 @@ impl Driver {
             earlier.before = None;
         }
         self.undo_point = None;
-        if self.unrecorded.is_empty() {
-            self.checkpoint()?;
-        }
+        // The checkpoint first: a journal longer than the learner's state is cut on resume.
+        self.checkpoint()?;
+        self.rewrite_journal()?;
         let kept = self.run.dir.undo_point();
         if kept.exists() {
             std::fs::remove_file(&kept)
@@ -320,13 +369,11 @@ impl Driver {
         self.learner.prepare()
     }
 
-    /// Writes the learner's whole state (with a pending query, if any) to `state.json`.
+    /// Writes the learner's whole state (with a pending query, if any) to `state.json`. It may
+    /// be ahead of the logs by the answers not recorded yet: the journal of those
+    /// ([`RunDir::UNRECORDED`]) is written before it.
     pub fn checkpoint(&self) -> Result<()> {
         self.held()?;
-        if !self.unrecorded.is_empty() {
-            // Its log line is not written: a checkpoint never runs ahead of the logs.
-            bail!("the last answer is not recorded yet (Driver::record_answer)");
-        }
         write_atomic(&self.run.dir.state(), self.learner.checkpoint()?.as_bytes())
     }
 
@@ -342,18 +389,31 @@ impl Driver {
     /// Applies `answer` to the waiting query and returns at once, leaving its scoring, logs
     /// and checkpoint to [`Driver::record_answer`]: a front end shows the next query first,
     /// since scoring the learned goal (which nobody waits for) is most of an answer's time.
-    /// Answers may pile up unrecorded; until they are recorded the run on disk is as before
-    /// the first of them (a restart replays them), and [`Driver::checkpoint`] and
-    /// [`Driver::finish`] refuse. The returned scoring may be run on any thread
+    /// Answers may pile up unrecorded: each is kept, with a copy of the learned goal it
+    /// leaves, in the run's journal ([`RunDir::UNRECORDED`]) and then in the checkpoint, so
+    /// that a restart continues from the last answer taken and scores the rest; [`Driver::finish`]
+    /// refuses until they are recorded. The returned scoring may be run on any thread
     /// ([`Scoring::run`]) before [`Driver::record_scored`] logs it.
     pub fn apply_answer(&mut self, answer: Answer) -> Result<Arc<Scoring>> {
         self.held()?;
         let before = self.undo_point_now()?;
         let step = self.learner.resolve(answer)?;
         let unrecorded = self.unrecorded_step(step, before);
+        append_line(&self.run.dir.unrecorded(), &unrecorded.journal_line()?)?;
         let scoring = Arc::clone(&unrecorded.scoring);
         self.unrecorded.push_back(unrecorded);
+        self.checkpoint()?;
         Ok(scoring)
+    }
+
+    /// The scorings of the answers not recorded yet that have not run: after a restart, those
+    /// the journal held.
+    pub fn unscored(&self) -> Vec<Arc<Scoring>> {
+        self.unrecorded
+            .iter()
+            .filter(|u| !u.scoring.is_done())
+            .map(|u| Arc::clone(&u.scoring))
+            .collect()
     }
 
     /// Whether an answer waits for [`Driver::record_answer`].
@@ -474,14 +534,30 @@ impl Driver {
         self.logged.push((step.record, metrics));
         self.undo_point = before;
         if self.unrecorded.is_empty() {
-            // The learner's state last: a run killed before this line redoes these queries on
-            // resume (and its undo point just before, so the two never disagree for long).
+            // The undo point and the learner's state before the journal goes: a run killed
+            // before this line logs what the journal still holds again... never twice, since
+            // the journal's lines already logged are passed over on resume.
             if let Some(before) = &self.undo_point {
                 write_atomic(&self.run.dir.undo_point(), before.as_bytes())?;
             }
             self.checkpoint()?;
+            remove_if_there(&self.run.dir.unrecorded())?;
         }
         Ok(())
+    }
+
+    /// Writes the journal afresh with the answers not recorded yet.
+    fn rewrite_journal(&self) -> Result<()> {
+        let path = self.run.dir.unrecorded();
+        if self.unrecorded.is_empty() {
+            return remove_if_there(&path);
+        }
+        let mut text = String::new();
+        for unrecorded in &self.unrecorded {
+            text.push_str(&unrecorded.journal_line()?);
+            text.push('\n');
+        }
+        write_atomic(&path, text.as_bytes())
     }
 
     /// The learned goal in every test layout, scored against the true goal: the experimenter's
@@ -802,7 +878,7 @@ fn prepare_directory(run: &ResolvedRun, start: Start) -> Result<Option<String>> 
 }
 
 /// The queries already logged (the method's record and the metrics), cut to the learner's
-/// completed iterations.
+/// completed iterations (fewer when the journal of answers not recorded yet holds the rest).
 fn read_history(run: &ResolvedRun, completed: usize) -> Result<Vec<(serde_json::Value, Metrics)>> {
     let path = run.dir.queries();
     if completed == 0 || !path.exists() {
@@ -818,14 +894,76 @@ fn read_history(run: &ResolvedRun, completed: usize) -> Result<Vec<(serde_json::
         })
         .collect::<Result<_, serde_json::Error>>()
         .with_context(|| format!("{} is damaged", path.display()))?;
-    if logged.len() < completed {
-        return Err(bad_input(format!(
-            "{}: state.json has {completed} answered queries, the log only {}",
-            path.display(),
-            logged.len()
-        )));
-    }
     Ok(logged)
+}
+
+/// The journal's answers that follow the `logged` ones and that the learner's state of
+/// `taken` answers holds, in order (lines logged since, or ahead of the state, are passed over).
+fn read_journal(
+    run: &ResolvedRun,
+    scored_on: &Arc<(Scenario, Goal)>,
+    logged: usize,
+    taken: usize,
+) -> Result<VecDeque<Unrecorded>> {
+    let path = run.dir.unrecorded();
+    let mut unrecorded = VecDeque::new();
+    if !path.exists() {
+        return Ok(unrecorded);
+    }
+    let damaged = || format!("{} is damaged", path.display());
+    for line in read_text(&path)?.lines() {
+        let line: JournalLine = serde_json::from_str(line).with_context(damaged)?;
+        let iteration = line.step.iteration;
+        if iteration < logged || iteration >= taken {
+            continue;
+        }
+        if iteration != logged + unrecorded.len() {
+            return Err(anyhow::anyhow!(
+                "{}: answer {} is missing",
+                damaged(),
+                iteration
+            ));
+        }
+        let rng =
+            Seeds::new(run.config.seed).substream(scoring::EVALUATION_STREAM, iteration as u64);
+        unrecorded.push_back(Unrecorded {
+            step: line.step,
+            before: line.before,
+            scoring: Arc::new(Scoring {
+                reward: line.reward,
+                scored_on: Arc::clone(scored_on),
+                search: run.config.goal_search,
+                rng,
+                evaluation: OnceLock::new(),
+            }),
+            test_graph: line.test_graph,
+            wall_s: line.wall_s,
+        });
+    }
+    Ok(unrecorded)
+}
+
+/// Appends `line` to the file at `path`, on disk when this returns.
+fn append_line(path: &std::path::Path, line: &str) -> Result<()> {
+    use std::io::Write;
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .with_context(|| format!("cannot open {}", path.display()))?;
+    writeln!(file, "{line}")
+        .and_then(|()| file.sync_data())
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Removes the file at `path`, if there is one.
+fn remove_if_there(path: &std::path::Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(err) if err.kind() != std::io::ErrorKind::NotFound => {
+            Err(err).with_context(|| format!("cannot remove {}", path.display()))
+        }
+        _ => Ok(()),
+    }
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> f64 {

@@ -10,6 +10,7 @@
 
 use crate::run_dir::RunDir;
 use anyhow::{Context, Result};
+use gem_learn::gem::serde_defs::network;
 use gem_learn::gem::{GemConfig, GemLoop, GemState, Method};
 use gem_learn::goal_search::GoalSearchConfig;
 use gem_learn::graph::Graph;
@@ -197,12 +198,15 @@ struct FixedState {
     iteration: usize,
 }
 
-/// What a learner's test reward reads, owned: [`Learner::test_reward_copy`].
-#[derive(Debug, Clone)]
+/// What a learner's test reward reads, owned: [`Learner::test_reward_copy`]; in serde form
+/// inside the journal of answers not yet logged.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum RewardCopy {
     /// A network on a graph (`mairl`, the perturbation loop), read as progress or raw.
     Graph {
         /// The network.
+        #[serde(with = "network")]
         net: EdgeMlp<f32>,
         /// The graph it reads.
         graph: Graph,
@@ -219,10 +223,39 @@ pub enum RewardCopy {
     /// ReQueST's ensemble.
     Ensemble {
         /// The members.
+        #[serde(with = "members")]
         members: Vec<EdgeMlp<f32>>,
         /// Objects of the scenario.
         num_objects: usize,
     },
+}
+
+/// `#[serde(with = "members")]`: each member as [`network`] writes it.
+mod members {
+    use super::*;
+    use serde::{Deserializer, Serializer};
+
+    #[derive(Serialize)]
+    struct Ref<'a>(#[serde(with = "network")] &'a EdgeMlp<f32>);
+
+    #[derive(Deserialize)]
+    struct Owned(#[serde(with = "network")] EdgeMlp<f32>);
+
+    pub fn serialize<S: Serializer>(
+        members: &[EdgeMlp<f32>],
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
+        serializer.collect_seq(members.iter().map(Ref))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(
+        deserializer: D,
+    ) -> Result<Vec<EdgeMlp<f32>>, D::Error> {
+        Ok(Vec::<Owned>::deserialize(deserializer)?
+            .into_iter()
+            .map(|Owned(net)| net)
+            .collect())
+    }
 }
 
 impl RewardCopy {
@@ -270,6 +303,7 @@ pub enum Learner {
 }
 
 /// What one step of the budget did, for the run's logs and pictures.
+#[derive(Serialize, Deserialize)]
 pub struct Step {
     /// Index of the step, from 0.
     pub iteration: usize,

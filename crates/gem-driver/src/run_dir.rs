@@ -24,6 +24,9 @@ impl RunDir {
     pub const STATE: &'static str = "state.json";
     /// The learner's state before the last answer, while it may be taken back (`gem serve`).
     pub const UNDO_POINT: &'static str = "state.before.json";
+    /// The answers the learner took (in `state.json`) whose log lines wait for their scoring,
+    /// one JSON line each with what that scoring needs (`gem serve`, `gem study`).
+    pub const UNRECORDED: &'static str = "unrecorded.jsonl";
     /// One line per answered query: the method's record and the evaluation after it.
     pub const QUERIES: &'static str = "queries.jsonl";
     /// The evaluation after every query, as a table.
@@ -87,6 +90,11 @@ impl RunDir {
     /// [`RunDir::UNDO_POINT`].
     pub fn undo_point(&self) -> PathBuf {
         self.0.join(Self::UNDO_POINT)
+    }
+
+    /// [`RunDir::UNRECORDED`].
+    pub fn unrecorded(&self) -> PathBuf {
+        self.0.join(Self::UNRECORDED)
     }
 
     /// [`RunDir::QUERIES`].

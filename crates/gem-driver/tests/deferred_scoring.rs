@@ -1,7 +1,7 @@
 //! Answers applied now and scored later (`Driver::apply_answer`, as the study server does it):
 //! the logs come out as if each answer had been scored at once, whichever thread scores them
 //! and in whatever order; an answer not recorded yet can be taken back; and a run dropped with
-//! answers unrecorded is on disk as before the first of them.
+//! answers unrecorded resumes after the last of them, their scoring kept in its journal.
 
 use gem_driver::{resolve_task, Driver, MethodName, ResolvedRun, RunSpec, Start};
 use gem_learn::oracle::{Answer, OracleSpec};
@@ -81,8 +81,8 @@ fn answers_scored_later_and_elsewhere_log_as_if_scored_at_once() {
     assert!(driver.has_unrecorded_answer());
     assert_eq!(driver.metrics().len(), 0, "nothing logged yet");
     assert!(
-        driver.checkpoint().is_err(),
-        "no checkpoint ahead of the logs"
+        driver.finish().is_err(),
+        "no end before every answer is logged"
     );
     assert_eq!(driver.record_scored().expect("logs"), 0, "none scored yet");
     // Scored out of order, on other threads: the logs wait for the first.
@@ -139,7 +139,10 @@ fn an_unrecorded_answer_can_be_taken_back_and_given_again() {
 }
 
 #[test]
-fn a_run_dropped_with_answers_unrecorded_resumes_from_before_them() {
+fn a_run_dropped_with_answers_unrecorded_resumes_after_them_and_logs_them_alike() {
+    let reference = tempfile::tempdir().expect("temp dir");
+    let expected = resolved_at_once(reference.path());
+
     let runs = tempfile::tempdir().expect("temp dir");
     let mut driver = open(runs.path());
     driver.prepare().expect("a query");
@@ -148,15 +151,46 @@ fn a_run_dropped_with_answers_unrecorded_resumes_from_before_them() {
         driver.prepare().expect("a query");
         driver.apply_answer(*answer).expect("applies");
     }
+    driver.prepare().expect("the fifth query, pending");
+    driver
+        .checkpoint()
+        .expect("checkpointed, as a front end does before showing it");
+    let pending = driver.learner().checkpoint().expect("a state");
     drop(driver);
+
     let mut resumed = open(runs.path());
     assert_eq!(
         resumed.answered(),
-        1,
-        "the checkpoint of the last recorded answer"
+        4,
+        "every answer taken, from the journal"
     );
-    assert_eq!(resumed.metrics().len(), 1);
-    assert!(resumed.can_undo(), "its undo point kept beside it");
-    resumed.undo().expect("takes the first answer back");
-    assert_eq!(resumed.answered(), 0);
+    assert_eq!(resumed.metrics().len(), 1, "one logged");
+    assert_eq!(resumed.unscored().len(), 3, "three to score");
+    assert_eq!(
+        resumed.learner().checkpoint().expect("a state"),
+        pending,
+        "the query on screen is the one asked again"
+    );
+    assert!(
+        resumed.can_undo(),
+        "the last answer can still be taken back"
+    );
+    resumed.undo().expect("takes the fourth answer back");
+    assert_eq!(resumed.answered(), 3);
+    drop(resumed);
+
+    // Taken back on disk too; the rest given as before, and logged as if scored at once.
+    let mut again = open(runs.path());
+    assert_eq!(again.answered(), 3);
+    assert!(!again.can_undo(), "one answer back, not two");
+    for answer in &ANSWERS[3..] {
+        again.prepare().expect("a query");
+        again.apply_answer(*answer).expect("applies");
+    }
+    again.record_answer().expect("records");
+    assert!(
+        !again.run.dir.unrecorded().exists(),
+        "the journal goes once all are logged"
+    );
+    assert_eq!(metrics_without_wall_times(&again), expected);
 }

@@ -35,7 +35,7 @@ mod config;
 mod error;
 mod records;
 mod selection;
-mod serde_defs;
+pub mod serde_defs;
 mod training;
 
 use std::time::Instant;

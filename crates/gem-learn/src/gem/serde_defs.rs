@@ -9,7 +9,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 /// JSON numbers late in a 300-query run), rewritten after every query; formatting and parsing
 /// the floats was most of that write. The bytes are exact by construction. States written as
 /// number lists (by earlier versions) still load.
-pub(crate) mod network {
+pub mod network {
     use super::*;
     use crate::nn::{EdgeMlp, EdgeMlpConfig};
 
@@ -33,10 +33,8 @@ pub(crate) mod network {
         params: Params,
     }
 
-    pub(crate) fn serialize<S: Serializer>(
-        net: &EdgeMlp<f32>,
-        serializer: S,
-    ) -> Result<S::Ok, S::Error> {
+    /// Writes `net`.
+    pub fn serialize<S: Serializer>(net: &EdgeMlp<f32>, serializer: S) -> Result<S::Ok, S::Error> {
         let bytes: Vec<u8> = net.params().iter().flat_map(|p| p.to_le_bytes()).collect();
         NetworkText {
             config: net.config(),
@@ -45,7 +43,8 @@ pub(crate) mod network {
         .serialize(serializer)
     }
 
-    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(
+    /// Reads a network, refusing parameters that are not finite.
+    pub fn deserialize<'de, D: Deserializer<'de>>(
         deserializer: D,
     ) -> Result<EdgeMlp<f32>, D::Error> {
         let owned = NetworkOwned::deserialize(deserializer)?;
