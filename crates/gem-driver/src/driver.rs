@@ -381,9 +381,11 @@ impl Driver {
     /// picture, the logs and the checkpoint — in this order, so that a checkpoint never holds
     /// an answer whose log line is missing.
     pub fn resolve(&mut self, answer: Answer) -> Result<&Metrics> {
-        self.apply_answer(answer)?;
-        self.record_answer()?
-            .context("the answer just applied is recorded")
+        self.held()?;
+        self.record_answer()?;
+        let before = self.undo_point_now()?;
+        let step = self.learner.resolve(answer)?;
+        self.record_now(step, before)
     }
 
     /// Applies `answer` to the waiting query and returns at once, leaving its scoring, logs
@@ -453,6 +455,11 @@ impl Driver {
         self.learner.prepare()?;
         let before = self.undo_point_now()?;
         let step = self.learner.step(oracle)?;
+        self.record_now(step, before)
+    }
+
+    /// Scores and logs `step` at once (no journal line: the checkpoint follows the logs).
+    fn record_now(&mut self, step: Step, before: Option<String>) -> Result<&Metrics> {
         let unrecorded = self.unrecorded_step(step, before);
         self.record(unrecorded)?;
         Ok(&self.logged.last().expect("just recorded").1)
