@@ -1,9 +1,11 @@
-//! The study's scorers: threads at the lowest CPU priority (`nice` 19 on Linux) for the work
-//! nobody waits for — each answer's evaluation for the report (most of an answer's CPU time),
-//! and a finished session's summary — so that it takes only the CPU time no query wants, in
-//! this server or in any other process on the machine (a second server of the same study, say).
-//! A job holds no lock a query needs while it works, so no one's next query waits behind it;
-//! what it produced is taken up by the learners' pool.
+//! Threads of their own for the study's work that no query waits for, so that a learner worker
+//! is never held up by it: the scorers, at the lowest CPU priority (`nice` 19 on Linux), for
+//! each answer's evaluation for the report (most of an answer's CPU time), which then takes
+//! only the CPU time no query wants, in this server or in any other process on the machine (a
+//! second server of the same study, say); and a finisher, at normal priority, for a finished
+//! session's summary and pictures (a participant at the end of their study waits for it). A job
+//! holds no lock a query needs while it works; what it produced is taken up by the learners'
+//! pool.
 
 use crate::serve::api::lock;
 use anyhow::{Context, Result};
@@ -13,7 +15,7 @@ use std::sync::{Arc, Mutex};
 /// A job nobody waits for.
 type Job = Box<dyn FnOnce() + Send>;
 
-/// The scorers' queue: send it jobs; the scorers stop once it is dropped.
+/// A queue of such threads: send it jobs; the threads stop once it is dropped.
 pub struct Scorers {
     queue: Sender<Job>,
 }
@@ -26,16 +28,18 @@ impl Scorers {
     }
 }
 
-/// Starts `threads` scorers.
-pub fn start(threads: usize) -> Result<Scorers> {
+/// Starts `threads` threads named `<name>-<k>`, at the lowest CPU priority if `lowest`.
+pub fn start(threads: usize, name: &str, lowest: bool) -> Result<Scorers> {
     let (queue, received) = mpsc::channel::<Job>();
     let received = Arc::new(Mutex::new(received));
     for scorer in 0..threads.max(1) {
         let received = Arc::clone(&received);
         std::thread::Builder::new()
-            .name(format!("scorer-{scorer}"))
+            .name(format!("{name}-{scorer}"))
             .spawn(move || {
-                lowest_cpu_priority();
+                if lowest {
+                    lowest_cpu_priority();
+                }
                 loop {
                     // Held only by scorers, while one waits for the next job.
                     let next = lock(&received).recv();
@@ -43,7 +47,7 @@ pub fn start(threads: usize) -> Result<Scorers> {
                     job();
                 }
             })
-            .context("cannot start a scoring thread")?;
+            .with_context(|| format!("cannot start a {name} thread"))?;
     }
     Ok(Scorers { queue })
 }

@@ -258,7 +258,8 @@ pub struct Participant {
     catches: Mutex<Catches>,
     jobs: pool::Queue,
     scorers: Arc<Scorers>,
-    /// Sessions whose runs a scorer finishes, and how it went, by session id.
+    finisher: Arc<Scorers>,
+    /// Sessions whose runs the finisher finishes, and how it went, by session id.
     finishing: Mutex<Vec<(i64, Receiver<Finished>)>>,
 }
 
@@ -592,10 +593,10 @@ impl Participant {
             // The run's own end (summary, pictures); the page shows no outcome in a study.
             let learner = slot.learner.take().context("the learner is open")?;
             let next = number + 1;
+            // Finished by the finisher, and marked finished once it is (a restart before that
+            // finishes it again): the next session's first query comes first.
+            self.finish_later(planned.id, learner);
             if next < self.sessions.len() {
-                // The next session's first query comes first: this one is finished by a scorer,
-                // and marked finished once it is (a restart before that finishes it again).
-                self.finish_later(planned.id, learner);
                 let (session, inbox) = self.session_of(next)?;
                 slot.inbox = inbox;
                 {
@@ -605,11 +606,9 @@ impl Participant {
                 }
                 *self.session() = session;
             } else {
-                self.session().think("saving this session");
-                self.finish_now(planned.id, learner)?;
-                let mut view = lock(&self.view);
-                view.number = next;
-                view.finished = true;
+                // Their study ends (the completion code) once every session is marked finished.
+                self.session().think("saving your answers");
+                lock(&self.view).number = next;
                 return Ok(());
             }
         }
@@ -624,13 +623,13 @@ impl Participant {
         });
     }
 
-    /// Has a scorer finish session `id`'s run (its answers' scoring, its summary and pictures),
-    /// and the pool mark it finished ([`Participant::mark_finished`]).
+    /// Has the finisher finish session `id`'s run (its answers' scoring, its summary and
+    /// pictures), and the pool mark it finished ([`Participant::mark_finished_runs`]).
     fn finish_later(&self, id: i64, mut learner: SessionLearner) {
         let (done, finished) = mpsc::channel();
         lock(&self.finishing).push((id, finished));
         let (jobs, index) = (self.jobs.clone(), self.index);
-        self.scorers.run(move || {
+        self.finisher.run(move || {
             let mut finish = || -> Result<()> {
                 learner.driver.record_answer()?;
                 learner.driver.finish()?;
@@ -642,22 +641,6 @@ impl Participant {
             let _ = done.send(result);
             jobs.send(index, Urgency::Background);
         });
-    }
-
-    /// Finishes session `id`'s run here, after the runs the scorers finish for this
-    /// participant (so that every session is finished before their study ends).
-    fn finish_now(&self, id: i64, mut learner: SessionLearner) -> Result<()> {
-        let earlier: Vec<_> = lock(&self.finishing).drain(..).collect();
-        for (earlier_id, finished) in earlier {
-            let result = finished
-                .recv()
-                .unwrap_or_else(|_| Err("its scorer stopped".to_string()));
-            self.mark_finished(earlier_id, result)?;
-        }
-        learner.driver.record_answer()?;
-        learner.driver.finish()?;
-        drop(learner);
-        self.mark_finished(id, Ok(()))
     }
 
     /// Records that session `id`'s run finished, or why it did not (it is finished again
@@ -685,7 +668,7 @@ impl Participant {
         }
     }
 
-    /// Marks the runs the scorers finished.
+    /// Marks the runs the finisher finished; once the last session's is, their study ends.
     fn mark_finished_runs(&self) -> Result<()> {
         let mut ready = Vec::new();
         lock(&self.finishing).retain(|(id, finished)| match finished.try_recv() {
@@ -701,6 +684,12 @@ impl Participant {
         });
         for (id, result) in ready {
             self.mark_finished(id, result)?;
+        }
+        if lock(&self.finishing).is_empty() {
+            let mut view = lock(&self.view);
+            if view.number >= self.sessions.len() {
+                view.finished = true;
+            }
         }
         Ok(())
     }
@@ -1334,7 +1323,8 @@ pub fn run(options: Options) -> Result<()> {
             }
         })?
     };
-    let scorers = Arc::new(scorer::start(workers)?);
+    let scorers = Arc::new(scorer::start(workers, "scorer", true)?);
+    let finisher = Arc::new(scorer::start(1, "finisher", false)?);
     let mut participants = Vec::with_capacity(rows.len());
     for (index, row) in rows.iter().enumerate() {
         let planned = sessions
@@ -1389,6 +1379,7 @@ pub fn run(options: Options) -> Result<()> {
             sessions: planned,
             jobs: jobs_tx.clone(),
             scorers: Arc::clone(&scorers),
+            finisher: Arc::clone(&finisher),
             finishing: Mutex::new(Vec::new()),
         }));
     }
