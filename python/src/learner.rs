@@ -245,7 +245,7 @@ impl Learner {
     /// Ends the run (the budget must be used up): writes the test network, the pictures of the
     /// inferred graph and of the goal in every test layout, and `summary.json`, and returns the
     /// summary as JSON text.
-    fn finish(&self, py: Python<'_>) -> PyResult<String> {
+    fn finish(&mut self, py: Python<'_>) -> PyResult<String> {
         if !self.driver.done() {
             return Err(PyRuntimeError::new_err(format!(
                 "{} of {} queries are answered: answer the rest before finish() (or stop here \
@@ -254,7 +254,7 @@ impl Learner {
                 self.driver.budget()
             )));
         }
-        let driver = &self.driver;
+        let driver = &mut self.driver;
         py.detach(|| -> anyhow::Result<String> {
             let finished = driver.finish()?;
             serde_json::to_string(&finished.summary).context("cannot write the summary")

@@ -109,7 +109,6 @@ impl SessionLearner {
     /// Ends the run (the driver's PNGs and `summary.json`) and returns the learned goal in
     /// every test layout and the inferred graph as pictures for the page.
     pub fn finish(&mut self) -> Result<Outcome> {
-        self.driver.record_answer()?;
         let finished = self.driver.finish()?;
         let scenario = &self.driver.run.scenario;
         let graph = self.driver.learner().inferred_graph();

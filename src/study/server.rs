@@ -630,12 +630,11 @@ impl Participant {
         lock(&self.finishing).push((id, finished));
         let (jobs, index) = (self.jobs.clone(), self.index);
         self.finisher.run(move || {
-            let mut finish = || -> Result<()> {
-                learner.driver.record_answer()?;
-                learner.driver.finish()?;
-                Ok(())
-            };
-            let result = finish().map_err(|e| format!("{e:#}"));
+            let result = learner
+                .driver
+                .finish()
+                .map(|_| ())
+                .map_err(|e| format!("{e:#}"));
             // Dropping the learner lets go of its run directory.
             drop(learner);
             let _ = done.send(result);

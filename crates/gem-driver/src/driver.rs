@@ -394,7 +394,7 @@ impl Driver {
     /// Answers may pile up unrecorded: each is kept, with a copy of the learned goal it
     /// leaves, in the run's journal ([`RunDir::UNRECORDED`]) and then in the checkpoint, so
     /// that a restart continues from the last answer taken and scores the rest; [`Driver::finish`]
-    /// refuses until they are recorded. The returned scoring may be run on any thread
+    /// records them first. The returned scoring may be run on any thread
     /// ([`Scoring::run`]) before [`Driver::record_scored`] logs it.
     pub fn apply_answer(&mut self, answer: Answer) -> Result<Arc<Scoring>> {
         self.held()?;
@@ -610,11 +610,10 @@ impl Driver {
     /// Ends the run: writes the test networks, the pictures of the inferred graph and of the
     /// final goal in every test layout, and `summary.json` with the oracle line and the true
     /// hypothesis's score.
-    pub fn finish(&self) -> Result<Finished> {
+    pub fn finish(&mut self) -> Result<Finished> {
         self.held()?;
-        if !self.unrecorded.is_empty() {
-            bail!("the last answer is not recorded yet (Driver::record_answer)");
-        }
+        // Answers taken and not logged yet (a session resumed from its journal) first.
+        self.record_answer()?;
         let run = &self.run;
         let scenario = &run.scenario;
         for (name, bytes) in self.learner.checkpoints()? {

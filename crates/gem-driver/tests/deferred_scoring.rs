@@ -80,10 +80,6 @@ fn answers_scored_later_and_elsewhere_log_as_if_scored_at_once() {
     }
     assert!(driver.has_unrecorded_answer());
     assert_eq!(driver.metrics().len(), 0, "nothing logged yet");
-    assert!(
-        driver.finish().is_err(),
-        "no end before every answer is logged"
-    );
     assert_eq!(driver.record_scored().expect("logs"), 0, "none scored yet");
     // Scored out of order, on other threads: the logs wait for the first.
     std::thread::scope(|scope| {
@@ -193,4 +189,24 @@ fn a_run_dropped_with_answers_unrecorded_resumes_after_them_and_logs_them_alike(
         "the journal goes once all are logged"
     );
     assert_eq!(metrics_without_wall_times(&again), expected);
+}
+
+#[test]
+fn a_run_resumed_with_its_whole_budget_unrecorded_finishes() {
+    let reference = tempfile::tempdir().expect("temp dir");
+    let expected = resolved_at_once(reference.path());
+
+    let runs = tempfile::tempdir().expect("temp dir");
+    let mut driver = open(runs.path());
+    for answer in ANSWERS {
+        driver.prepare().expect("a query");
+        driver.apply_answer(answer).expect("applies");
+    }
+    drop(driver);
+    // As `gem run --resume` finds it: nothing left to ask, every answer still to log.
+    let mut resumed = open(runs.path());
+    assert!(resumed.done());
+    resumed.finish().expect("logs them, then finishes");
+    assert_eq!(metrics_without_wall_times(&resumed), expected);
+    assert!(resumed.run.dir.summary().exists());
 }
