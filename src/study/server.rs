@@ -230,7 +230,7 @@ const MAX_CATCH_DELAY_S: f64 = 5.0;
 /// The wait before a catch query while the learner's pace is not known yet.
 const FIRST_CATCH_DELAY_S: f64 = 0.3;
 
-/// How a scorer's finishing of a session's run went: why it failed, if it did.
+/// How the finisher's finishing of a session's run went: why it failed, if it did.
 type Finished = Result<(), String>;
 
 /// A participant: their link's page and their learner.
@@ -677,7 +677,7 @@ impl Participant {
             }
             Err(mpsc::TryRecvError::Empty) => true,
             Err(mpsc::TryRecvError::Disconnected) => {
-                ready.push((*id, Err("its scorer stopped".to_string())));
+                ready.push((*id, Err("the finisher stopped".to_string())));
                 false
             }
         });
