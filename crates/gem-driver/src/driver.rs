@@ -122,6 +122,21 @@ pub struct Scoring {
 }
 
 impl Scoring {
+    fn new(
+        reward: RewardCopy,
+        scored_on: &Arc<(Scenario, Goal)>,
+        search: GoalSearchConfig,
+        rng: ChaCha8Rng,
+    ) -> Scoring {
+        Scoring {
+            reward,
+            scored_on: Arc::clone(scored_on),
+            search,
+            rng,
+            evaluation: OnceLock::new(),
+        }
+    }
+
     /// Runs the evaluation, unless it has run. A thread that finds it running elsewhere runs
     /// it too rather than wait (the other may be a low-priority one; both get the same result,
     /// from the same stream, and the first kept).
@@ -276,55 +291,23 @@ impl Driver {
         let Some(before) = self.undo_point.take() else {
             return Err(bad_input("there is no answer to take back"));
         };
-        let restored = Learner::restore(
-            &self.run.method_config,
-            &self.run.scenario,
-            self.r0.as_ref(),
-            &before,
-        )
-        .with_context(|| format!("{} is damaged", self.run.dir.undo_point().display()))?;
         let undone = self.learner.iteration();
-        if restored.iteration() + 1 != undone {
-            return Err(anyhow::anyhow!(
-                "{}: the kept state is not the one before the last answer",
-                self.run.dir.undo_point().display()
-            ));
-        }
-        self.learner = restored;
+        self.learner = self.restore_before(&before)?;
         self.logged.truncate(self.learner.iteration());
         self.logs = Logs::of(&self.logged)?;
         self.logs.write(&self.run)?;
-        let picture = self.run.dir.query_picture(undone);
-        if picture.exists() {
-            std::fs::remove_file(&picture)
-                .with_context(|| format!("cannot remove {}", picture.display()))?;
-        }
+        remove_if_there(&self.run.dir.query_picture(undone))?;
         self.checkpoint()?;
-        let kept = self.run.dir.undo_point();
-        if kept.exists() {
-            std::fs::remove_file(&kept)
-                .with_context(|| format!("cannot remove {}", kept.display()))?;
-        }
-        Ok(())
+        remove_if_there(&self.run.dir.undo_point())
     }
 
-    /// [`Driver::undo`] of an answer not recorded yet: nothing on disk is ahead of the learner
-    /// state `before` it but the undo point, which goes.
+    /// [`Driver::undo`] of an answer not recorded yet: only the checkpoint and the journal
+    /// hold it, and the undo point goes.
     fn undo_unrecorded(&mut self, before: Option<String>) -> Result<()> {
         let Some(before) = before else {
             return Err(bad_input("there is no answer to take back"));
         };
-        let restored = Learner::restore(
-            &self.run.method_config,
-            &self.run.scenario,
-            self.r0.as_ref(),
-            &before,
-        )
-        .context("the state kept before the last answer is damaged")?;
-        if restored.iteration() + 1 != self.learner.iteration() {
-            bail!("the kept state is not the one before the last answer");
-        }
-        self.learner = restored;
+        self.learner = self.restore_before(&before)?;
         self.unrecorded.pop_back();
         // One answer only: the ones before it can no longer be taken back.
         for earlier in &mut self.unrecorded {
@@ -334,12 +317,22 @@ impl Driver {
         // The checkpoint first: a journal longer than the learner's state is cut on resume.
         self.checkpoint()?;
         self.rewrite_journal()?;
-        let kept = self.run.dir.undo_point();
-        if kept.exists() {
-            std::fs::remove_file(&kept)
-                .with_context(|| format!("cannot remove {}", kept.display()))?;
+        remove_if_there(&self.run.dir.undo_point())
+    }
+
+    /// The learner restored from `before`, its state kept before the last answer.
+    fn restore_before(&self, before: &str) -> Result<Learner> {
+        let restored = Learner::restore(
+            &self.run.method_config,
+            &self.run.scenario,
+            self.r0.as_ref(),
+            before,
+        )
+        .context("the state kept before the last answer is damaged")?;
+        if restored.iteration() + 1 != self.learner.iteration() {
+            bail!("the state kept is not the one before the last answer");
         }
-        Ok(())
+        Ok(restored)
     }
 
     /// The learner.
@@ -576,13 +569,12 @@ impl Driver {
 
     /// The evaluation after the latest answer, to be run now or later.
     fn scoring_now(&self) -> Scoring {
-        Scoring {
-            reward: self.learner.test_reward_copy(),
-            scored_on: Arc::clone(&self.scored_on),
-            search: self.run.config.goal_search,
-            rng: self.evaluation_rng(),
-            evaluation: OnceLock::new(),
-        }
+        Scoring::new(
+            self.learner.test_reward_copy(),
+            &self.scored_on,
+            self.run.config.goal_search,
+            self.evaluation_rng(),
+        )
     }
 
     /// The learner's test-time goal choice from any feasible `layout`, with the method's goal
@@ -603,8 +595,7 @@ impl Driver {
 
     /// The stream the goal choices after the latest answer draw from.
     fn evaluation_rng(&self) -> ChaCha8Rng {
-        let index = self.answered().saturating_sub(1) as u64;
-        Seeds::new(self.run.config.seed).substream(scoring::EVALUATION_STREAM, index)
+        evaluation_stream(self.run.config.seed, self.answered().saturating_sub(1))
     }
 
     /// Ends the run: writes the test networks, the pictures of the inferred graph and of the
@@ -930,23 +921,22 @@ fn read_journal(
                 iteration
             ));
         }
-        let rng =
-            Seeds::new(run.config.seed).substream(scoring::EVALUATION_STREAM, iteration as u64);
+        let rng = evaluation_stream(run.config.seed, iteration);
+        let scoring = Scoring::new(line.reward, scored_on, run.config.goal_search, rng);
         unrecorded.push_back(Unrecorded {
             step: line.step,
             before: line.before,
-            scoring: Arc::new(Scoring {
-                reward: line.reward,
-                scored_on: Arc::clone(scored_on),
-                search: run.config.goal_search,
-                rng,
-                evaluation: OnceLock::new(),
-            }),
+            scoring: Arc::new(scoring),
             test_graph: line.test_graph,
             wall_s: line.wall_s,
         });
     }
     Ok(unrecorded)
+}
+
+/// The stream the goal choices after answer `index` (from 0) of a run of `seed` draw from.
+fn evaluation_stream(seed: u64, index: usize) -> ChaCha8Rng {
+    Seeds::new(seed).substream(scoring::EVALUATION_STREAM, index as u64)
 }
 
 /// Appends `line` to the file at `path`, on disk when this returns.
